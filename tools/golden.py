@@ -1,0 +1,185 @@
+"""Golden set: every packaged scenario x each of its controllers, recorded bit for bit.
+
+For every run ``ghvppc reproduce`` makes (each packaged scenario, each controller the
+scenario lists, each shock amplitude of a sweep, and the nominal-plant run of a reentry
+scenario) this records the termination, the number of samples, the final recorded state
+(all 18 components) and every metric of the run (``reproduce.jobs.job_metrics``: the
+metrics package's keys, the post-shock window and the claim extras).  Floats are stored
+exactly as ``float.hex`` strings; ints, strings and ``None`` as themselves.
+
+``tests/validation/test_golden.py`` re-runs every entry and requires the same values
+bit for bit.  Whoever changes results *on purpose* regenerates the file in the same
+commit and says why in the commit message::
+
+    python tools/golden.py            # rewrite tests/validation/golden/golden.json
+    python tools/golden.py --check    # compare only, print every difference, exit 1 if any
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import tempfile
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+GOLDEN = ROOT / "tests" / "validation" / "golden" / "golden.json"
+FORMAT = 1
+
+
+def encode(v: Any) -> Any:
+    """A metric or state value as exact JSON data (floats as ``float.hex``)."""
+    import numpy as np
+
+    if isinstance(v, np.generic):
+        v = v.item()
+    if isinstance(v, bool) or v is None or isinstance(v, str | int):
+        return v
+    if isinstance(v, float):
+        return float.hex(v) if math.isfinite(v) or math.isnan(v) else repr(v)
+    raise TypeError(f"cannot encode {type(v).__name__}: {v!r}")
+
+
+def key_of(rec: Mapping[str, Any]) -> str:
+    """Readable unique key of one run: ``scenario/controller[/sweep][/variant]``."""
+    parts = [rec["scenario"], rec["controller"]]
+    if rec["sweep_value"] is not None:
+        parts.append(f"{float(rec['sweep_value']):g}")
+    if rec["variant"]:
+        parts.append(rec["variant"])
+    return "/".join(parts)
+
+
+def jobs() -> list[Any]:
+    """The reproduction plan over every packaged scenario (builds every run spec)."""
+    from ghvppc.reproduce.jobs import plan
+    from ghvppc.scenarios.registry import load_all
+
+    return plan(load_all())
+
+
+def record(job: Any) -> dict[str, Any]:
+    """Run one job and return its golden record."""
+    from ghvppc.reproduce.jobs import job_metrics
+    from ghvppc.simulate.api import run_spec
+
+    res = run_spec(job.spec)
+    ds = res.to_xarray()
+    metrics = job_metrics(ds, job.info)
+    return {
+        "scenario": job.scenario,
+        "controller": job.controller,
+        "sweep_value": job.sweep_value,
+        "variant": job.variant,
+        "termination": res.termination,
+        "termination_time": encode(float(res.termination_time)),
+        "n_samples": int(res.t.shape[0]),
+        "final_time": encode(float(res.t[-1])),
+        "final_state": [encode(float(v)) for v in res.x[-1]],
+        "metrics": {k: encode(v) for k, v in sorted(metrics.items())},
+    }
+
+
+def iter_records() -> Iterator[dict[str, Any]]:
+    """Every golden record of the current code, in plan order."""
+    for job in jobs():
+        yield record(job)
+
+
+def compare(expected: Mapping[str, Any], actual: Mapping[str, Any]) -> list[str]:
+    """Differences between two records (empty when bit-identical).
+
+    Every recorded metric must be reproduced exactly; a metric the code computes but
+    the file does not record yet (a newly added key) is not a difference.
+    """
+    diffs: list[str] = []
+    for k in ("termination", "termination_time", "n_samples", "final_time"):
+        if expected[k] != actual[k]:
+            diffs.append(f"{k}: recorded {expected[k]!r}, now {actual[k]!r}")
+    for i, (a, b) in enumerate(zip(expected["final_state"], actual["final_state"], strict=True)):
+        if a != b:
+            diffs.append(f"final_state[{i}]: recorded {_show(a)}, now {_show(b)}")
+    em, am = expected["metrics"], actual["metrics"]
+    for k, v in em.items():
+        if k not in am:
+            diffs.append(f"metric {k}: recorded {_show(v)}, no longer computed")
+        elif am[k] != v:
+            diffs.append(f"metric {k}: recorded {_show(v)}, now {_show(am[k])}")
+    return diffs
+
+
+def _show(v: Any) -> str:
+    if isinstance(v, str) and v.startswith(("0x", "-0x")):
+        return f"{float.fromhex(v)!r} ({v})"
+    return repr(v)
+
+
+def load(path: Path = GOLDEN) -> dict[str, Any]:
+    """The recorded golden set ``{"format", "runs": {key: record}}``."""
+    doc = json.loads(path.read_text(encoding="utf-8"))
+    if doc.get("format") != FORMAT:
+        raise ValueError(f"{path}: golden format {doc.get('format')!r}, expected {FORMAT}")
+    return doc
+
+
+def dump(records: list[dict[str, Any]], path: Path = GOLDEN) -> None:
+    """Write the golden set atomically, one run per line block (diff-friendly)."""
+    runs = {key_of(r): r for r in records}
+    lines = [
+        "{",
+        f' "format": {FORMAT},',
+        ' "regenerate": "python tools/golden.py (say why in the commit message)",',
+        ' "runs": {',
+    ]
+    items = list(runs.items())
+    for i, (k, r) in enumerate(items):
+        sep = "," if i < len(items) - 1 else ""
+        lines.append(f"  {json.dumps(k)}: {json.dumps(r, sort_keys=True)}{sep}")
+    lines += [" }", "}", ""]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".golden-", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write("\n".join(lines))
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--check", action="store_true", help="compare with the file, do not write")
+    ap.add_argument("--path", type=Path, default=GOLDEN, help="golden file (default: %(default)s)")
+    args = ap.parse_args(argv)
+    records = list(iter_records())
+    if not args.check:
+        dump(records, args.path)
+        print(f"wrote {len(records)} runs to {args.path}")
+        return 0
+    recorded = load(args.path)["runs"]
+    now = {key_of(r): r for r in records}
+    bad = 0
+    for k in sorted(set(recorded) | set(now)):
+        if k not in now:
+            print(f"{k}: recorded but no longer planned")
+            bad += 1
+        elif k not in recorded:
+            print(f"{k}: planned but not recorded")
+            bad += 1
+        else:
+            d = compare(recorded[k], now[k])
+            for line in d:
+                print(f"{k}: {line}")
+            bad += bool(d)
+    print(f"{len(now)} runs, {bad} differ")
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
