@@ -14,6 +14,7 @@ from ghvppc.metrics import (
     StepSpec,
     compute_metrics,
     count_intervals,
+    error_step_metrics,
     first_crossing,
     metrics_table,
     step_metrics,
@@ -145,6 +146,53 @@ def test_second_order_overshoot(zeta: float) -> None:
     assert m["alpha.overshoot_pct"] == pytest.approx(100 * mp, abs=100 * tol + 1e-12)
     assert m["alpha.overshoot_pct"] <= 100 * mp + 1e-9
     assert m["alpha.peak_time"] == pytest.approx(math.pi / wd, abs=h)
+
+
+@pytest.mark.parametrize("amp_deg", [5.0, -2.0])
+def test_error_step_metrics_against_the_prefiltered_command(amp_deg: float) -> None:
+    # Prefiltered command c = A (1 - exp(-s/tau_f)); the response runs ahead of it by the
+    # bump e = A a s exp(-s/tau) (s = t - t_s), so alpha never passes its final value but
+    # the control error does overshoot: peak a tau / e at s = tau, ITAE = 2 a tau^3.
+    h, ts, tau_f, tau, a = 0.005, 2.0, 0.3, 0.1, 1.0
+    A = math.radians(amp_deg)
+    t = np.arange(0.0, 10.0 + h / 2, h)
+    s = np.maximum(t - ts, 0.0)
+    c = np.where(t >= ts, A * (1.0 - np.exp(-s / tau_f)), 0.0)
+    bump = a * s * np.exp(-s / tau)
+    y = c + A * bump
+    m = compute_metrics(
+        make_ds(t, actual={"alpha": y}, command={"alpha": c}), step=StepSpec("alpha", ts, A)
+    )
+    assert m["alpha.overshoot_pct"] == 0.0  # the angle never passes the final command
+    # sampled peak: at most max|bump''| (h/2)^2 / 2 = (a/tau) h^2 / 8 below the true one
+    peak = a * tau / math.e
+    assert m["alpha.err_overshoot_pct"] == pytest.approx(100 * peak, abs=100 * a / tau * h**2 / 8)
+    assert m["alpha.err_overshoot_pct"] <= 100 * peak + 1e-9
+    # ITAE: integrand s^2 a e^{-s/tau} has f'(0) = 0 and a negligible tail at 8 s, so the
+    # trapezoid excess is O(h^4); bound it by the h^2 term at the largest |f''| = 2a.
+    assert m["alpha.err_itae"] == pytest.approx(2 * a * tau**3, abs=2 * a * h**2 / 12 * 8.0)
+    # 2 % settling: the later root of a s exp(-s/tau) = 0.02 (decreasing branch)
+    from scipy.optimize import brentq
+
+    s_set = brentq(lambda x: a * x * math.exp(-x / tau) - 0.02, tau, 20 * tau, xtol=1e-14)
+    slope = abs(a * math.exp(-s_set / tau) * (1 - s_set / tau))
+    curv = 2 * a / tau  # bound of |bump''| on the decreasing branch
+    tol = curv * h**2 / 8 / slope  # linear interpolation of the crossing
+    assert m["alpha.err_settling_time"] == pytest.approx(s_set, abs=tol)
+
+
+def test_error_step_metrics_undefined_and_sign() -> None:
+    t = np.linspace(0.0, 1.0, 11)
+    e = np.full(11, -0.5)  # lag behind a positive step: no overshoot, never settles
+    em = error_step_metrics(t, e, t_step=0.0, amplitude=1.0)
+    assert em["err_overshoot_pct"] == 0.0 and em["err_settling_time"] is None
+    em = error_step_metrics(t, e, t_step=0.0, amplitude=-1.0)  # ahead of a negative step
+    assert em["err_overshoot_pct"] == pytest.approx(50.0)
+    assert error_step_metrics(t, np.zeros(11), t_step=0.0, amplitude=1.0)[
+        "err_settling_time"
+    ] == pytest.approx(0.0)
+    assert error_step_metrics(t, e, t_step=0.0, amplitude=0.0)["err_itae"] is None
+    assert error_step_metrics(t, e, t_step=5.0, amplitude=1.0)["err_itae"] is None
 
 
 def test_step_metrics_undefined_cases() -> None:

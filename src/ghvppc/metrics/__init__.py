@@ -27,6 +27,7 @@ from ghvppc.metrics.core import (
 from ghvppc.metrics.step import (
     SETTLING_BAND,
     count_intervals,
+    error_step_metrics,
     first_crossing,
     step_metrics,
     trapezoid,
@@ -47,6 +48,7 @@ __all__ = [
     "as_dataset",
     "compute_metrics",
     "count_intervals",
+    "error_step_metrics",
     "first_crossing",
     "metrics_table",
     "step_metrics",

@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 
 from ghvppc.metrics.step import (
     count_intervals,
+    error_step_metrics,
     step_metrics,
     trapezoid,
     zoh_duration,
@@ -249,7 +250,9 @@ def compute_metrics(
         * per channel ``X`` in alpha, beta, mu: ``X.iae``, ``X.ise``, ``X.itae``,
           ``X.rms``, ``X.max_abs``, ``X.ss_error``;
         * step channel: ``X.overshoot_pct``, ``X.peak_time``, ``X.rise_time``,
-          ``X.settling_time``;
+          ``X.settling_time`` (the angle against the final command value, Fig. 6) and
+          ``X.err_overshoot_pct``, ``X.err_settling_time``, ``X.err_itae`` (the control
+          error against the prefiltered command, Fig. 7);
         * when bounds exist (PPC runs or ``bounds=``): ``X.time_outside``,
           ``X.n_outside``; PPC runs: ``X.pcr_resets``;
         * per surface ``S`` in delta_e, delta_a, delta_r: ``S.effort``,
@@ -326,6 +329,9 @@ def compute_metrics(
                 )
                 for k, v in sm.items():
                     out[f"{ch}.{k}"] = _num(v)
+            em = error_step_metrics(t_all[m], e[m], t_step=spec.time, amplitude=spec.amplitude)
+            for k, v in em.items():
+                out[f"{ch}.{k}"] = _num(v)
         rho = _bounds_on(bsrc, ch, t_all)
         if rho is not None:
             lo, up = rho

@@ -22,6 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 __all__ = [
     "SETTLING_BAND",
     "count_intervals",
+    "error_step_metrics",
     "first_crossing",
     "step_metrics",
     "trapezoid",
@@ -202,4 +203,62 @@ def step_metrics(
     t_settle = _settling_time(ts, np.abs(z - 1.0), band)
     if t_settle is not None:
         out["settling_time"] = t_settle - t_step
+    return out
+
+
+def error_step_metrics(
+    t: ArrayLike,
+    e: ArrayLike,
+    *,
+    t_step: float,
+    amplitude: float,
+    band: float = SETTLING_BAND,
+) -> dict[str, float | None]:
+    """Step metrics of the control error against the prefiltered command (paper Fig. 7).
+
+    Parameters
+    ----------
+    t : array_like (n,)
+        Finite sample times, increasing.
+    e : array_like (n,)
+        Control error ``e = y - y_cmd``, actual minus **prefiltered** command, rad.
+    t_step : float
+        Time of the raw step, s.
+    amplitude : float
+        Signed raw step amplitude ``A``, rad.
+    band : float
+        Settling band half-width as a fraction of ``|A|``.
+
+    Returns
+    -------
+    dict
+        ``err_overshoot_pct``: ``100 max(0, max_{t >= t_s} sgn(A) e) / |A|``, the largest
+        excursion of the response *past the prefiltered command* in the direction of the
+        step, % of ``|A|``; ``err_settling_time``: last time ``|e|`` comes back inside
+        ``band |A|`` for good (interpolated), minus ``t_s`` (0 if never outside,
+        ``None`` if outside at the last sample); ``err_itae``:
+        ``int_{t >= t_s} (t - t_s) |e| / |A| dt``, s^2 (normalised by the step, so
+        comparable across amplitudes).  All ``None`` for a zero amplitude or no sample
+        at or after the step.
+    """
+    out: dict[str, float | None] = {
+        "err_overshoot_pct": None,
+        "err_settling_time": None,
+        "err_itae": None,
+    }
+    ta = np.asarray(t, dtype=np.float64)
+    ea = np.asarray(e, dtype=np.float64)
+    if ta.size == 0 or amplitude == 0.0 or not math.isfinite(amplitude):
+        return out
+    after = ta >= t_step
+    if not np.any(after):
+        return out
+    ts = ta[after]
+    z = ea[after] / abs(amplitude)
+    ahead = z if amplitude > 0.0 else -z
+    out["err_overshoot_pct"] = 100.0 * max(0.0, float(np.max(ahead)))
+    t_settle = _settling_time(ts, np.abs(z), band)
+    if t_settle is not None:
+        out["err_settling_time"] = t_settle - t_step
+    out["err_itae"] = trapezoid((ts - t_step) * np.abs(z), ts)
     return out
