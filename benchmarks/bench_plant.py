@@ -29,7 +29,7 @@ def _setup(variant: str = "faithful"):
     from scipy.linalg import solve_continuous_are
 
     from ghvppc.control.fixed import pack_fixed
-    from ghvppc.simulate.linearize import jacobians
+    from ghvppc.vehicle.linearize import jacobians
     from ghvppc.vehicle.params import PlantParams
     from ghvppc.vehicle.trim import trim
 

@@ -14,7 +14,7 @@ _jitcache.configure()
 
 __version__ = "0.1.0"
 
-__all__ = ["__version__", "aero", "trim", "simulate"]
+__all__ = ["__version__", "aero", "linearize", "trim", "simulate"]
 
 
 def __getattr__(name: str) -> Any:
@@ -26,6 +26,10 @@ def __getattr__(name: str) -> Any:
         from ghvppc.vehicle.trim import trim
 
         return trim
+    if name == "linearize":
+        from ghvppc.vehicle.linearize import linearize
+
+        return linearize
     if name == "simulate":
         from ghvppc.simulate.api import simulate
 

@@ -166,7 +166,7 @@ def test_nppc_run_cost_relative_to_plant_only():
     # plant-only reference: a fixed LQR state feedback (benchmarks/bench_plant.py style)
     import scipy.linalg
 
-    from ghvppc.simulate.linearize import jacobians
+    from ghvppc.vehicle.linearize import jacobians
 
     A, B = jacobians(x0, plant)
     idx = np.arange(6, 12)

@@ -29,7 +29,7 @@ def warm() -> None:
     with contextlib.suppress(Exception):
         import scipy.linalg  # noqa: F401
 
-        from ghvppc.simulate.linearize import jacobians
+        from ghvppc.vehicle.linearize import jacobians
 
         jacobians(x0, plant)
     with contextlib.suppress(Exception):

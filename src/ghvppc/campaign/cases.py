@@ -257,7 +257,7 @@ class FixedGainCase:
             from scipy.linalg import solve_continuous_are
 
             from ghvppc.control.fixed import pack_fixed
-            from ghvppc.simulate.linearize import jacobians
+            from ghvppc.vehicle.linearize import jacobians
             from ghvppc.vehicle.trim import trim
 
             nominal = self.plant.nominal()

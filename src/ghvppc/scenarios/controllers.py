@@ -161,7 +161,7 @@ def _build_lqr(
 
     from ghvppc.control.dispatch import KIND_FIXED
     from ghvppc.control.fixed import pack_fixed
-    from ghvppc.simulate.linearize import jacobians
+    from ghvppc.vehicle.linearize import jacobians
 
     allowed = {"q_angle", "q_rate", "r_input"}
     unknown = set(overrides) - allowed
