@@ -9,8 +9,8 @@ both aero variants, the trim deflections at alpha = 0, 1, 2, 5 deg, the rates at
 the moment trim (which is not a force equilibrium), and the open-loop
 eigenvalues of the short-period (alpha, q) and lateral-directional
 (beta, r, p, mu) blocks and of the full 9-state rigid body (V, gamma, h, alpha,
-beta, mu, p, q, r) from a central finite-difference Jacobian of
-``ghvppc.vehicle.eom.derivative``.
+beta, mu, p, q, r) from the exact Jacobian of ``ghvppc.vehicle.eom.derivative``
+(:func:`ghvppc.vehicle.linearize.jacobians`).
 """
 
 from __future__ import annotations
@@ -22,15 +22,13 @@ import numpy as np
 from ghvppc.aero import pieces
 from ghvppc.vehicle import layout as L
 from ghvppc.vehicle.eom import derivative
+from ghvppc.vehicle.linearize import jacobians
 from ghvppc.vehicle.params import PlantParams
 from ghvppc.vehicle.trim import trim
 
 V0 = 4590.0
 H0 = 33000.0
 VARIANTS = ("faithful", "paper")
-#: central-difference steps per state (SI): 1e-6 rad and rad/s for angles and rates,
-#: 1e-3 m/s for V and 1e-2 m for h, x, y (about eps^(1/3) times each state's scale).
-FD_STEP = np.array([1e-3, 1e-6, 1e-6, 1e-2, 1e-2, 1e-2, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6])
 SHORT_PERIOD = [L.S_ALPHA, L.S_Q]
 LATERAL = [L.S_BETA, L.S_R, L.S_P, L.S_MU]
 RIGID = [L.S_V, L.S_GAMMA, L.S_H, L.S_ALPHA, L.S_BETA, L.S_MU, L.S_P, L.S_Q, L.S_R]
@@ -41,17 +39,6 @@ def rates(x: np.ndarray, P: np.ndarray) -> np.ndarray:
     out = np.zeros(L.N_STATE)
     derivative(0.0, x, x[12:15].copy(), P, NO_D, np.empty(28), out)
     return out
-
-
-def jacobian(x: np.ndarray, P: np.ndarray) -> np.ndarray:
-    """d(xdot[:12]) / d(x[:12]) by central differences with steps FD_STEP."""
-    J = np.zeros((12, 12))
-    for j in range(12):
-        xp, xm = x.copy(), x.copy()
-        xp[j] += FD_STEP[j]
-        xm[j] -= FD_STEP[j]
-        J[:, j] = (rates(xp, P)[:12] - rates(xm, P)[:12]) / (2 * FD_STEP[j])
-    return J
 
 
 def trimmed(plant: PlantParams, alpha_deg: float):
@@ -165,8 +152,8 @@ def main() -> None:
     print()
     print("### Open-loop eigenvalues (s^-1)")
     print()
-    print("Central-difference Jacobian of `derivative` at the moment trim; steps 1e-6 rad")
-    print("(angles), 1e-6 rad/s (rates), 1e-3 m/s (V), 1e-2 m (h).  Short period = the")
+    print("Exact Jacobian of `derivative` at the moment trim (`ghvppc.linearize`, complex")
+    print("step of the plant's own source).  Short period = the")
     print("(alpha, q) block, lateral-directional = the (beta, r, p, mu) block, rigid body =")
     print("the 9 states V, gamma, h, alpha, beta, mu, p, q, r (chi, x, y are ignorable).")
     print()
@@ -178,7 +165,7 @@ def main() -> None:
         P = plant.pack()
         for a in (0.0, 1.0):
             _tr, x = trimmed(plant, a)
-            J = jacobian(x, P)
+            J, _B = jacobians(x, plant)
             sp = np.linalg.eigvals(J[np.ix_(SHORT_PERIOD, SHORT_PERIOD)])
             lat = np.linalg.eigvals(J[np.ix_(LATERAL, LATERAL)])
             full = np.linalg.eigvals(J[np.ix_(RIGID, RIGID)])

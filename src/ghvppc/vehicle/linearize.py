@@ -357,9 +357,7 @@ def linearize(
         raise ValueError(f"beta must be in (-pi/2, pi/2) rad, got {beta}")
     if plant is None:
         if aero_variant not in ("faithful", "paper"):
-            raise ValueError(
-                f"aero_variant must be 'faithful' or 'paper', got {aero_variant!r}"
-            )
+            raise ValueError(f"aero_variant must be 'faithful' or 'paper', got {aero_variant!r}")
         plant = PlantParams(aero_variant=aero_variant)  # type: ignore[arg-type]
     idx = _check_states(states)
     v, h, a, b, m = (float(velocity), float(altitude), float(alpha), float(beta), float(mu))
