@@ -46,6 +46,9 @@ def _register_extensions() -> None:
     except ImportError:  # pragma: no cover - depends on the installation
         return
     register(app)
+    from ghvppc.cli.analysis import register as register_analysis
+
+    register_analysis(app)
 
 
 _register_extensions()

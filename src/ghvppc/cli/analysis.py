@@ -1,0 +1,131 @@
+"""``ghvppc modes``, ``ghvppc loops`` and ``ghvppc feasibility`` (wire with :func:`register`).
+
+Linear analysis at a trim point (python-control) and the feasibility map of the
+paper's reentry.  Importing this module is cheap (typer and rich only); the
+numerics load when a command runs.  Bad input raises click's ``UsageError``
+(one line on stderr, exit code 2, nothing written).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from typing import Annotated, NoReturn
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from ghvppc._clicompat import click_exceptions
+
+__all__ = ["modes_command", "register"]
+
+
+def _console() -> Console:
+    """Rich console for stdout; when piped, wide enough that the tables are not cut."""
+    return Console() if sys.stdout.isatty() else Console(width=140)
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``modes``, ``loops`` and ``feasibility`` commands to ``app``."""
+    app.command("modes")(modes_command)
+
+
+def _fail(message: str) -> NoReturn:
+    """Bad input: a click ``UsageError`` (one line on stderr, exit code 2)."""
+    raise click_exceptions().UsageError(message)
+
+
+def _finite(name: str, value: float, lo: float, hi: float, unit: str) -> float:
+    if not (math.isfinite(value) and lo <= value <= hi):
+        _fail(f"{name} must be in [{lo:g}, {hi:g}] {unit}, got {value}")
+    return value
+
+
+def _variant(value: str) -> str:
+    if value not in ("faithful", "paper"):
+        import difflib
+
+        near = difflib.get_close_matches(value, ["faithful", "paper"], n=1)
+        hint = f" (did you mean {near[0]!r}?)" if near else ""
+        _fail(f"--aero-variant must be faithful or paper, got {value!r}{hint}")
+    return value
+
+
+def _flight(velocity: float, altitude: float, alpha_deg: float, beta_deg: float, mu_deg: float):
+    _finite("--velocity", velocity, 1.0, 20000.0, "m/s")
+    _finite("--altitude", altitude, -5000.0, 86000.0, "m")
+    _finite("--alpha-deg", alpha_deg, -89.0, 89.0, "deg")
+    _finite("--beta-deg", beta_deg, -89.0, 89.0, "deg")
+    _finite("--mu-deg", mu_deg, -180.0, 180.0, "deg")
+    return velocity, altitude, math.radians(alpha_deg), math.radians(beta_deg), math.radians(mu_deg)
+
+
+def _fmt_s(v: float | None) -> str:
+    return "-" if v is None else f"{v:.3g}"
+
+
+Velocity = Annotated[float, typer.Option("--velocity", help="airspeed, m/s")]
+Altitude = Annotated[float, typer.Option("--altitude", help="geometric altitude, m")]
+AlphaDeg = Annotated[float, typer.Option("--alpha-deg", help="angle of attack, deg")]
+BetaDeg = Annotated[float, typer.Option("--beta-deg", help="sideslip, deg")]
+MuDeg = Annotated[float, typer.Option("--mu-deg", help="bank angle, deg")]
+Variant = Annotated[str, typer.Option("--aero-variant", help="faithful | paper")]
+AsJson = Annotated[bool, typer.Option("--json", help="print JSON instead of a table")]
+
+
+def modes_command(
+    velocity: Velocity = 4590.0,
+    altitude: Altitude = 33000.0,
+    alpha_deg: AlphaDeg = 0.0,
+    beta_deg: BetaDeg = 0.0,
+    mu_deg: MuDeg = 0.0,
+    aero_variant: Variant = "faithful",
+    states: Annotated[
+        str,
+        typer.Option("--states", help="comma list of rigid-body states (default: 9-state model)"),
+    ] = "",
+    as_json: AsJson = False,
+) -> None:
+    """Open-loop modes at a moment trim: eigenvalues, names, damping, frequency, time to double."""
+    v, h, a, b, m = _flight(velocity, altitude, alpha_deg, beta_deg, mu_deg)
+    _variant(aero_variant)
+    from ghvppc.vehicle.linearize import RIGID_STATES, linearize
+    from ghvppc.vehicle.modes import modes
+
+    names = [s.strip() for s in states.split(",") if s.strip()] or list(RIGID_STATES)
+    try:
+        sys_ = linearize(v, h, a, beta=b, mu=m, aero_variant=aero_variant, states=names)
+    except ValueError as exc:
+        _fail(str(exc).splitlines()[0])
+    ms = modes(sys_)
+    if as_json:
+        doc = {"trim": sys_.trim.as_dict(), "states": names, "modes": [x.as_dict() for x in ms]}
+        typer.echo(json.dumps(doc, indent=2))
+        return
+    tp = sys_.trim
+    de, da, dr = (math.degrees(d) for d in tp.deflections)
+    table = Table(
+        title=(
+            f"Open-loop modes, {tp.aero_variant} aero, V = {v:g} m/s, h = {h:g} m, "
+            f"alpha = {alpha_deg:g} deg"
+        ),
+        caption=(
+            f"Mach {tp.mach:.2f}; trim delta_e = {de:.3f}, delta_a = {da:.3f}, "
+            f"delta_r = {dr:.3f} deg; participation factors >= 0.1"
+        ),
+    )
+    table.add_column("mode", no_wrap=True)
+    for col in ("eigenvalue (1/s)", "damping", "w_n (rad/s)", "t_double (s)", "t_half (s)"):
+        table.add_column(col, justify="right")
+    table.add_column("main states")
+    for x in ms:
+        lam = x.eigenvalue
+        ev = f"{lam.real:+.4f}" + (f"±{lam.imag:.4f}j" if x.oscillatory else "")
+        top = sorted(x.participation.items(), key=lambda kv: -kv[1])
+        main = " ".join(f"{k}:{p:.2f}" for k, p in top if p >= 0.1)
+        damp = "-" if math.isnan(x.damping) else f"{x.damping:+.3f}"
+        table.add_row(x.name, ev, damp, f"{x.natural_frequency:.4f}",
+                      _fmt_s(x.time_to_double), _fmt_s(x.time_to_half), main)  # fmt: skip
+    _console().print(table)
