@@ -9,7 +9,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ghvppc.reproduce.claims import FAILS, HOLDS, MISSING, evaluate_claims
+from ghvppc.reproduce.claims import (
+    FAILS,
+    HOLDS,
+    MISSING,
+    READING_ANGLE,
+    READING_ERROR,
+    READINGS,
+    evaluate_claims,
+)
 from ghvppc.reproduce.jobs import Outcome, open_dataset, plan
 from ghvppc.reproduce.runner import reproduce, resolve_scenarios
 from ghvppc.reproduce.staging import staged_output
@@ -42,7 +50,13 @@ def test_reduced_reproduce_writes_expected_files(tmp_path: Path) -> None:
                                              "faithful-reentry"}  # fmt: skip
     assert {"alpha", "beta", "mu", "delta_e"} <= {r["channel"] for r in rows}
     report = (out / "report.md").read_text()
-    assert "| Scenario | Claim | Figure | Measured | Rule | Verdict |" in report
+    assert "| Scenario | Claim | Reading | Figure | Measured | Rule | Verdict |" in report
+    assert "Fig 6: alpha (" in report and "Fig 7: error (" in report  # side by side
+    with (out / "claims.csv").open() as fh:
+        claims = list(csv.DictReader(fh))
+    both = {r["reading"] for r in claims if r["claim"] == "PID overshoots more than NPPC"}
+    assert both == {"Fig 6: alpha", "Fig 7: error"}
+    assert all(r["rule"] and r["verdict"] for r in claims)
     assert "NPPC does not overshoot" in report and "8 km" in report
     assert summary.figures and all((out / f).is_file() for f in summary.figures)
     assert any(f.suffix == ".pdf" for f in summary.figures)
@@ -86,24 +100,45 @@ def _outcome(ctrl: str, **metrics: object) -> Outcome:
                    dict(metrics))  # fmt: skip
 
 
+def _verdicts(sc, outs) -> dict[tuple[str, str], str]:
+    return {(c.claim, c.reading): c.verdict for c in evaluate_claims([sc], outs)}
+
+
 def test_step_claim_rules_on_synthetic_metrics() -> None:
     sc = load_scenario("paper-pitch-step")
+    A, E = READING_ANGLE, READING_ERROR
     outs = [
         _outcome("nppc", **{"alpha.overshoot_pct": 0.2, "alpha.settling_time": 1.0,
+                            "alpha.err_overshoot_pct": 1.5, "alpha.err_settling_time": 0.4,
                             "alpha.rise_time": 0.5, "alpha.ss_error": 0.0}),
         _outcome("pid", **{"alpha.overshoot_pct": 5.0, "alpha.settling_time": 2.0,
+                           "alpha.err_overshoot_pct": 1.8, "alpha.err_settling_time": 1.0,
                            "alpha.rise_time": 0.4, "alpha.ss_error": 0.0}),
         _outcome("dsmc", **{"alpha.overshoot_pct": 0.0, "alpha.settling_time": None,
+                            "alpha.err_overshoot_pct": 0.0, "alpha.err_settling_time": 0.3,
                             "alpha.rise_time": 0.6, "alpha.ss_error": 0.0}),
     ]  # fmt: skip
-    verdicts = {c.claim: c.verdict for c in evaluate_claims([sc], outs)}
-    assert verdicts["NPPC does not overshoot"] == HOLDS
-    assert verdicts["PID overshoots more than NPPC"] == HOLDS
-    assert verdicts["DSMC converges more slowly than NPPC"] == HOLDS  # never settles
-    assert verdicts["NPPC's errors stay inside the performance bounds throughout"] == FAILS
+    v = _verdicts(sc, outs)
+    assert v[("NPPC does not overshoot", A)] == HOLDS
+    assert v[("NPPC does not overshoot", E)] == FAILS  # 1.5 % past the prefiltered command
+    assert v[("PID overshoots more than NPPC", A)] == HOLDS
+    assert v[("PID overshoots more than NPPC", E)] == FAILS  # 1.8 vs 1.5: within 0.5 pp
+    assert v[("DSMC converges more slowly than NPPC", A)] == HOLDS  # never settles
+    assert v[("DSMC converges more slowly than NPPC", E)] == FAILS  # 0.3 s < 0.4 s
+    assert v[("NPPC converges faster than PID and DSMC", A)] == HOLDS
+    assert v[("NPPC converges faster than PID and DSMC", E)] == FAILS
+    assert v[("NPPC's errors stay inside the performance bounds throughout", "")] == FAILS
+    claims = evaluate_claims([sc], outs)
+    for c in claims:  # each reading names its figure and the quantity it judges
+        assert (c.figure, c.quantity) == READINGS[c.reading] if c.reading else not c.quantity
+    # the two readings of a claim are adjacent
+    idx = [i for i, c in enumerate(claims) if c.claim == "PID overshoots more than NPPC"]
+    assert idx == [idx[0], idx[0] + 1]
     outs[0] = _outcome("nppc", **{"alpha.overshoot_pct": 3.0})
-    verdicts = {c.claim: c.verdict for c in evaluate_claims([sc], outs)}
-    assert verdicts["NPPC does not overshoot"] == FAILS
-    assert verdicts["PID overshoots more than NPPC"] == HOLDS
-    verdicts = {c.claim: c.verdict for c in evaluate_claims([sc], outs[1:])}
-    assert verdicts["NPPC does not overshoot"] == MISSING
+    v = _verdicts(sc, outs)
+    assert v[("NPPC does not overshoot", A)] == FAILS
+    assert v[("PID overshoots more than NPPC", A)] == HOLDS
+    assert v[("NPPC does not overshoot", E)] == FAILS  # metric missing: NPPC not judged holds
+    v = _verdicts(sc, outs[1:])
+    assert v[("NPPC does not overshoot", A)] == MISSING
+    assert v[("NPPC does not overshoot", E)] == MISSING

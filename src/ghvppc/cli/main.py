@@ -144,7 +144,8 @@ def _claims_table(claims: list[Any]) -> Table:
     colour = {"holds": "green", "does not hold": "red"}
     for c in claims:
         col = colour.get(c.verdict, "yellow")
-        table.add_row(c.scenario, c.claim, f"[{col}]{c.verdict}[/{col}]")
+        claim = f"{c.claim} ({c.reading})" if getattr(c, "reading", "") else c.claim
+        table.add_row(c.scenario, claim, f"[{col}]{c.verdict}[/{col}]")
     return table
 
 

@@ -17,7 +17,16 @@ from typing import Any
 from ghvppc.reproduce.jobs import NOMINAL, Outcome
 from ghvppc.scenarios.config import Scenario, sweep_label
 
-__all__ = ["Claim", "evaluate_claims", "HOLDS", "FAILS", "MISSING"]
+__all__ = [
+    "Claim",
+    "evaluate_claims",
+    "HOLDS",
+    "FAILS",
+    "MISSING",
+    "READINGS",
+    "READING_ANGLE",
+    "READING_ERROR",
+]
 
 HOLDS = "holds"
 FAILS = "does not hold"
@@ -52,9 +61,32 @@ CHANNELS = ("alpha", "beta", "mu")
 SURFACES = ("delta_e", "delta_a", "delta_r")
 
 
+#: the two readings of a comparative step claim the paper makes "from the two figures"
+#: (Fig. 6 plots alpha, Fig. 7 the control error): label, figure, quantity judged
+READING_ANGLE = "Fig 6: alpha"
+READING_ERROR = "Fig 7: error"
+READINGS: dict[str, tuple[str, str]] = {
+    READING_ANGLE: (
+        "Fig 6",
+        "alpha against its final command value, times from the raw step "
+        "(X.overshoot_pct, X.settling_time)",
+    ),
+    READING_ERROR: (
+        "Fig 7",
+        "control error e = alpha - prefiltered command, times from the raw step "
+        "(X.err_overshoot_pct, X.err_settling_time)",
+    ),
+}
+
+
 @dataclass(frozen=True)
 class Claim:
-    """One evaluated claim."""
+    """One evaluated claim.
+
+    ``reading`` is empty for a claim with one reading; a claim whose text is ambiguous
+    between two figures is evaluated once per reading (:data:`READINGS`), each row with
+    its own ``quantity`` (the metric judged), rule and verdict.
+    """
 
     scenario: str
     family: str
@@ -63,6 +95,8 @@ class Claim:
     rule: str
     measured: str
     verdict: str
+    reading: str = ""
+    quantity: str = ""
 
 
 Key = tuple[str, str, float | None, str]
@@ -127,36 +161,76 @@ def _step_claims(sc: Scenario, runs: _Runs) -> list[Claim]:
     def add(claim: str, fig: str, rule: str, measured: str, cond: bool | None) -> None:
         out.append(Claim(sc.name, sc.family, claim, fig, rule, measured, _verdict(cond)))
 
-    os_n, os_p = _m(n, f"{ch}.overshoot_pct"), _m(p, f"{ch}.overshoot_pct")
-    add(
-        "NPPC does not overshoot",
-        "Fig 6",
-        f"NPPC run completes and its overshoot <= {NO_OVERSHOOT_PCT:g} % of the step",
-        f"NPPC overshoot {_f(os_n, '.2f', ' %')} ({_term(n)})",
-        None if n is None else (_ok(n) and os_n is not None and os_n <= NO_OVERSHOOT_PCT),
-    )
-    add(
-        "PID overshoots more than NPPC",
-        "Fig 6",
-        f"overshoot(PID) > overshoot(NPPC) + {MORE_OVERSHOOT_PP:g} percentage points, "
-        "both runs complete",
-        f"PID {_f(os_p, '.2f', ' %')}, NPPC {_f(os_n, '.2f', ' %')}",
-        None
-        if n is None or p is None
-        else (
-            _ok(n) and _ok(p) and os_n is not None and os_p is not None
-            and os_p > os_n + MORE_OVERSHOOT_PP
-        ),
-    )  # fmt: skip
-    ts_n, ts_d = _m(n, f"{ch}.settling_time"), _m(d, f"{ch}.settling_time")
-    add(
-        "DSMC converges more slowly than NPPC",
-        "Fig 7",
-        "2 % settling time (from the step) of DSMC > NPPC's; NPPC must settle "
-        "(a run that never settles counts as infinitely slow)",
-        f"DSMC {_f(ts_d, '.2f', ' s')}, NPPC {_f(ts_n, '.2f', ' s')}",
-        None if n is None or d is None else (ts_n is not None and _inf(ts_d) > ts_n and _ok(n)),
-    )
+    def add2(claim: str, reading: str, rule: str, measured: str, cond: bool | None) -> None:
+        fig, quantity = READINGS[reading]
+        out.append(
+            Claim(sc.name, sc.family, claim, fig, rule, measured, _verdict(cond), reading, quantity)
+        )
+
+    # "From the two figures [6 and 7] ... the overshoot of PID is larger, and the error
+    # convergence of DSMC is slower ... NPPC ... non-overshooting and faster convergence":
+    # each of these is judged on alpha (Fig 6) and on the control error (Fig 7).
+    for reading, os_key, ts_key, what in (
+        (READING_ANGLE, "overshoot_pct", "settling_time", "alpha overshoot beyond the final "
+         "command, % of the step"),
+        (READING_ERROR, "err_overshoot_pct", "err_settling_time", "overshoot of the error "
+         "past the prefiltered command, % of the step"),
+    ):  # fmt: skip
+        os_n, os_p = _m(n, f"{ch}.{os_key}"), _m(p, f"{ch}.{os_key}")
+        add2(
+            "NPPC does not overshoot",
+            reading,
+            f"NPPC run completes and its {what} <= {NO_OVERSHOOT_PCT:g} %",
+            f"NPPC {_f(os_n, '.2f', ' %')} ({_term(n)})",
+            None if n is None else (_ok(n) and os_n is not None and os_n <= NO_OVERSHOOT_PCT),
+        )
+        add2(
+            "PID overshoots more than NPPC",
+            reading,
+            f"{what}: PID's > NPPC's + {MORE_OVERSHOOT_PP:g} percentage points, both runs "
+            "complete",
+            f"PID {_f(os_p, '.2f', ' %')}, NPPC {_f(os_n, '.2f', ' %')}",
+            None
+            if n is None or p is None
+            else (
+                _ok(n) and _ok(p) and os_n is not None and os_p is not None
+                and os_p > os_n + MORE_OVERSHOOT_PP
+            ),
+        )  # fmt: skip
+        band = "|alpha - final command|" if reading == READING_ANGLE else "|e|"
+        ts = {c: _m(runs.get(sc.name, c), f"{ch}.{ts_key}") for c in ("nppc", "dsmc", "pid")}
+        ts_n, ts_d = ts["nppc"], ts["dsmc"]
+        itae = {c: _m(runs.get(sc.name, c), f"{ch}.err_itae") for c in ("nppc", "dsmc", "pid")}
+        itae_txt = (
+            "; error ITAE " + ", ".join(f"{c.upper()} {_f(v, '.3g', ' s^2')}" for c, v in
+                                        itae.items())
+            if reading == READING_ERROR else ""
+        )  # fmt: skip
+        add2(
+            "DSMC converges more slowly than NPPC",
+            reading,
+            f"2 % settling time of {band} (from the raw step) of DSMC > NPPC's; NPPC must "
+            "complete and settle (a run that never settles counts as infinitely slow)",
+            f"DSMC {_f(ts_d, '.2f', ' s')}, NPPC {_f(ts_n, '.2f', ' s')}{itae_txt}",
+            None if n is None or d is None else (ts_n is not None and _inf(ts_d) > ts_n and _ok(n)),
+        )
+        base = [c for c in ("pid", "dsmc") if runs.get(sc.name, c) is not None]
+        add2(
+            "NPPC converges faster than PID and DSMC",
+            reading,
+            f"2 % settling time of {band} (from the raw step) of NPPC < every baseline's; NPPC "
+            "must complete and settle (a baseline that never settles counts as infinitely slow)",
+            ", ".join(f"{c.upper()} {_f(ts[c], '.2f', ' s')}" for c in ("nppc", "pid", "dsmc")),
+            None
+            if n is None or not base
+            else (
+                _ok(n) and ts_n is not None
+                and all(_inf(ts[c]) > ts_n for c in base)
+            ),
+        )  # fmt: skip
+    # the two readings of each claim side by side (claim order, then Fig 6, Fig 7)
+    order = list(dict.fromkeys(c.claim for c in out))
+    out.sort(key=lambda c: (order.index(c.claim), list(READINGS).index(c.reading)))
     rises = {c: _m(runs.get(sc.name, c), f"{ch}.rise_time") for c in ("nppc", "pid", "dsmc")}
     sss = {c: _m(runs.get(sc.name, c), f"{ch}.ss_error") for c in ("nppc", "pid", "dsmc")}
     base_rise = [v for c, v in rises.items() if c != "nppc" and v is not None]

@@ -41,19 +41,45 @@ def _num(v: Any, fmt: str = ".3g") -> str:
     return f"{v:{fmt}}"
 
 
+def _bold(verdict: str) -> str:
+    return {"holds": "**holds**", "does not hold": "**does not hold**"}.get(verdict, verdict)
+
+
 def _claims_table(claims: Sequence[Claim]) -> list[str]:
     lines = [
-        "| Scenario | Claim | Figure | Measured | Rule | Verdict |",
-        "|---|---|---|---|---|---|",
+        "| Scenario | Claim | Reading | Figure | Measured | Rule | Verdict |",
+        "|---|---|---|---|---|---|---|",
     ]
     for c in claims:
-        verdict = {"holds": "**holds**", "does not hold": "**does not hold**"}.get(
-            c.verdict, c.verdict
-        )
+        reading = _cell(f"{c.reading}: {c.quantity}") if c.reading else "-"
         lines.append(
-            f"| `{c.scenario}` | {_cell(c.claim)} | {c.figure} | {_cell(c.measured)} | "
-            f"{_cell(c.rule)} | {verdict} |"
+            f"| `{c.scenario}` | {_cell(c.claim)} | {reading} | {c.figure} | "
+            f"{_cell(c.measured)} | {_cell(c.rule)} | {_bold(c.verdict)} |"
         )
+    return lines
+
+
+def _readings_table(claims: Sequence[Claim]) -> list[str]:
+    """Claims evaluated on two readings, the two verdicts side by side."""
+    from ghvppc.reproduce.claims import READINGS
+
+    names = list(READINGS)
+    rows: dict[tuple[str, str], dict[str, Claim]] = {}
+    for c in claims:
+        if c.reading:
+            rows.setdefault((c.scenario, c.claim), {})[c.reading] = c
+    if not rows:
+        return []
+    head = " | ".join(f"{r} ({READINGS[r][1]})" for r in names)
+    lines = [
+        f"| Scenario | Claim | {head} |",
+        "|---|---|" + "---|" * len(names),
+    ]
+    for (scenario, claim), by in rows.items():
+        cells = " | ".join(
+            f"{_cell(by[r].measured)}: {_bold(by[r].verdict)}" if r in by else "n/a" for r in names
+        )
+        lines.append(f"| `{scenario}` | {_cell(claim)} | {cells} |")
     return lines
 
 
@@ -152,6 +178,16 @@ def render_report(
         if not rows:
             continue
         out += [f"## Claims: {_FAMILY_TITLE[fam]}", ""]
+        both = _readings_table(rows)
+        if both:
+            out += [
+                'The paper judges these step claims "from the two figures" (Fig 6 plots '
+                "alpha, Fig 7 the control error against the prefiltered command); each is "
+                "evaluated on both, side by side (rules in the table below):",
+                "",
+                *both,
+                "",
+            ]
         out += _claims_table(rows)
         out.append("")
     if any(s.kind == "reentry" for s in scenarios):

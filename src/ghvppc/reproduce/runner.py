@@ -8,6 +8,7 @@ Output layout (``out``)::
     figures/<scenario>/*.png, *.pdf
     metrics.csv                                       (one row per scenario, controller, channel)
     report.md                                         (claims table)
+    claims.csv                                        (one row per claim and reading)
 
 Everything is written into a hidden staging folder next to ``out`` and moved
 into place only when all of it succeeded (:mod:`ghvppc.reproduce.staging`).
@@ -128,6 +129,20 @@ def write_metrics_csv(outcomes: Sequence[Outcome], path: Path) -> None:
     write_atomic(path, lambda p: table.to_csv(p, index=False, float_format="%.10g"))
 
 
+def write_claims_csv(claims: Sequence[Any], path: Path) -> None:
+    """``claims.csv``: one row per evaluated claim and reading, with its rule and quantity."""
+    import pandas as pd
+
+    from ghvppc.results.io import write_atomic
+
+    cols = ["scenario", "family", "claim", "reading", "figure", "quantity", "rule", "measured"]
+    table = pd.DataFrame.from_records(
+        [{**{k: getattr(c, k) for k in cols}, "verdict": c.verdict} for c in claims],
+        columns=[*cols, "verdict"],
+    )
+    write_atomic(path, lambda p: table.to_csv(p, index=False))
+
+
 def reproduce(
     out: str | Path = "ghvppc-results",
     scenarios: Sequence[Scenario] | None = None,
@@ -178,6 +193,7 @@ def reproduce(
         drawn = draw_figures(scs, planned, stage, base / "figures", workers) if figures else []
         figs = [p.resolve().relative_to(base.resolve()) for p in drawn]
         claims = evaluate_claims(scs, outcomes)
+        write_claims_csv(claims, base / "claims.csv")
         elapsed = time.perf_counter() - t0
         write_report(base / "report.md", scs, outcomes, claims, figs, elapsed=elapsed)
     return ReproduceSummary(
