@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+from collections.abc import Iterable
 from typing import Any
 
 
@@ -14,3 +15,29 @@ def click_exceptions() -> Any:
         except ImportError:
             continue
     raise ImportError("neither typer._click nor click is importable")  # pragma: no cover
+
+
+def split_names(values: Iterable[str] | str | None) -> list[str] | None:
+    """Names from a repeatable option whose values may also be comma lists.
+
+    ``-c nppc,pid -c dsmc`` and ``-c nppc -c pid -c dsmc`` both give
+    ``["nppc", "pid", "dsmc"]``; blanks and repeats are dropped, the order is kept.
+    ``None`` (option not given) stays ``None``.
+    """
+    if values is None:
+        return None
+    if isinstance(values, str):
+        values = [values]
+    names = [n.strip() for v in values for n in v.split(",") if n.strip()]
+    return list(dict.fromkeys(names))
+
+
+def click_context() -> Any:
+    """The current click context (``None`` outside a command)."""
+    for name in ("typer._click.globals", "click.globals"):
+        try:
+            mod = importlib.import_module(name)
+        except ImportError:
+            continue
+        return mod.get_current_context(silent=True)
+    return None  # pragma: no cover

@@ -17,12 +17,20 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from ghvppc._clicompat import click_exceptions
+from ghvppc._clicompat import click_exceptions, split_names
+from ghvppc._progress import Reporter, configure_logging, plural, stderr_console, stdout_console
 
-__all__ = ["RichProgress", "campaign_command", "register", "tolerance_command"]
+__all__ = ["PlainProgress", "RichProgress", "campaign_command", "register", "tolerance_command"]
 
-_out = Console()
-_err = Console(stderr=True, highlight=False, soft_wrap=True)
+_out = stdout_console()
+_err = stderr_console()
+
+
+def _consoles(verbose: bool = False) -> None:
+    """Route logging to stderr: above the bar on a terminal, plain timestamped lines otherwise."""
+    configure_logging(_err, verbose)
+
+
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
 
@@ -108,13 +116,44 @@ class RichProgress:
         self._p.stop()
 
 
-def _split_controllers(text: str | None) -> tuple[str, ...] | None:
-    if text is None:
+class PlainProgress:
+    """Campaign progress as plain timestamped lines (stderr not a terminal).
+
+    One line when the runs start, at most one every few seconds while they run
+    (:class:`ghvppc._progress.Reporter`), one when they end.
+    """
+
+    def __init__(self, label: str, console: Console | None = None, **kw: Any) -> None:
+        self._r = Reporter(console or _err, interactive=False, **kw)
+        self._label = label
+        self._failed = 0
+
+    def start(self, total: int, done: int, failed: int) -> None:
+        """Log the start (``done`` runs already stored)."""
+        self._failed = failed
+        self._r.stage(f"{self._label}: runs", total, "run", done=done)
+
+    def advance(self, runs: int, failed: int) -> None:
+        """Count finished runs (a line at most every few seconds)."""
+        self._failed += failed
+        self._r.advance(runs, detail=f"{plural(self._failed, 'failed simulation')}")
+
+    def stop(self) -> None:
+        """Log the end of the runs."""
+        self._r.end(f"{plural(self._failed, 'failed simulation')}; writing table and summary")
+
+
+def _progress_for(label: str) -> RichProgress | PlainProgress:
+    return RichProgress(label) if _err.is_terminal else PlainProgress(label)
+
+
+def _split_controllers(values: list[str] | None) -> tuple[str, ...] | None:
+    names = split_names(values)
+    if names is None:
         return None
-    names = tuple(c.strip() for c in text.split(",") if c.strip())
     if not names:
         _fail("--controllers needs at least one name (comma-separated, e.g. nppc,pid)")
-    return names
+    return tuple(names)
 
 
 def _check_controllers(case: Any, controllers: tuple[str, ...]) -> None:
@@ -143,10 +182,14 @@ SetOption = Annotated[
                  help="Override one scenario value (repeatable), e.g. duration=20."),
 ]  # fmt: skip
 ControllersOption = Annotated[
-    str | None,
-    typer.Option("--controllers", "-c",
-                 help="Comma-separated controllers (default: the scenario's), e.g. nppc,ppc."),
+    list[str] | None,
+    typer.Option("--controllers", "--controller", "-c",
+                 help="Controllers, comma-separated or repeated (default: the scenario's), "
+                      "e.g. -c nppc,ppc or -c nppc -c ppc."),
 ]  # fmt: skip
+VerboseOption = Annotated[
+    bool, typer.Option("--verbose", "-v", help="More detail in the log lines.")
+]
 
 
 def campaign_command(
@@ -167,8 +210,14 @@ def campaign_command(
     ] = "paper-reentry",  # fmt: skip
     workers: Annotated[
         int | None,
-        typer.Option("--workers", "-j", min=1, help="Local worker processes (default: all cores)."),
-    ] = None,
+        typer.Option(
+            "--jobs",
+            "-j",
+            "--workers",
+            min=1,
+            help="Local worker processes (default: all cores; --workers: same).",
+        ),
+    ] = None,  # fmt: skip
     dask: Annotated[
         str | None,
         typer.Option(
@@ -210,6 +259,7 @@ def campaign_command(
         int | None, typer.Option("--batch-size", min=1, help="Runs per batch (default: auto).")
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
+    verbose: VerboseOption = False,
 ) -> None:
     """Monte Carlo campaign: N dispersed runs of SCENARIO for each controller.
 
@@ -225,8 +275,9 @@ def campaign_command(
     from ghvppc.campaign.storage import CampaignStore
     from ghvppc.campaign.worker import SeriesSpec
 
+    _consoles(verbose)
     if workers is not None and dask is not None and dask != "local":
-        _fail("--workers applies to the local pool or --dask local, not to a remote scheduler")
+        _fail("--jobs/--workers applies to the local pool or --dask local, not to a remote one")
     try:
         from ghvppc.scenarios.loader import load_scenario
 
@@ -243,10 +294,11 @@ def campaign_command(
         spec = CampaignSpec(case, ctrls, runs, int(seed), disp, series, batch_size)
         check_folder(spec, folder, resume)
         executor = make_executor(workers, dask, executor_kind)
-        progress = None if quiet else RichProgress(f"{sc.name} x {len(ctrls)}")
+        progress = None if quiet else _progress_for(f"{sc.name} x {len(ctrls)}")
         _err.print(
-            f"campaign {sc.name}: {runs} runs x {', '.join(ctrls)}, seed {seed}, "
-            f"dispersions {disp.name}, {executor.name} ({executor.n_workers} workers) -> {folder}",
+            f"campaign {sc.name}: {plural(runs, 'run')} x {', '.join(ctrls)}, seed {seed}, "
+            f"dispersions {disp.name}, {executor.name} "
+            f"({plural(executor.n_workers, 'worker')}) -> {folder}",
             markup=False,
         )
         result = run_campaign(spec, folder, executor, resume=resume, progress=progress,
@@ -257,11 +309,23 @@ def campaign_command(
         _fail(str(exc))
     except KeyboardInterrupt:
         _interrupted(locals().get("folder"), runs)
-    _out.print(_rates_table(result.summary, f"{sc.name}: {runs} runs"))
+    _out.print(_rates_table(result.summary, f"{sc.name}: {plural(runs, 'run')}"))
     _out.print(
-        f"{result.simulated} runs simulated in {result.elapsed:.1f} s; "
+        f"{_simulated_line(result.simulated, len(ctrls), runs)} in {result.elapsed:.1f} s; "
         f"table {result.path / 'runs.parquet'}, summary {result.path / 'summary.md'}"
     )
+
+
+def _simulated_line(runs_done: int, n_controllers: int, runs_total: int) -> str:
+    """``"2,000 simulations (1,000 runs x 2 controllers)"``, plus what was stored already."""
+    sims = runs_done * n_controllers
+    text = (
+        f"{plural(sims, 'simulation')} ({plural(runs_done, 'run')} x "
+        f"{plural(n_controllers, 'controller')})"
+    )
+    if runs_done < runs_total:
+        text += f"; {plural(runs_total - runs_done, 'run')} were stored already"
+    return text
 
 
 def _interrupted(folder: Any, runs: int) -> NoReturn:
@@ -311,19 +375,28 @@ def tolerance_command(
         str, typer.Option("--metric", help="Metric plotted against the amplitude.")
     ] = "alpha.max_abs",
     workers: Annotated[
-        int | None, typer.Option("--workers", "-j", min=1, help="Parallel controller searches.")
-    ] = None,
+        int | None,
+        typer.Option(
+            "--jobs",
+            "-j",
+            "--workers",
+            min=1,
+            help="Worker processes: controllers searched in parallel (--workers: same).",
+        ),
+    ] = None,  # fmt: skip
     out: Annotated[
         Path | None,
         typer.Option(
             "--out", "-o", file_okay=False, help="Output folder (default ./tolerance-<scenario>)."
         ),
     ] = None,  # fmt: skip
+    verbose: VerboseOption = False,
 ) -> None:
     """Largest disturbance amplitude each controller survives (bracketing + bisection)."""
     from ghvppc.campaign.executors import cpu_count
     from ghvppc.campaign.tolerance import Criterion, resolve_target, run_tolerance, tolerance_case
 
+    _consoles(verbose)
     try:
         from ghvppc.scenarios.loader import load_scenario
 
@@ -349,8 +422,18 @@ def tolerance_command(
     _err.print(crit.describe(), markup=False)
     n_workers = workers or min(cpu_count(), len(ctrls))
     try:
-        results = run_tolerance(case, ctrls, crit, a0, rel_tol=rel_tol, metric=metric,
-                                workers=n_workers)  # fmt: skip
+        with Reporter(_err) as reporter:
+            reporter.stage(f"tolerance of {disturbance}: searches", len(ctrls), "controller")
+
+            def on_result(r: Any, done: int, total: int) -> None:
+                reporter.advance(
+                    completed=done,
+                    detail=f"{r.controller} {r.status} after {plural(len(r.evaluations), 'run')}",
+                )
+
+            results = run_tolerance(case, ctrls, crit, a0, rel_tol=rel_tol, metric=metric,
+                                    workers=n_workers, on_result=on_result)  # fmt: skip
+            reporter.end(plural(sum(len(r.evaluations) for r in results), "simulation"))
     except KeyboardInterrupt:
         _stop("interrupted; nothing was written", EXIT_INTERRUPTED)
     folder = out or Path(f"tolerance-{sc.name}")

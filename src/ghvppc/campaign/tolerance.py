@@ -370,13 +370,27 @@ def run_tolerance(
     metric: str | None = None,
     workers: int = 1,
     max_expand: int = 12,
+    on_result: Callable[[SearchResult, int, int], None] | None = None,
 ) -> list[SearchResult]:
-    """Search every controller (in parallel processes when ``workers > 1``)."""
+    """Search every controller (in parallel processes when ``workers > 1``).
+
+    ``on_result(result, n_done, n_total)`` is called in this process as each
+    controller's search ends; the results are returned in ``controllers`` order.
+    """
     tasks = [(case, c, criterion, start, rel_tol, metric, max_expand) for c in controllers]
+    done: dict[str, SearchResult] = {}
+
+    def finished(res: SearchResult) -> None:
+        done[res.controller] = res
+        if on_result is not None:
+            on_result(res, len(done), len(tasks))
+
     if workers <= 1 or len(tasks) == 1:
-        return [_search_task(t) for t in tasks]
+        for t in tasks:
+            finished(_search_task(t))
+        return [done[c] for c in controllers]
     import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures import ProcessPoolExecutor, as_completed
 
     from ghvppc.campaign.executors import _worker_init
 
@@ -384,7 +398,9 @@ def run_tolerance(
     ctx.set_forkserver_preload(["ghvppc.campaign._preload"])
     with ProcessPoolExecutor(min(workers, len(tasks)), mp_context=ctx,
                              initializer=_worker_init) as pool:  # fmt: skip
-        return list(pool.map(_search_task, tasks))
+        for fut in as_completed([pool.submit(_search_task, t) for t in tasks]):
+            finished(fut.result())
+    return [done[c] for c in controllers]
 
 
 def results_table(results: Sequence[SearchResult], sign: float = 1.0) -> list[dict[str, Any]]:

@@ -7,6 +7,12 @@ controllers), ``show`` (a scenario's TOML, or the resolved scenario as JSON).
 Bad input (unknown scenario, controller or key, ill-typed or out-of-range
 value) exits with code 2 and one line on stderr naming the problem and, for
 names, the closest valid one; nothing is written to ``--out`` then.
+
+Conventions shared by every command: ``-h/--help``; ``-j/--jobs N`` is the
+number of worker processes (``--workers`` is the same option); controllers are
+given as ``-c nppc,pid`` or ``-c nppc -c pid``; progress goes to stderr as a
+bar on a terminal and as plain timestamped lines otherwise
+(:mod:`ghvppc._progress`); tables are never truncated when not on a terminal.
 """
 
 from __future__ import annotations
@@ -19,11 +25,17 @@ from pathlib import Path
 from typing import Annotated, Any, NoReturn
 
 import typer
-from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from ghvppc._clicompat import click_exceptions
+from ghvppc._clicompat import click_context, click_exceptions, split_names
+from ghvppc._progress import (
+    Reporter,
+    configure_logging,
+    plural,
+    reset_logging,
+    stderr_console,
+    stdout_console,
+)
 
 __all__ = ["app", "main"]
 
@@ -36,7 +48,35 @@ app = typer.Typer(
     no_args_is_help=True,
     pretty_exceptions_enable=False,
     rich_markup_mode=None,
+    context_settings={"help_option_names": ["-h", "--help"]},
 )
+
+
+def _version_callback(value: bool) -> None:
+    if value:
+        from ghvppc import __version__
+
+        typer.echo(f"ghvppc {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version",
+            "-V",
+            help="Print the version and exit.",
+            callback=_version_callback,
+            is_eager=True,
+        ),
+    ] = False,
+) -> None:
+    """Prescribed-performance attitude control of the winged-cone hypersonic vehicle."""
+    ctx = click_context()
+    if ctx is not None:
+        ctx.call_on_close(reset_logging)  # leave no handler behind (in-process callers, tests)
 
 
 def _register_extensions() -> None:
@@ -53,8 +93,8 @@ def _register_extensions() -> None:
 
 _register_extensions()
 
-_out = Console()
-_err = Console(stderr=True, highlight=False, soft_wrap=True)
+_out = stdout_console()  # both follow sys.stdout/sys.stderr; full width when not a terminal
+_err = stderr_console()
 
 DEFAULT_OUT = Path("ghvppc-results")
 EXIT_USAGE = 2
@@ -79,13 +119,7 @@ def _input_errors() -> tuple[type[BaseException], ...]:
 
 
 def _setup_logging(verbose: bool) -> None:
-    logging.basicConfig(
-        level=logging.INFO if verbose else logging.WARNING,
-        format="%(levelname)s %(name)s: %(message)s",
-        stream=sys.stderr,
-    )
-    for noisy in ("fontTools", "matplotlib", "numba", "h5py"):
-        logging.getLogger(noisy).setLevel(logging.WARNING)
+    configure_logging(_err, verbose)
 
 
 SetOption = Annotated[
@@ -100,20 +134,15 @@ SetOption = Annotated[
 OutOption = Annotated[
     Path, typer.Option("--out", "-o", help="Output folder.", file_okay=False, dir_okay=True)
 ]
-JobsOption = Annotated[int, typer.Option("--jobs", "-j", min=1, max=64, help="Worker processes.")]
-VerboseOption = Annotated[bool, typer.Option("--verbose", "-v", help="Log progress details.")]
-
-
-def _progress() -> Progress:
-    return Progress(
-        TextColumn("[bold]{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        TextColumn("{task.fields[last]}"),
-        console=_err,
-        transient=False,
-    )
+JobsOption = Annotated[
+    int,
+    typer.Option(
+        "--jobs", "-j", "--workers", min=1, max=64, help="Worker processes (--workers: same)."
+    ),
+]
+VerboseOption = Annotated[
+    bool, typer.Option("--verbose", "-v", help="More detail: every finished run, every figure.")
+]
 
 
 def _summary_table(outcomes: list[Any], title: str) -> Table:
@@ -156,22 +185,16 @@ def _run_with_progress(
     from ghvppc.reproduce.runner import reproduce
 
     planned = plan(scenarios)  # every input error surfaces here, before any output
-    with _progress() as progress:
-        task = progress.add_task(label, total=len(planned), last="")
-
-        def on_done(outcome: Any, done: int, total: int) -> None:
-            progress.update(task, completed=done, last=f"{outcome.label} ({outcome.termination})")
-
+    with Reporter(_err) as reporter:
         summary = reproduce(
             out,
             scenarios,
             workers=jobs,
             figures=figures,
-            progress=on_done,
             jobs=planned,
             subdir=subdir,
+            reporter=reporter,
         )
-        progress.update(task, last="figures, metrics and report written")
     return summary
 
 
@@ -180,7 +203,10 @@ def reproduce_cmd(
     out: OutOption = DEFAULT_OUT,
     scenario: Annotated[
         list[str] | None,
-        typer.Option("--scenario", help="Only this packaged scenario (repeatable)."),
+        typer.Option(
+            "--scenario",
+            help="Only these packaged scenarios (repeatable or comma-separated).",
+        ),
     ] = None,
     set_: SetOption = None,
     jobs: JobsOption = 2,
@@ -191,9 +217,9 @@ def reproduce_cmd(
     from ghvppc.reproduce.runner import resolve_scenarios
 
     _setup_logging(verbose)
-    scs = resolve_scenarios(scenario or None, set_ or None)
+    scs = resolve_scenarios(split_names(scenario) or None, set_ or None)
     summary = _run_with_progress(scs, out, jobs, not no_figures, "reproduce", None)
-    _out.print(_summary_table(summary.outcomes, f"{len(summary.outcomes)} runs"))
+    _out.print(_summary_table(summary.outcomes, plural(len(summary.outcomes), "run")))
     _out.print(_claims_table(summary.claims))
     _out.print(f"Results in {out} ({summary.elapsed:.1f} s); report: {out / 'report.md'}")
 
@@ -206,7 +232,10 @@ def run_cmd(
     controller: Annotated[
         list[str] | None,
         typer.Option(
-            "--controller", "-c", help="Controller (repeatable; default: the scenario's)."
+            "--controllers",
+            "--controller",
+            "-c",
+            help="Controllers, comma-separated or repeated (default: the scenario's).",
         ),
     ] = None,
     config: Annotated[
@@ -229,8 +258,11 @@ def run_cmd(
     if ref is None:
         _fail("missing SCENARIO (a packaged name, see 'ghvppc list') or --config FILE")
     ov = list(set_ or [])
-    if controller:
-        ov.append("controllers=" + json.dumps(list(controller)))
+    names = split_names(controller)
+    if controller is not None and not names:
+        _fail("--controllers needs at least one name (comma-separated, e.g. nppc,pid)")
+    if names:
+        ov.append("controllers=" + json.dumps(names))
     sc = load_scenario(ref, ov or None)
     summary = _run_with_progress([sc], out, jobs, not no_figures, sc.name, sc.name)
     _out.print(_summary_table(summary.outcomes, sc.name))

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -74,26 +74,45 @@ def draw_figures(
     root: Path,
     fig_root: Path,
     workers: int = 1,
+    progress: Callable[[str, int, int, int], None] | None = None,
 ) -> list[Path]:
     """Figures of every scenario, one scenario per task (``workers`` processes).
 
-    Skipped, with a warning, if the plotting package is unavailable.
+    ``progress(scenario, n_done, n_total, n_files)`` is called in this process
+    as each scenario's figures are written.  Skipped, with a warning, if the
+    plotting package is unavailable.
     """
     try:
         import ghvppc.plotting  # noqa: F401
     except ImportError as exc:  # pragma: no cover - depends on the installation
         log.warning("figures skipped: ghvppc.plotting unavailable (%s)", exc)
         return []
-    if workers <= 1 or len(scenarios) <= 1:
-        return [p for sc in scenarios for p in draw_scenario_figures(sc, jobs, root, fig_root)]
-    from concurrent.futures import ProcessPoolExecutor
+    total = len(scenarios)
+    done: dict[str, list[Path]] = {}
 
-    from ghvppc.reproduce.runner import pool_context
+    def finished(name: str, files: list[Path]) -> None:
+        done[name] = files
+        if progress is not None:
+            progress(name, len(done), total, len(files))
+
+    if workers <= 1 or total <= 1:
+        for sc in scenarios:
+            finished(sc.name, draw_scenario_figures(sc, jobs, root, fig_root))
+        return [p for sc in scenarios for p in done[sc.name]]
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    from ghvppc.reproduce.runner import forwarded_logs, pool_context
 
     # the figure count grows with the runs of a scenario: biggest first
     order = sorted(scenarios, key=lambda sc: -sum(j.scenario == sc.name for j in jobs))
-    with ProcessPoolExecutor(max_workers=workers, mp_context=pool_context()) as pool:
+    ctx = pool_context()
+    with (
+        forwarded_logs(ctx) as logging_kw,
+        ProcessPoolExecutor(max_workers=workers, mp_context=ctx, **logging_kw) as pool,
+    ):
         futures = {
-            sc.name: pool.submit(draw_scenario_figures, sc, jobs, root, fig_root) for sc in order
+            pool.submit(draw_scenario_figures, sc, jobs, root, fig_root): sc.name for sc in order
         }
-        return [p for sc in scenarios for p in futures[sc.name].result()]
+        for fut in as_completed(futures):
+            finished(futures[fut], fut.result())
+    return [p for sc in scenarios for p in done[sc.name]]

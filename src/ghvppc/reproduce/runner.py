@@ -18,24 +18,76 @@ independent, so the results do not depend on the pool.
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import logging.handlers
 import multiprocessing
+import threading
 import time
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from ghvppc.reproduce.jobs import Job, Outcome, execute, plan
 from ghvppc.reproduce.staging import staged_output
 from ghvppc.scenarios.config import Scenario
 
-__all__ = ["ReproduceSummary", "reproduce", "resolve_scenarios", "run_jobs"]
+__all__ = ["ReproduceSummary", "StageReporter", "reproduce", "resolve_scenarios", "run_jobs"]
 
 log = logging.getLogger(__name__)
 
 ProgressCallback = Callable[[Outcome, int, int], None]
+
+
+class StageReporter(Protocol):
+    """Receives the stages of a reproduction (e.g. :class:`ghvppc._progress.Reporter`)."""
+
+    def stage(self, name: str, total: int | None = None, unit: str = "", done: int = 0) -> None:
+        """A stage begins: ``total`` steps of ``unit``."""
+
+    def advance(self, n: int = 1, detail: str = "", completed: int | None = None) -> None:
+        """``n`` more steps of the stage are done; ``detail`` names the last one."""
+
+    def end(self, summary: str = "") -> None:
+        """The stage ended."""
+
+
+def _worker_logging(queue: Any) -> None:
+    """Pool initializer: send every log record of the worker to the parent's ``queue``."""
+    root = logging.getLogger()
+    for h in list(root.handlers):
+        root.removeHandler(h)
+    root.addHandler(logging.handlers.QueueHandler(queue))
+
+
+@contextlib.contextmanager
+def forwarded_logs(ctx: Any) -> Iterator[dict[str, Any]]:
+    """Pool keyword arguments that route workers' log records through this process's handlers.
+
+    A worker's warning (e.g. a run that stopped early) is then printed by the
+    parent's handler (above a live progress bar, or as a plain line), never
+    written over the bar from another process.
+    """
+    queue = ctx.Queue()
+
+    def pump() -> None:
+        while True:
+            record = queue.get()
+            if record is None:
+                return
+            logging.getLogger(record.name).handle(record)
+
+    thread = threading.Thread(target=pump, name="ghvppc-log-forward", daemon=True)
+    thread.start()
+    try:
+        yield {"initializer": _worker_logging, "initargs": (queue,)}
+    finally:
+        queue.put(None)
+        thread.join()
+        queue.close()
+        queue.join_thread()
 
 
 @dataclass(frozen=True)
@@ -89,7 +141,11 @@ def run_jobs(
     workers: int = 2,
     progress: ProgressCallback | None = None,
 ) -> list[Outcome]:
-    """Execute ``jobs`` (longest first) writing under ``root``; outcomes in plan order."""
+    """Execute ``jobs`` (longest first) writing under ``root``; outcomes in plan order.
+
+    ``progress(outcome, n_done, n_total)`` is called in this process after each
+    job; log records of the pool's workers are handled by this process's handlers.
+    """
     order = sorted(jobs, key=lambda j: (-j.cost, j.order))
     outcomes: dict[int, Outcome] = {}
     total = len(jobs)
@@ -100,7 +156,11 @@ def run_jobs(
             if progress is not None:
                 progress(oc, len(outcomes), total)
     else:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=pool_context()) as pool:
+        ctx = pool_context()
+        with (
+            forwarded_logs(ctx) as logging_kw,
+            ProcessPoolExecutor(max_workers=workers, mp_context=ctx, **logging_kw) as pool,
+        ):
             futures = [pool.submit(execute, job, root) for job in order]
             for fut in as_completed(futures):
                 oc = fut.result()
@@ -152,6 +212,7 @@ def reproduce(
     progress: ProgressCallback | None = None,
     jobs: Sequence[Job] | None = None,
     subdir: str | None = None,
+    reporter: StageReporter | None = None,
 ) -> ReproduceSummary:
     """Run the paper's experiments and write everything into ``out``.
 
@@ -173,6 +234,9 @@ def reproduce(
     subdir : str, optional
         Put ``metrics.csv``, ``report.md`` and ``figures/`` into ``out/subdir``
         instead of ``out`` (``ghvppc run``: only ``out/<scenario>`` is replaced).
+    reporter : StageReporter, optional
+        Told about each stage: ``runs`` (one step per run), ``figures`` (one step
+        per scenario) and ``report``.
 
     Returns
     -------
@@ -185,17 +249,51 @@ def reproduce(
     t0 = time.perf_counter()
     scs = list(scenarios) if scenarios is not None else resolve_scenarios()
     planned = list(jobs) if jobs is not None else plan(scs)
+
+    def on_run(outcome: Outcome, done: int, total: int) -> None:
+        if reporter is not None:
+            reporter.advance(completed=done, detail=f"{outcome.label} ({outcome.termination})")
+        log.debug("run %s: %s, %.2f s", outcome.label, outcome.termination, outcome.elapsed)
+        if progress is not None:
+            progress(outcome, done, total)
+
+    def on_figures(scenario: str, done: int, total: int, n_files: int) -> None:
+        if reporter is not None:
+            reporter.advance(completed=done, detail=scenario)
+        log.debug("figures of %s: %d files", scenario, n_files)
+
     with staged_output(out) as stage:
-        outcomes = run_jobs(planned, stage, workers=workers, progress=progress)
+        log.info(
+            "%d run%s of %d scenario%s on %d worker%s -> %s",
+            len(planned), "" if len(planned) == 1 else "s",
+            len(scs), "" if len(scs) == 1 else "s",
+            workers, "" if workers == 1 else "s", out,
+        )  # fmt: skip
+        if reporter is not None:
+            reporter.stage("runs", len(planned), "run")
+        outcomes = run_jobs(planned, stage, workers=workers, progress=on_run)
+        if reporter is not None:
+            n_bad = sum(o.termination != "completed" for o in outcomes)
+            reporter.end(f"{n_bad} stopped early" if n_bad else "all completed")
         base = stage / subdir if subdir else stage
         base.mkdir(parents=True, exist_ok=True)
         write_metrics_csv(outcomes, base / "metrics.csv")
-        drawn = draw_figures(scs, planned, stage, base / "figures", workers) if figures else []
+        drawn: list[Path] = []
+        if figures:
+            if reporter is not None:
+                reporter.stage("figures", len(scs), "scenario")
+            drawn = draw_figures(scs, planned, stage, base / "figures", workers, on_figures)
+            if reporter is not None:
+                reporter.end(f"{len(drawn)} files")
         figs = [p.resolve().relative_to(base.resolve()) for p in drawn]
+        if reporter is not None:
+            reporter.stage("claims and report")
         claims = evaluate_claims(scs, outcomes)
         write_claims_csv(claims, base / "claims.csv")
         elapsed = time.perf_counter() - t0
         write_report(base / "report.md", scs, outcomes, claims, figs, elapsed=elapsed)
+        if reporter is not None:
+            reporter.end(f"{len(claims)} claims")
     return ReproduceSummary(
         out=Path(out), outcomes=outcomes, claims=claims, elapsed=elapsed, figures=figs
     )
