@@ -51,10 +51,18 @@ def test_modes_table(capsys):
         (["modes", "--aero-variant", "papr"], "did you mean 'paper'"),
         (["modes", "--states", "alpha,qq"], "did you mean 'q'"),
         (["modes", "--alpha-deg", "40"], "no moment trim"),
+        (["feasibility", "-c", "nppc,pdi"], "did you mean 'pid'"),
+        (["feasibility", "--limits-deg", "1,2"], "every limit must be in [5, 60] deg"),
+        (["feasibility", "--limits-deg", "a:b"], "--limits-deg must be"),
+        (["feasibility", "--tol-percent", "90"], "--tol-percent must be in"),
+        (["feasibility", "--scenario", "paper-rentry"], "unknown scenario"),
     ],
 )
-def test_modes_bad_input_exits_2_with_one_line(args, fragment, capsys):
-    code, _out, err = _run(args, capsys)
+def test_bad_input_exits_2_with_one_line(args, fragment, capsys, tmp_path):
+    out = tmp_path / "out"
+    extra = ["--out", str(out)] if args[0] == "feasibility" else []
+    code, _out, err = _run(args + extra, capsys)
+    assert not out.exists()
     assert code == 2
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert len(lines) == 1, err

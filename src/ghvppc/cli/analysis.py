@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+from pathlib import Path
 from typing import Annotated, NoReturn
 
 import typer
@@ -19,7 +20,7 @@ from rich.table import Table
 
 from ghvppc._clicompat import click_exceptions
 
-__all__ = ["modes_command", "register"]
+__all__ = ["feasibility_command", "modes_command", "register"]
 
 
 def _console() -> Console:
@@ -30,6 +31,7 @@ def _console() -> Console:
 def register(app: typer.Typer) -> None:
     """Add the ``modes``, ``loops`` and ``feasibility`` commands to ``app``."""
     app.command("modes")(modes_command)
+    app.command("feasibility")(feasibility_command)
 
 
 def _fail(message: str) -> NoReturn:
@@ -129,3 +131,72 @@ def modes_command(
         table.add_row(x.name, ev, damp, f"{x.natural_frequency:.4f}",
                       _fmt_s(x.time_to_double), _fmt_s(x.time_to_half), main)  # fmt: skip
     _console().print(table)
+
+
+def _limits(text: str) -> list[float]:
+    """``20,25,30`` or ``20:35:1`` (start:stop:step, stop included)."""
+    try:
+        if ":" in text:
+            a, b, st = (float(x) for x in text.split(":"))
+            if not (st > 0 and b >= a and (b - a) / st <= 200):
+                raise ValueError
+            n = int(math.floor((b - a) / st + 1e-9)) + 1
+            return [round(a + k * st, 10) for k in range(n)]
+        return [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        _fail(f"--limits-deg must be a comma list or start:stop:step of numbers, got {text!r}")
+
+
+def feasibility_command(
+    out: Annotated[
+        Path, typer.Option("--out", help="folder for feasibility.{json,csv,md,png}")
+    ] = Path("feasibility-paper-reentry"),
+    controllers: Annotated[
+        str, typer.Option("-c", "--controllers", help="comma list of controllers")
+    ] = "nppc,ppc,dsmc,pid",
+    limits_deg: Annotated[
+        str, typer.Option("--limits-deg", help="surface limits of the rows, deg: a,b,c or a:b:step")
+    ] = "20:35:1",
+    tol_percent: Annotated[
+        float, typer.Option("--tol-percent", help="bisection stop, % of the boundary value")
+    ] = 1.0,
+    scenario: Annotated[
+        str, typer.Option("--scenario", help="scenario with eq. (28) perturbations")
+    ] = "paper-reentry",
+) -> None:
+    """Feasibility map: largest eq. (28) amplitude per surface limit and controller (bisection)."""
+    names = [c.strip() for c in controllers.split(",") if c.strip()]
+    lims = _limits(limits_deg)
+    if not (math.isfinite(tol_percent) and 0.01 <= tol_percent <= 50.0):
+        _fail(f"--tol-percent must be in [0.01, 50] %, got {tol_percent}")
+    from ghvppc.campaign.feasibility import (
+        FeasibilityError,
+        feasibility_map,
+        validate_request,
+        write_map,
+    )
+
+    try:
+        validate_request(names, lims, tol_percent / 100.0, scenario)
+    except FeasibilityError as exc:
+        _fail(str(exc))
+    if out.exists() and not out.is_dir():
+        _fail(f"--out {str(out)!r} exists and is not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".ghvppc-write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        _fail(f"--out {str(out)!r} is not writable: {exc.strerror or exc}")
+    con = _console()
+
+    def progress(done: int, total: int, label: str) -> None:
+        con.print(f"[{done}/{total}] {label}", highlight=False)
+
+    fmap = feasibility_map(names, lims, scenario=scenario, tol=tol_percent / 100.0,
+                           progress=progress)  # fmt: skip
+    paths = write_map(fmap, out)
+    con.print(fmap.markdown(), highlight=False, markup=False)
+    for p in paths:
+        con.print(f"wrote {p}", highlight=False)
