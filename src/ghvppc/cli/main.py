@@ -89,6 +89,9 @@ def _register_extensions() -> None:
     from ghvppc.cli.analysis import register as register_analysis
 
     register_analysis(app)
+    from ghvppc.tuning.cli import register as register_tuning
+
+    register_tuning(app)
 
 
 _register_extensions()
@@ -179,8 +182,9 @@ def _claims_table(claims: list[Any]) -> Table:
 
 
 def _run_with_progress(
-    scenarios: list[Any], out: Path, jobs: int, figures: bool, label: str, subdir: str | None
-) -> Any:
+    scenarios: list[Any], out: Path, jobs: int, figures: bool, label: str, subdir: str | None,
+    tuned: Any = None,
+) -> Any:  # fmt: skip
     from ghvppc.reproduce.jobs import plan
     from ghvppc.reproduce.runner import reproduce
 
@@ -194,6 +198,7 @@ def _run_with_progress(
             jobs=planned,
             subdir=subdir,
             reporter=reporter,
+            tuned=tuned,
         )
     return summary
 
@@ -211,6 +216,10 @@ def reproduce_cmd(
     set_: SetOption = None,
     jobs: JobsOption = 2,
     no_figures: Annotated[bool, typer.Option("--no-figures", help="Skip the figures.")] = False,
+    tuned: Annotated[
+        Path | None,
+        typer.Option("--tuned", help="A 'ghvppc benchmark' folder: also run tuned baselines."),
+    ] = None,
     verbose: VerboseOption = False,
 ) -> None:
     """Run every scenario with its controllers; write results, metrics.csv, figures, report.md."""
@@ -218,10 +227,29 @@ def reproduce_cmd(
 
     _setup_logging(verbose)
     scs = resolve_scenarios(split_names(scenario) or None, set_ or None)
-    summary = _run_with_progress(scs, out, jobs, not no_figures, "reproduce", None)
+    doc = _read_tuned(tuned, scs) if tuned is not None else None
+    summary = _run_with_progress(scs, out, jobs, not no_figures, "reproduce", None, doc)
     _out.print(_summary_table(summary.outcomes, plural(len(summary.outcomes), "run")))
     _out.print(_claims_table(summary.claims))
+    if summary.tuned_claims:
+        _out.print("With the tuned baselines of --tuned (report.md: both verdicts side by side):")
+        _out.print(_claims_table(summary.tuned_claims))
     _out.print(f"Results in {out} ({summary.elapsed:.1f} s); report: {out / 'report.md'}")
+
+
+def _read_tuned(path: Path, scs: list[Any]) -> Any:
+    from ghvppc.reproduce.tuned import TunedFileError, read_tuned_file, tuned_scenarios
+
+    try:
+        doc = read_tuned_file(path)
+        if not tuned_scenarios(scs, doc):
+            _fail(
+                f"--tuned: the benchmark's scenario {doc['scenario']!r} is not among the "
+                "scenarios to reproduce"
+            )
+    except TunedFileError as exc:
+        _fail(str(exc))
+    return doc
 
 
 @app.command("run")

@@ -23,6 +23,7 @@ from pydantic import Field, model_validator
 from ghvppc._validation import StrictModel
 from ghvppc.control import ismc as _I
 from ghvppc.control import pid as _Q
+from ghvppc.control.search import SearchDim
 from ghvppc.ppc.params import ConventionalPPCParams, NovelPPCParams
 
 __all__ = [
@@ -173,6 +174,18 @@ def _pack_ismc(
     return CP
 
 
+#: tunable ISMC gains of the PPC-transformed controllers (NPPC, PPC): ``eps`` and ``sigma_o``
+#: are dimensionless, so k1 is in 1/s; bounds one decade or more around the defaults
+_PPC_ISMC_SPACE: tuple[SearchDim, ...] = (
+    SearchDim("outer.c_o", 0.2, 20.0, unit="1/s"),
+    SearchDim("outer.k1", 0.01, 1.0, unit="1/s"),
+    SearchDim("outer.k2", 0.3, 30.0, unit="1/s"),
+    SearchDim("inner.c_i", 1.0, 100.0, unit="1/s"),
+    SearchDim("inner.k3", 0.01, 1.0, unit="rad/s^2"),
+    SearchDim("inner.k4", 2.0, 200.0, unit="1/s"),
+)
+
+
 class NPPCParams(StrictModel):
     """Novel PPC + dual-loop ISMC (paper §3): AAC funnel, PCR, T2, ISMC loops."""
 
@@ -186,6 +199,11 @@ class NPPCParams(StrictModel):
         default="zero_error",
         description="outer loop regulates eps - T2(0) (zero_error, corrected) or eps (paper)",
     )
+
+    @classmethod
+    def search_space(cls) -> tuple[SearchDim, ...]:
+        """Tunable parameters (the ISMC gains of both loops; the funnel stays as designed)."""
+        return _PPC_ISMC_SPACE
 
     def pack(self) -> NDArray[np.float64]:
         """Parameter array ``CP`` (layout ``IP_*`` of :mod:`ghvppc.control.ismc`)."""
@@ -205,6 +223,11 @@ class PPCParams(StrictModel):
     funnel_alpha: ConventionalPPCParams = Field(default_factory=default_conventional_funnel)
     funnel_beta: ConventionalPPCParams = Field(default_factory=default_conventional_funnel)
     funnel_mu: ConventionalPPCParams = Field(default_factory=default_conventional_funnel)
+
+    @classmethod
+    def search_space(cls) -> tuple[SearchDim, ...]:
+        """Tunable parameters: the same ISMC gains as NPPC's."""
+        return _PPC_ISMC_SPACE
 
     def pack(self) -> NDArray[np.float64]:
         """Parameter array ``CP`` (layout ``IP_*`` of :mod:`ghvppc.control.ismc`)."""
@@ -228,6 +251,16 @@ class DSMCParams(StrictModel):
     common: ISMCCommon = ISMCCommon()
     outer: OuterLoopGains = Field(default_factory=_dsmc_outer)
     inner: InnerLoopGains = InnerLoopGains()
+
+    @classmethod
+    def search_space(cls) -> tuple[SearchDim, ...]:
+        """Tunable parameters: NPPC's gains, with k1 in rad/s (sigma_o is in rad here)."""
+        return (
+            SearchDim("outer.c_o", 0.2, 20.0, unit="1/s"),
+            SearchDim("outer.k1", 0.01 * _DEG, 1.0 * _DEG, unit="rad/s"),
+            SearchDim("outer.k2", 0.3, 30.0, unit="1/s"),
+            *_PPC_ISMC_SPACE[3:],
+        )
 
     def pack(self) -> NDArray[np.float64]:
         """Parameter array ``CP`` (layout ``IP_*`` of :mod:`ghvppc.control.ismc`)."""
@@ -263,6 +296,16 @@ class PIDParams(StrictModel):
         _pos(self.imax_angle, "imax_angle")
         _pos(self.imax_rate, "imax_rate")
         return self
+
+    @classmethod
+    def search_space(cls) -> tuple[SearchDim, ...]:
+        """Tunable gains: angle PI and rate PI (``kd_angle = 0``: the rate loop damps)."""
+        return (
+            SearchDim("kp_angle", 0.3, 30.0, unit="1/s"),
+            SearchDim("ki_angle", 0.03, 100.0, unit="1/s^2"),
+            SearchDim("kp_rate", 2.0, 200.0, unit="1/s"),
+            SearchDim("ki_rate", 0.1, 1000.0, unit="1/s^2"),
+        )
 
     def pack(self) -> NDArray[np.float64]:
         """Parameter array ``CP`` (layout ``QP_*`` of :mod:`ghvppc.control.pid`)."""

@@ -106,6 +106,10 @@ class ReproduceSummary:
         Wall time, s.
     figures : list of Path
         Figure files written (relative to the folder of ``report.md``).
+    tuned_claims : list
+        With ``tuned=``: the claims of the benchmarked scenario with tuned baselines.
+    tuned_outcomes : list of Outcome
+        With ``tuned=``: the runs with tuned baselines (variant ``tuned``).
     """
 
     out: Path
@@ -113,6 +117,8 @@ class ReproduceSummary:
     claims: list[Any] = field(default_factory=list)
     elapsed: float = 0.0
     figures: list[Path] = field(default_factory=list)
+    tuned_claims: list[Any] = field(default_factory=list)
+    tuned_outcomes: list[Outcome] = field(default_factory=list)
 
 
 def resolve_scenarios(
@@ -213,6 +219,7 @@ def reproduce(
     jobs: Sequence[Job] | None = None,
     subdir: str | None = None,
     reporter: StageReporter | None = None,
+    tuned: Mapping[str, Any] | None = None,
 ) -> ReproduceSummary:
     """Run the paper's experiments and write everything into ``out``.
 
@@ -237,6 +244,10 @@ def reproduce(
     reporter : StageReporter, optional
         Told about each stage: ``runs`` (one step per run), ``figures`` (one step
         per scenario) and ``report``.
+    tuned : mapping, optional
+        A benchmark's ``benchmark.json`` (:func:`ghvppc.reproduce.tuned.read_tuned_file`):
+        its scenario also runs with the tuned baselines (variant ``tuned``) and
+        ``report.md`` gets both claim verdicts side by side.
 
     Returns
     -------
@@ -249,6 +260,7 @@ def reproduce(
     t0 = time.perf_counter()
     scs = list(scenarios) if scenarios is not None else resolve_scenarios()
     planned = list(jobs) if jobs is not None else plan(scs)
+    tuned_jobs = _tuned_jobs(scs, tuned, len(planned)) if tuned else []
 
     def on_run(outcome: Outcome, done: int, total: int) -> None:
         if reporter is not None:
@@ -270,14 +282,16 @@ def reproduce(
             workers, "" if workers == 1 else "s", out,
         )  # fmt: skip
         if reporter is not None:
-            reporter.stage("runs", len(planned), "run")
-        outcomes = run_jobs(planned, stage, workers=workers, progress=on_run)
+            reporter.stage("runs", len(planned) + len(tuned_jobs), "run")
+        every = run_jobs([*planned, *tuned_jobs], stage, workers=workers, progress=on_run)
+        outcomes = every[: len(planned)]
+        tuned_outcomes = every[len(planned) :]
         if reporter is not None:
             n_bad = sum(o.termination != "completed" for o in outcomes)
             reporter.end(f"{n_bad} stopped early" if n_bad else "all completed")
         base = stage / subdir if subdir else stage
         base.mkdir(parents=True, exist_ok=True)
-        write_metrics_csv(outcomes, base / "metrics.csv")
+        write_metrics_csv(every, base / "metrics.csv")
         drawn: list[Path] = []
         if figures:
             if reporter is not None:
@@ -292,8 +306,52 @@ def reproduce(
         write_claims_csv(claims, base / "claims.csv")
         elapsed = time.perf_counter() - t0
         write_report(base / "report.md", scs, outcomes, claims, figs, elapsed=elapsed)
+        tuned_claims = _tuned_claims(base / "report.md", scs, tuned, tuned_outcomes, claims)
         if reporter is not None:
             reporter.end(f"{len(claims)} claims")
     return ReproduceSummary(
-        out=Path(out), outcomes=outcomes, claims=claims, elapsed=elapsed, figures=figs
-    )
+        out=Path(out), outcomes=outcomes, claims=claims, elapsed=elapsed, figures=figs,
+        tuned_claims=tuned_claims, tuned_outcomes=tuned_outcomes,
+    )  # fmt: skip
+
+
+_TUNED_VARIANTS = {"": "tuned", "nominal": "tuned-nominal"}
+
+
+def _tuned_jobs(scs: Sequence[Scenario], tuned: Mapping[str, Any], start: int) -> list[Job]:
+    """The benchmarked scenario's jobs with tuned baselines (variants ``tuned*``)."""
+    import dataclasses
+
+    from ghvppc.reproduce.tuned import tuned_scenarios
+
+    jobs = plan(tuned_scenarios(scs, tuned))
+    return [
+        dataclasses.replace(
+            j, variant=_TUNED_VARIANTS.get(j.variant, f"tuned-{j.variant}"), order=start + k
+        )
+        for k, j in enumerate(jobs)
+    ]
+
+
+def _tuned_claims(
+    report: Path, scs: Sequence[Scenario], tuned: Mapping[str, Any] | None,
+    tuned_outcomes: Sequence[Outcome], claims: Sequence[Any],
+) -> list[Any]:  # fmt: skip
+    """Evaluate the claims on the tuned runs and append them, side by side, to ``report``."""
+    import dataclasses
+
+    from ghvppc.reproduce.claims import evaluate_claims
+    from ghvppc.reproduce.tuned import side_by_side_markdown, tuned_scenarios
+    from ghvppc.results.io import write_text_atomic
+
+    if not tuned:
+        return []
+    back = {v: k for k, v in _TUNED_VARIANTS.items()}
+    runs = [dataclasses.replace(o, variant=back.get(o.variant, o.variant)) for o in tuned_outcomes]
+    tscs = tuned_scenarios(scs, tuned)
+    tclaims = evaluate_claims(tscs, runs)
+    names = {sc.name for sc in tscs}
+    section = side_by_side_markdown([c for c in claims if c.scenario in names], tclaims, tuned)
+    text = report.read_text(encoding="utf-8")
+    write_text_atomic(report, text.rstrip("\n") + "\n\n" + section)
+    return list(tclaims)

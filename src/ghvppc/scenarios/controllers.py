@@ -28,6 +28,7 @@ __all__ = [
     "available_controllers",
     "build_controller",
     "known_controller_names",
+    "search_space",
 ]
 
 
@@ -152,6 +153,36 @@ def build_controller(
         is_ppc=bool(spec.is_ppc),
         settings=params.model_dump(mode="json"),
     )
+
+
+#: tunable LQR weights (only the ratios to r_input matter, so r_input stays at 1)
+def _lqr_search_space() -> tuple[Any, ...]:
+    from ghvppc.control.search import SearchDim
+
+    return (
+        SearchDim("q_angle", 1.0, 1e5, tied=False, unit="1/rad^2"),
+        SearchDim("q_rate", 0.01, 1e3, tied=False, unit="s^2/rad^2"),
+    )
+
+
+def search_space(name: str) -> tuple[Any, ...]:
+    """The tunable parameters of controller ``name`` (:class:`~ghvppc.control.search.SearchDim`).
+
+    Declared by each parameter class (``search_space()`` next to its fields) and,
+    for ``lqr``, beside its weights here.
+
+    Raises
+    ------
+    ControllerError
+        Unknown name (with the closest one).
+    """
+    if name == "lqr":
+        return _lqr_search_space()
+    try:
+        spec = _registry().get_controller(name)
+    except ValueError as exc:
+        raise ControllerError(str(exc).splitlines()[0].replace(")", ", lqr)")) from None
+    return tuple(spec.params_cls.search_space())
 
 
 def _build_lqr(

@@ -1,0 +1,136 @@
+"""Tuned baselines for ``ghvppc reproduce --tuned DIR`` (a ``ghvppc benchmark`` folder).
+
+A benchmark writes ``benchmark.json`` (:data:`TUNED_FILE`): the scenario it tuned
+on, the controllers and their tuned parameter overrides.  ``reproduce --tuned``
+runs that scenario a second time with the tuned parameters for the *baselines*
+(every tuned controller except NPPC, the paper's own controller, which keeps
+its shipped defaults) and reports the claims of both runs side by side.  The
+file is data: read as JSON and validated, never executed.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from ghvppc.scenarios.config import Scenario
+
+__all__ = [
+    "PAPER_CONTROLLER",
+    "TUNED_FILE",
+    "TUNED_VARIANT",
+    "TunedFileError",
+    "read_tuned_file",
+    "side_by_side_markdown",
+    "tuned_scenarios",
+    "write_tuned_file",
+]
+
+TUNED_FILE = "benchmark.json"
+#: job variant (output sub-folder) of the runs with tuned baselines
+TUNED_VARIANT = "tuned"
+#: the controller that keeps its defaults under --tuned (the others are the baselines)
+PAPER_CONTROLLER = "nppc"
+_FORMAT = "ghvppc-benchmark/1"
+
+
+class TunedFileError(ValueError):
+    """``--tuned`` does not name a readable benchmark (one line)."""
+
+
+def write_tuned_file(path: str | Path, doc: Mapping[str, Any]) -> Path:
+    """Write ``benchmark.json`` atomically (adds the format tag)."""
+    from ghvppc.results.io import write_text_atomic
+
+    data = {"format": _FORMAT, **doc}
+    return write_text_atomic(path, json.dumps(data, indent=1, allow_nan=False) + "\n")
+
+
+def read_tuned_file(path: str | Path) -> dict[str, Any]:
+    """Read and check a benchmark's ``benchmark.json`` (a folder or the file itself)."""
+    p = Path(path)
+    if p.is_dir():
+        p = p / TUNED_FILE
+    try:
+        doc = json.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise TunedFileError(
+            f"--tuned: {str(p)!r} does not exist (give a 'ghvppc benchmark' output folder)"
+        ) from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise TunedFileError(f"--tuned: cannot read {str(p)!r}: {exc}") from None
+    ok = (
+        isinstance(doc, dict)
+        and doc.get("format") == _FORMAT
+        and isinstance(doc.get("scenario"), str)
+        and isinstance(doc.get("params"), dict)
+        and all(isinstance(k, str) and isinstance(v, dict) for k, v in doc["params"].items())
+    )
+    if not ok:
+        raise TunedFileError(f"--tuned: {str(p)!r} is not a ghvppc benchmark file ({_FORMAT})")
+    return dict(doc)
+
+
+def tuned_scenarios(scenarios: Sequence[Scenario], doc: Mapping[str, Any]) -> list[Scenario]:
+    """The benchmark's scenario among ``scenarios`` with tuned baselines (empty if absent).
+
+    Raises
+    ------
+    TunedFileError
+        Tuned parameters that the controllers do not accept.
+    """
+    from ghvppc.scenarios.loader import ScenarioError, scenario_from_dict
+
+    out: list[Scenario] = []
+    params = {c: p for c, p in doc["params"].items() if c != PAPER_CONTROLLER}
+    for sc in scenarios:
+        if sc.name != doc["scenario"]:
+            continue
+        data = sc.model_dump(mode="json")
+        cp = dict(data.get("controller_params") or {})
+        for c, p in params.items():
+            cp[c] = _merge(cp.get(c, {}), p)
+        data["controller_params"] = cp
+        try:
+            out.append(scenario_from_dict(data, repr(sc.name)))
+        except ScenarioError as exc:
+            raise TunedFileError(f"--tuned: {exc}") from None
+    return out
+
+
+def _merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = (
+            _merge(out[k], v) if isinstance(v, Mapping) and isinstance(out.get(k), Mapping) else v
+        )
+    return out
+
+
+def side_by_side_markdown(
+    default_claims: Sequence[Any], tuned_claims: Sequence[Any], doc: Mapping[str, Any]
+) -> str:
+    """Report section: each claim of the tuned scenario, default and tuned-baseline verdicts."""
+    tuned_names = ", ".join(c for c in doc["params"] if c != PAPER_CONTROLLER) or "none"
+    lines = [
+        "## Claims with equally tuned baselines",
+        "",
+        f"Baselines ({tuned_names}) with the parameters of the benchmark "
+        f"`{doc.get('command', '')}` ({doc.get('trials', '?')} trials each, objective "
+        f"`{doc.get('objective', '?')}`, seed {doc.get('seed', '?')}); NPPC keeps its shipped "
+        f"defaults. Only `{doc['scenario']}` (the benchmarked scenario) is re-run; the rules "
+        "are the same as above.",
+        "",
+        "| scenario | claim | figure | shipped baselines | tuned baselines | measured (tuned) |",
+        "|---|---|---|---|---|---|",
+    ]
+    dmap = {(c.scenario, c.claim, c.figure): c for c in default_claims}
+    for c in tuned_claims:
+        d = dmap.get((c.scenario, c.claim, c.figure))
+        lines.append(
+            f"| {c.scenario} | {c.claim} | {c.figure} | {d.verdict if d else 'n/a'} | "
+            f"{c.verdict} | {c.measured} |"
+        )
+    return "\n".join(lines) + "\n"
