@@ -19,6 +19,8 @@ from ghvppc.scenarios.config import Scenario
 
 __all__ = [
     "PAPER_CONTROLLER",
+    "claim_key",
+    "claim_reading",
     "TUNED_FILE",
     "TUNED_VARIANT",
     "TunedFileError",
@@ -109,6 +111,18 @@ def _merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
+def _key(c: Any) -> tuple[str, str, str, str]:
+    return (c.scenario, c.claim, c.figure, str(getattr(c, "reading", "")))
+
+
+def _reading(c: Any) -> str:
+    reading = str(getattr(c, "reading", "") or "")
+    quantity = str(getattr(c, "quantity", "") or "")
+    if reading and quantity:
+        return f"{reading} ({quantity})"
+    return reading or quantity or "-"
+
+
 def side_by_side_markdown(
     default_claims: Sequence[Any], tuned_claims: Sequence[Any], doc: Mapping[str, Any]
 ) -> str:
@@ -123,14 +137,19 @@ def side_by_side_markdown(
         f"defaults. Only `{doc['scenario']}` (the benchmarked scenario) is re-run; the rules "
         "are the same as above.",
         "",
-        "| scenario | claim | figure | shipped baselines | tuned baselines | measured (tuned) |",
-        "|---|---|---|---|---|---|",
+        "| scenario | claim | figure | reading (quantity) | shipped baselines | tuned baselines "
+        "| measured (tuned) |",
+        "|---|---|---|---|---|---|---|",
     ]
-    dmap = {(c.scenario, c.claim, c.figure): c for c in default_claims}
+    dmap = {_key(c): c for c in default_claims}
     for c in tuned_claims:
-        d = dmap.get((c.scenario, c.claim, c.figure))
+        d = dmap.get(_key(c))
         lines.append(
-            f"| {c.scenario} | {c.claim} | {c.figure} | {d.verdict if d else 'n/a'} | "
-            f"{c.verdict} | {c.measured} |"
+            f"| {c.scenario} | {c.claim} | {c.figure} | {_reading(c)} | "
+            f"{d.verdict if d else 'n/a'} | {c.verdict} | {c.measured} |"
         )
     return "\n".join(lines) + "\n"
+
+
+claim_key = _key
+claim_reading = _reading

@@ -218,6 +218,7 @@ def _markdown(
     tuned_o: dict[str, Any], terms_d: dict[str, Any], terms_t: dict[str, Any],
     spreads: dict[str, Any], top: int, claims_d: list[Any], claims_t: list[Any],
 ) -> str:  # fmt: skip
+    from ghvppc.reproduce.tuned import claim_key, claim_reading
     from ghvppc.scenarios.controllers import search_space
     from ghvppc.tuning.objectives import OBJECTIVES
     from ghvppc.tuning.study import N_STARTUP_TRIALS
@@ -306,15 +307,15 @@ def _markdown(
         "",
         "Rules: `ghvppc.reproduce.claims` (the same as `ghvppc reproduce`).",
         "",
-        "| claim | figure | defaults | tuned | measured (tuned) | rule |",
-        "|---|---|---|---|---|---|",
+        "| claim | figure | reading (quantity) | defaults | tuned | measured (tuned) | rule |",
+        "|---|---|---|---|---|---|---|",
     ]
-    dmap = {(c.claim, c.figure): c for c in claims_d}
+    dmap = {claim_key(c): c for c in claims_d}
     for c in claims_t:
-        d = dmap.get((c.claim, c.figure))
+        d = dmap.get(claim_key(c))
         L.append(
-            f"| {c.claim} | {c.figure} | {d.verdict if d else 'n/a'} | {c.verdict} | "
-            f"{c.measured} | {c.rule} |"
+            f"| {c.claim} | {c.figure} | {claim_reading(c)} | {d.verdict if d else 'n/a'} | "
+            f"{c.verdict} | {c.measured} | {c.rule} |"
         )
     L.append("")
     return "\n".join(L)

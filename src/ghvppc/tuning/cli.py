@@ -123,7 +123,13 @@ def tune_command(
     seed: Annotated[int, typer.Option("--seed", help="Sampler seed.")] = 0,
     workers: Annotated[
         int,
-        typer.Option("--workers", "-w", help="Processes on the same storage (not reproducible)."),
+        typer.Option(
+            "--workers",
+            "--jobs",
+            "-j",
+            "-w",
+            help="Processes on the same storage (> 1: not reproducible; --jobs: same).",
+        ),
     ] = 1,
     resume: Annotated[bool, typer.Option("--resume", help="Continue the study in --out.")] = False,
     storage: Annotated[
