@@ -151,7 +151,8 @@ def test_outer_and_inner_laws(name):
     # inner loop: omega_dot_d is the derivative of the filter state, and eq. (26)
     tau = p.common.tau_rate_filter
     wdd = diag[G_OMEGA_DDOT : G_OMEGA_DDOT + 3]
-    np.testing.assert_allclose(wdd, (wv - wf_before) / tau, rtol=1e-12)
+    decay = math.exp(-DT / tau)
+    np.testing.assert_allclose(wdd, (wv - wf_before) * (1.0 - decay) / DT, rtol=1e-12)
     w = x[[10, 11, 9]]
     ew = w - wv
     inner = p.inner
@@ -281,3 +282,33 @@ def test_no_allocation_per_step():
         if not was_enabled:
             _nrt_python.memsys_disable_stats()
     assert counts[0] == counts[1]  # only the call boundary, independent of the steps
+
+
+@pytest.mark.parametrize("dt, tau", [(0.005, 0.02), (0.001, 0.02), (0.005, 0.1)])
+def test_rate_filter_derivative_has_unit_gain_on_slow_signals(dt, tau):
+    """omega_dot_d of a ramp is its slope; of a slow sine, its derivative.
+
+    The former rule ``(w - f)/tau`` gave ``(dt/tau)/(1 - exp(-dt/tau))`` = 1.130 at
+    dt = 5 ms, tau = 20 ms: this test fails on it by 13 % (tolerance 1e-9 relative).
+    """
+    decay = math.exp(-dt / tau)
+    r, f, w = 0.7, 0.0, 0.0
+    for k in range(int(40 * tau / dt)):  # 40 time constants: transient e^-40 gone
+        w = r * k * dt
+        wdd, f = I.rate_filter_step(w, f, decay, dt)
+    assert wdd == pytest.approx(r, rel=1e-9)
+    assert (dt / tau) / (1.0 - decay) > 1.0 + dt / (2.0 * tau) - 1e-12  # the old gain
+    # slow sine (omega tau = 0.05): the filter's discrete frequency response
+    # H(z) = ((1 - d)/dt)(z - 1)/(z - d) against j omega; |H/(j omega)| - 1 is
+    # O((omega tau)^2) = 2.5e-3, its phase lag ~ omega (tau + dt/2)
+    om = 0.05 / tau
+    z = np.exp(1j * om * dt)
+    h = (1.0 - decay) / dt * (z - 1.0) / (z - decay)
+    assert abs(abs(h) / om - 1.0) < 2 * (om * tau) ** 2
+    amp, f = [], 0.0
+    ks = np.arange(int(round(8 * math.pi / (om * dt))))
+    for k in ks:
+        wdd, f = I.rate_filter_step(math.sin(om * k * dt), f, decay, dt)
+        amp.append(wdd)
+    tail = np.asarray(amp)[len(ks) // 2 :]
+    assert np.max(np.abs(tail)) == pytest.approx(abs(h), rel=1e-3)

@@ -21,7 +21,7 @@ which makes ``sigma_o_dot = -k1 s - k2 sigma_o + T_d (Delta_s - D_sE s)`` (22, 2
 with the true ``e_dot = g_s omega + f_s + Delta_s - Theta_dot_d`` and
 ``v_dot = T_d e_dot + T_c - T_cr``.  Inner loop on ``omega = [q, r, p]``::
 
-    omega_d = omega_v,  omega_dot_d = (omega_v - omega_f) / tau_w   (omega_f: 1st-order filter)
+    omega_d = omega_v,  omega_dot_d = (omega_f+ - omega_f) / dt  (omega_f: 1st-order filter, tau_w)
     e_w     = omega - omega_d,   sigma_i = e_w + c_i I_i,   I_i = int e_w dt (25)
     U       = g_f^{-1} (omega_dot_d - f_f - c_i e_w - D_fE s(sigma_i) - k3 s(sigma_i) - k4 sigma_i)
 
@@ -156,6 +156,24 @@ def wrap_pi(a):
     if w <= -math.pi:
         w += two_pi
     return w
+
+
+@njit(cache=True, inline="always")
+def rate_filter_step(w, f, decay, dt):
+    """One sample of the rate-command filter: ``(omega_dot_d, new filter state)``.
+
+    ``tau_w f_dot = w - f`` with ``w`` held over the step (exact discrete solution,
+    ``decay = exp(-dt / tau_w)``): ``f+ = w + (f - w) decay``.  The derivative fed
+    forward is the filter output's mean rate over the step, ``(f+ - f) / dt =
+    (w - f)(1 - decay) / dt``: its transfer function ``((1 - d)/dt)(z - 1)/(z - d)``
+    has gain exactly 1 on slow signals (a ramp of slope ``r`` gives ``r`` in steady
+    state).  ``(w - f) / tau_w`` -- the continuous-time derivative at the sample, the
+    former rule -- has DC gain ``(dt / tau_w) / (1 - decay) = 1 + dt/(2 tau_w) + ...``
+    (1.130 at ``dt = 0.005``, ``tau_w = 0.02``): on the held input the filter lags by
+    ``tau_w + dt/2``, half a sample more than the continuous filter.
+    """
+    f_new = w + (f - w) * decay
+    return (f_new - f) / dt, f_new
 
 
 @njit(cache=True)
@@ -313,16 +331,13 @@ def ismc_step(mode, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
         CS[IS_WF + 1] = wr
         CS[IS_WF + 2] = wp
         CS[IS_WF_INIT] = 1.0
-    wdd0 = (wq - CS[IS_WF]) / tau
-    wdd1 = (wr - CS[IS_WF + 1]) / tau
-    wdd2 = (wp - CS[IS_WF + 2]) / tau
     if CS[IS_DECAY_DT] != dt:
         CS[IS_DECAY] = math.exp(-dt / tau)
         CS[IS_DECAY_DT] = dt
     decay = CS[IS_DECAY]
-    CS[IS_WF] = wq + (CS[IS_WF] - wq) * decay
-    CS[IS_WF + 1] = wr + (CS[IS_WF + 1] - wr) * decay
-    CS[IS_WF + 2] = wp + (CS[IS_WF + 2] - wp) * decay
+    wdd0, CS[IS_WF] = rate_filter_step(wq, CS[IS_WF], decay, dt)
+    wdd1, CS[IS_WF + 1] = rate_filter_step(wr, CS[IS_WF + 1], decay, dt)
+    wdd2, CS[IS_WF + 2] = rate_filter_step(wp, CS[IS_WF + 2], decay, dt)
 
     # ---------------- inner loop: rates -> deflections ----------------------------------
     ew0 = x[S_Q] - wq
