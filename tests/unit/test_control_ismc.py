@@ -128,9 +128,11 @@ def test_outer_and_inner_laws(name):
             ps = ppc_before[i * I.PPC_STATE_STRIDE : (i + 1) * I.PPC_STATE_STRIDE].copy()
             pp = CP[I.IP_PPC + i * I.PPC_PARAM_STRIDE : I.IP_PPC + (i + 1) * I.PPC_PARAM_STRIDE]
             kern = novel_step if mode == I.MODE_NOVEL else conventional_step
-            eps, td, tc, *_ = kern(t, e[i], pp[: (11 if mode == I.MODE_NOVEL else 5)], ps)
+            eps, td, tc, *_ = kern(
+                t, e[i], pp[: (I.PPC_NOVEL_SIZE if mode == I.MODE_NOVEL else 5)], ps
+            )
             if mode == I.MODE_NOVEL:
-                eps_ref, tc_ref = I.zero_error_reference(t, pp[:11], ps)
+                eps_ref, tc_ref = I.zero_error_reference(t, pp[: I.PPC_NOVEL_SIZE], ps)
             else:
                 eps_ref, tc_ref = 0.0, 0.0
         assert math.isclose(diag[G_EPS + i], eps, rel_tol=1e-12, abs_tol=1e-15)
@@ -200,7 +202,7 @@ def test_saturation_clips_and_freezes_integrators(name):
 def test_zero_error_reference_derivative_matches_finite_differences():
     p = NPPCParams()
     pp = p.funnel_alpha.to_array()
-    ps = np.full(6, np.nan)
+    ps = np.full(I.PPC_NOVEL_STATE, np.nan)
     from ghvppc.ppc.reset import novel_init
 
     for e0, t in ((-0.02, 0.3), (0.001, 1.7), (0.05, 0.05)):
@@ -236,7 +238,7 @@ def test_novel_channel_is_novel_step_plus_reference():
     pp = NPPCParams().funnel_alpha.to_array()
     rng = np.random.default_rng(1)
     for _ in range(200):
-        ps1 = np.full(6, np.nan)
+        ps1 = np.full(I.PPC_NOVEL_STATE, np.nan)
         novel_init(0.0, float(rng.normal(0, 0.02)), pp, ps1)
         ps2 = ps1.copy()
         ps3 = ps1.copy()

@@ -22,6 +22,7 @@ from pydantic import ValidationError
 
 from ghvppc.ppc import (
     NP_A,
+    NP_AAC_RULE,
     NP_CONTAIN_MARGIN,
     NP_ETA,
     NP_G01,
@@ -267,11 +268,18 @@ def test_param_array_layout() -> None:
         NP_KAPPA_MIN: P.kappa_min,
         NP_CONTAIN_MARGIN: P.containment_margin,
         NP_TRIGGER_MARGIN: P.trigger_margin,
+        NP_AAC_RULE: 1.0 if P.aac_rule == "running_peak" else 0.0,
     }
     assert sorted(expected) == list(range(NP_SIZE))
     for k, v in expected.items():
         assert p[k] == v
     assert NovelPPCParams.from_array(p) == P
+    q = P.model_copy(update={"aac_rule": "reset_instant"})
+    assert q.to_array()[NP_AAC_RULE] == 0.0 and NovelPPCParams.from_array(q.to_array()) == q
+    bad = p.copy()
+    bad[NP_AAC_RULE] = 0.5
+    with pytest.raises(ValueError, match="aac_rule"):
+        NovelPPCParams.from_array(bad)
     c = ConventionalPPCParams(rho0=2.0, rho_inf=0.1, l=1.0, M=0.5)
     assert ConventionalPPCParams.from_array(c.to_array()) == c
 

@@ -18,6 +18,7 @@ from ghvppc.ppc import (
     NS_E0,
     NS_G02_EFF,
     NS_LAST_RESET,
+    NS_PEAK_SEARCH,
     NS_RESET_COUNT,
     NS_SC,
     NS_SIZE,
@@ -63,9 +64,9 @@ def test_state_layouts() -> None:
     assert s[NS_RESET_COUNT] == 0.0 and s[NS_LAST_RESET] == 0.0
     c = conventional_state_new()
     assert c.shape == (CS_SIZE,) and math.isnan(c[CS_T0])
-    assert sorted({NS_T0, NS_SC, NS_E0, NS_RESET_COUNT, NS_LAST_RESET, NS_G02_EFF}) == list(
-        range(NS_SIZE)
-    )
+    assert sorted(
+        {NS_T0, NS_SC, NS_E0, NS_RESET_COUNT, NS_LAST_RESET, NS_G02_EFF, NS_PEAK_SEARCH}
+    ) == list(range(NS_SIZE))
 
 
 def test_signal_staying_inside_triggers_no_reset() -> None:
@@ -113,6 +114,44 @@ def test_leaving_bounds_triggers_exactly_one_reset(side: str) -> None:
         assert all(math.isfinite(v) for v in r)
     assert resets == [k_jump]
     assert s[NS_RESET_COUNT] == 1.0
+
+
+@pytest.mark.parametrize("rule", ["running_peak", "reset_instant"])
+def test_aac_after_a_reset_running_peak_or_reset_instant(rule: str) -> None:
+    """A shock-like excursion: the error leaves the funnel and keeps growing for 0.2 s
+    (to 4x its value at the reset), then decays.  Running peak: one reset, the period
+    follows the growth (restarted at each new peak, not counted) and starts its decay
+    at the peak with the peak's AAC factor.  Reset instant: s_c from the first sample;
+    the error outgrows the 5 % containment margin and PCR must fire again and again."""
+    pa = P.model_copy(update={"aac_rule": rule}).to_array()
+    s = novel_state_new()
+    novel_init(0.0, 0.01, pa, s)
+    k_jump, k_peak = 400, 440
+    e_j = 4.0 * P.g02  # beyond the funnel; the new one is sized by containment of e0
+    assert e_j > novel_current_bounds(k_jump * DT, pa, s)[2]
+    resets, peak_e, peak_t = [], None, None
+    for k in range(1, 1601):
+        t = k * DT
+        if k < k_jump:
+            e = 0.01 * math.exp(-4.0 * t)
+        elif k <= k_peak:  # linear growth from e_j to 4 e_j
+            e = e_j * (1.0 + 3.0 * (k - k_jump) / (k_peak - k_jump))
+        else:
+            e = 4.0 * e_j * math.exp(-4.0 * (t - k_peak * DT))
+        r = novel_step(t, e, pa, s)
+        if r[OUT_RESET]:
+            resets.append(k)
+        if k == k_peak:
+            peak_e, peak_t = s[NS_E0], s[NS_T0]
+        assert r[OUT_RHO_L] < e < r[OUT_RHO_U]  # inside at every sample, both rules
+    if rule == "running_peak":
+        assert resets == [k_jump]
+        assert peak_e == pytest.approx(4.0 * e_j) and peak_t == pytest.approx(k_peak * DT)
+        assert s[NS_SC] == aac_factor(4.0 * e_j, P.z0, P.a)
+        assert s[NS_PEAK_SEARCH] == 0.0  # ended at the first non-growing sample
+    else:
+        assert resets[0] == k_jump and len(resets) > 1
+        assert all(k_jump <= k <= k_peak for k in resets)
 
 
 def test_held_error_resets_again_when_the_new_funnel_shrinks_past_it() -> None:

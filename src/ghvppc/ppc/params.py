@@ -24,6 +24,7 @@ index                   meaning
 ``NP_CONTAIN_MARGIN``   m, relative containment margin at period start, >= 1e-9
 ``NP_TRIGGER_MARGIN``   PCR trigger band as a fraction of the funnel width,
                         in [0, 0.5)
+``NP_AAC_RULE``         AAC error after a reset: 1 running peak, 0 reset instant
 ======================  =====================================================
 
 State array, ``NS_SIZE`` entries (see :func:`ghvppc.ppc.reset.novel_state_new`):
@@ -35,6 +36,8 @@ State array, ``NS_SIZE`` entries (see :func:`ghvppc.ppc.reset.novel_state_new`):
 ``NS_RESET_COUNT``      number of PCR resets so far (the initial period is not one)
 ``NS_LAST_RESET``       1.0 if the last update reset the funnel, else 0.0
 ``NS_G02_EFF``          g2(0) actually used in this period (>= g02)
+``NS_PEAK_SEARCH``      1.0 while a period started by a reset follows the growing
+                        |e| to its peak (``aac_rule = running_peak``), else 0.0
 ======================  =====================================================
 
 Conventional scheme (eqs. 4, 8, 9)
@@ -54,7 +57,7 @@ Step output tuple (both schemes)
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -77,6 +80,7 @@ __all__ = [
     "CS_T0",
     "ConventionalPPCParams",
     "NP_A",
+    "NP_AAC_RULE",
     "NP_CONTAIN_MARGIN",
     "NP_ETA",
     "NP_G01",
@@ -91,6 +95,7 @@ __all__ = [
     "NS_E0",
     "NS_G02_EFF",
     "NS_LAST_RESET",
+    "NS_PEAK_SEARCH",
     "NS_RESET_COUNT",
     "NS_SC",
     "NS_SIZE",
@@ -118,7 +123,8 @@ NP_A = 7
 NP_KAPPA_MIN = 8
 NP_CONTAIN_MARGIN = 9
 NP_TRIGGER_MARGIN = 10
-NP_SIZE = 11
+NP_AAC_RULE = 11
+NP_SIZE = 12
 
 NS_T0 = 0
 NS_SC = 1
@@ -126,7 +132,8 @@ NS_E0 = 2
 NS_RESET_COUNT = 3
 NS_LAST_RESET = 4
 NS_G02_EFF = 5
-NS_SIZE = 6
+NS_PEAK_SEARCH = 6
+NS_SIZE = 7
 
 # --------------------------------------------------------------------------- conventional
 CP_RHO0 = 0
@@ -174,7 +181,10 @@ _NOVEL_ORDER = (
     "kappa_min",
     "containment_margin",
     "trigger_margin",
+    "aac_rule",
 )
+#: ``aac_rule`` values and their packed codes (``NP_AAC_RULE``)
+AAC_RULES: dict[str, float] = {"reset_instant": 0.0, "running_peak": 1.0}
 _CONV_ORDER = ("rho0", "rho_inf", "l", "M", "kappa_min")
 
 
@@ -215,6 +225,13 @@ class NovelPPCParams(BaseModel):
     trigger_margin : float
         PCR fires when the error is within ``trigger_margin * (rho_U - rho_L)`` of a
         bound, or outside; 0 (default) means "at or outside the bounds". In [0, 0.5).
+    aac_rule : {"running_peak", "reset_instant"}
+        Error that sets the AAC factor of a period started by a PCR reset.
+        ``"running_peak"`` (default; the paper's "finding the initial maximum error for
+        the new convergence period"): while ``|e|`` keeps growing after the reset, the
+        period is restarted at each new peak (``t0 := t``, ``e0 := e``, ``s_c``,
+        ``g02_eff``; not counted as a reset), until ``|e|`` first stops growing.
+        ``"reset_instant"``: the error at the reset instant.
 
     Notes
     -----
@@ -239,15 +256,26 @@ class NovelPPCParams(BaseModel):
     trigger_margin: float = Field(
         default=0.0, ge=0.0, lt=0.5, description="PCR trigger band (fraction of width)"
     )
+    aac_rule: Literal["running_peak", "reset_instant"] = Field(
+        default="running_peak",
+        description="AAC error of a period started by a reset: running peak or reset instant",
+    )
 
     def to_array(self) -> NDArray[np.float64]:
         """Pack into the float64 parameter array (layout ``NP_*``)."""
-        return np.array([getattr(self, n) for n in _NOVEL_ORDER], dtype=np.float64)
+        vals = [getattr(self, n) for n in _NOVEL_ORDER]
+        vals[NP_AAC_RULE] = AAC_RULES[self.aac_rule]
+        return np.array(vals, dtype=np.float64)
 
     @classmethod
     def from_array(cls, arr: ArrayLike) -> NovelPPCParams:
         """Validate and unpack a parameter array produced by :meth:`to_array`."""
-        return cls(**_unpack(arr, NP_SIZE, _NOVEL_ORDER))
+        kw = _unpack(arr, NP_SIZE, _NOVEL_ORDER)
+        code = kw.pop("aac_rule")
+        rule = next((k for k, v in AAC_RULES.items() if v == code), None)
+        if rule is None:
+            raise ValueError(f"aac_rule code must be one of {sorted(AAC_RULES.values())}")
+        return cls(**kw, aac_rule=rule)
 
     @property
     def steady_state_g1(self) -> float:

@@ -13,6 +13,10 @@ Novel scheme, one step (:func:`novel_step`)
    ends and a new one starts: ``t0 := t`` (so ``t_r = 0``), ``e0 := e``,
    ``s_c := aac_factor(e0)``, ``g02_eff := max(g02, (1+m)|e0|/|s_c|)`` (new bounds that
    contain e0 with relative margin m), ``reset_count += 1``.  At most one reset per call.
+   With ``aac_rule = running_peak`` (default) the new period then follows the error
+   while ``|e|`` keeps growing: each sample with ``|e| > |e0|`` restarts the period at
+   ``(t, e)`` (not counted as a reset), so its AAC factor is set by the peak error;
+   the search ends at the first sample with ``|e| <= |e0|``.
 2. Bounds and T2 are evaluated *after* the update, so in the novel scheme the transform is
    evaluated inside its funnel (the ``outside`` flag can only be raised when the
    enlarged bound hits ``BOUND_CAP``, i.e. for |e| of order 1e300, or for NaN).
@@ -52,6 +56,7 @@ from ghvppc.ppc.params import (
     CS_SIZE,
     CS_T0,
     NP_A,
+    NP_AAC_RULE,
     NP_CONTAIN_MARGIN,
     NP_G02,
     NP_KAPPA_MIN,
@@ -60,6 +65,7 @@ from ghvppc.ppc.params import (
     NS_E0,
     NS_G02_EFF,
     NS_LAST_RESET,
+    NS_PEAK_SEARCH,
     NS_RESET_COUNT,
     NS_SC,
     NS_SIZE,
@@ -132,6 +138,7 @@ def novel_init(t0: float, e0: float, params: FloatArray, state: FloatArray) -> N
     novel_start_period(t0, e0, params, state)
     state[NS_RESET_COUNT] = 0.0
     state[NS_LAST_RESET] = 0.0
+    state[NS_PEAK_SEARCH] = 0.0
 
 
 @numba.njit(cache=True)
@@ -176,14 +183,22 @@ def pcr_update(t: float, e: float, params: FloatArray, state: FloatArray) -> flo
     if math.isnan(state[NS_T0]):
         novel_init(t, e, params, state)
         return 0.0
+    state[NS_LAST_RESET] = 0.0
+    if state[NS_PEAK_SEARCH] != 0.0:
+        if abs(e) > abs(state[NS_E0]):
+            # running peak: the period that the reset started begins at the largest
+            # error of its growth (the paper's "initial maximum error"); not a reset
+            novel_start_period(t, e, params, state)
+            return 0.0
+        state[NS_PEAK_SEARCH] = 0.0
     rho_L, _, rho_U, _ = novel_current_bounds(t, params, state)
     band = params[NP_TRIGGER_MARGIN] * (rho_U - rho_L)
     if e <= rho_L + band or e >= rho_U - band:
         novel_start_period(t, e, params, state)
         state[NS_RESET_COUNT] += 1.0
         state[NS_LAST_RESET] = 1.0
+        state[NS_PEAK_SEARCH] = 1.0 if params[NP_AAC_RULE] != 0.0 else 0.0
         return 1.0
-    state[NS_LAST_RESET] = 0.0
     return 0.0
 
 
@@ -323,6 +338,7 @@ def novel_state_new() -> FloatArray:
     s = np.full(NS_SIZE, np.nan)
     s[NS_RESET_COUNT] = 0.0
     s[NS_LAST_RESET] = 0.0
+    s[NS_PEAK_SEARCH] = 0.0
     return s
 
 
