@@ -20,7 +20,7 @@ from rich.table import Table
 
 from ghvppc._clicompat import click_exceptions
 
-__all__ = ["feasibility_command", "modes_command", "register"]
+__all__ = ["feasibility_command", "loops_command", "modes_command", "register"]
 
 
 def _console() -> Console:
@@ -31,6 +31,7 @@ def _console() -> Console:
 def register(app: typer.Typer) -> None:
     """Add the ``modes``, ``loops`` and ``feasibility`` commands to ``app``."""
     app.command("modes")(modes_command)
+    app.command("loops")(loops_command)
     app.command("feasibility")(feasibility_command)
 
 
@@ -200,3 +201,68 @@ def feasibility_command(
     con.print(fmap.markdown(), highlight=False, markup=False)
     for p in paths:
         con.print(f"wrote {p}", highlight=False)
+
+
+def loops_command(
+    scenario: Annotated[
+        str, typer.Argument(help="scenario whose trim point and gains are used")
+    ] = "paper-pitch-step",
+    controllers: Annotated[
+        str, typer.Option("-c", "--controllers", help="comma list of linear built-ins: pid, lqr")
+    ] = "pid,lqr",
+    figure: Annotated[
+        Path | None, typer.Option("--figure", help="write a Bode/Nichols figure (PNG/PDF/SVG)")
+    ] = None,
+    as_json: AsJson = False,
+) -> None:
+    """Loops of PID/LQR at the scenario's trim point: gain, phase, delay margins per surface."""
+    names = [c.strip() for c in controllers.split(",") if c.strip()]
+    bad = [c for c in names if c not in ("pid", "lqr")]
+    if bad or not names:
+        _fail(f"--controllers: linear built-ins are pid and lqr, got {controllers!r}")
+    if figure is not None:
+        if figure.suffix.lower() not in (".png", ".pdf", ".svg"):
+            _fail(f"--figure must end in .png, .pdf or .svg, got {figure.name!r}")
+        if not figure.parent.exists():
+            _fail(f"--figure: folder {str(figure.parent)!r} does not exist")
+    from ghvppc.scenarios.controllers import ControllerError
+    from ghvppc.scenarios.linear import loop_analysis
+    from ghvppc.scenarios.loader import ScenarioError
+
+    try:
+        analyses = [loop_analysis(scenario, c) for c in names]
+    except (ScenarioError, ControllerError, ValueError) as exc:
+        _fail(str(exc).splitlines()[0])
+    if figure is not None:
+        from ghvppc.plotting.linear import loop_figure
+
+        loop_figure(analyses, figure)
+    if as_json:
+        typer.echo(json.dumps([a.as_dict() for a in analyses], indent=2))
+        return
+    for an in analyses:
+        table = Table(title=f"{an.controller} on {an.scenario}: loops broken at the actuator input")
+        for col in ("loop", "upper GM (dB)", "lower GM (dB)", "phase margin (deg)",
+                    "crossover (rad/s)", "delay margin (ms)"):  # fmt: skip
+            table.add_column(col, justify="left" if col == "loop" else "right")
+        for lp in an.loops:
+            table.add_row(lp.name, _db(lp.gain_margin), _db(lp.gain_margin_lower),
+                          _num(lp.phase_margin_deg), _num(lp.phase_crossover_freq),
+                          _num(1e3 * lp.delay_margin))  # fmt: skip
+        con = _console()
+        con.print(table)
+        slow = [m for m in an.closed_loop_modes() if m.eigenvalue.real > 0]
+        text = ", ".join(f"{m.name} {m.eigenvalue.real:+.4f} 1/s" for m in slow) or "none"
+        con.print(f"closed-loop poles with Re > 0: {text}", highlight=False)
+
+
+def _num(v: float | None) -> str:
+    return "inf" if v is None or not math.isfinite(v) else f"{v:.4g}"
+
+
+def _db(v: float | None) -> str:
+    if v is None or not math.isfinite(v):
+        return "inf"
+    if v <= 0:
+        return "-inf"
+    return f"{20 * math.log10(v):+.2f}"

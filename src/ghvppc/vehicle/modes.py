@@ -18,7 +18,9 @@ speed               V                            ``speed``
 heading / position  chi, x, y                    ``heading/position`` (ignorable, lambda=0)
 ==================  ===========================  ======================================
 
-Nothing depends on the position of an eigenvalue in a list; the same names come out
+A mode carried mostly by states outside these groups (a controller's states in a
+closed loop) is named ``other (<state>)`` after its largest one.  Nothing depends on
+the position of an eigenvalue in a list; the same names come out
 for any state order or subset (a subset simply has fewer groups).
 """
 
@@ -40,6 +42,9 @@ GROUPS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("speed", ("V",)),
     ("heading/position", ("chi", "x", "y")),
 )
+
+
+_GROUPED = frozenset(m for _g, members in GROUPS for m in members)
 
 
 @dataclass(frozen=True)
@@ -134,7 +139,11 @@ def modes(sys: Any, *, imag_tol: float = 1e-12) -> list[Mode]:
         for gname, members in GROUPS:
             s = sum(P[index[m], i] for m in members if m in index)
             scores.append((s, gname))
-        name = max(scores)[1]
+        best, name = max(scores)
+        rest = 1.0 - sum(sc for sc, _ in scores)
+        if rest > best:  # mostly states outside the groups (e.g. a controller's)
+            top = max((P[k, i], n) for k, n in enumerate(names) if n not in _GROUPED)[1]
+            name = f"other ({top})"
         wn = abs(lam)
         damping = -lam.real / wn if wn > 0 else float("nan")
         re = lam.real
