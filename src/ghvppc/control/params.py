@@ -57,6 +57,14 @@ def _pos(v: Vec3, name: str) -> Vec3:
     return v
 
 
+#: Assumption 1 bounds: sup |Delta_s| (alpha, beta, mu) and sup |Delta_f| (q, r, p)
+#: measured by tools/robust_bounds.py over the packaged scenarios and 20 dispersed seeds
+#: of faithful-reentry (1.63e-3 / 2.1e-6 / 9.7e-6 rad/s; 0.385 / 6.3e-4 / 0.038 rad/s^2),
+#: rounded up (docs/controllers.md section 9.1)
+DELTA_SE_DEFAULT = (0.002, 0.002, 0.002)
+DELTA_FE_DEFAULT = (0.4, 0.1, 0.1)
+
+
 class OuterLoopGains(StrictModel):
     """Angle-loop ISMC gains (eqs. 21, 22, 24), channels (alpha, beta, mu).
 
@@ -70,7 +78,9 @@ class OuterLoopGains(StrictModel):
     c_o: Vec3 = Field(default=(2.0, 2.0, 2.0), description="integral coefficient c_o, 1/s")
     k1: Vec3 = Field(default=(0.1, 0.1, 0.1), description="reaching-law switching gain k1")
     k2: Vec3 = Field(default=(3.0, 3.0, 3.0), description="reaching-law proportional gain k2, 1/s")
-    delta_sE: Vec3 = Field(default=(0.0, 0.0, 0.0), description="bound of Delta_s, rad/s")
+    delta_sE: Vec3 = Field(
+        default=DELTA_SE_DEFAULT, description="bound of Delta_s (Assumption 1), rad/s"
+    )
     phi: Vec3 = Field(default=(0.1, 0.1, 0.1), description="boundary-layer width")
     imax: Vec3 = Field(default=(5.0, 5.0, 5.0), description="clamp of |c_o * integral|")
 
@@ -89,7 +99,9 @@ class InnerLoopGains(StrictModel):
     c_i: Vec3 = Field(default=(10.0, 10.0, 10.0), description="integral coefficient c_i, 1/s")
     k3: Vec3 = Field(default=(0.1, 0.1, 0.1), description="switching gain k3, rad/s^2")
     k4: Vec3 = Field(default=(20.0, 20.0, 20.0), description="proportional gain k4, 1/s")
-    delta_fE: Vec3 = Field(default=(0.1, 0.1, 0.1), description="bound of Delta_f, rad/s^2")
+    delta_fE: Vec3 = Field(
+        default=DELTA_FE_DEFAULT, description="bound of Delta_f (Assumption 1), rad/s^2"
+    )
     phi: Vec3 = Field(default=(0.05, 0.05, 0.05), description="boundary-layer width, rad/s")
     imax: Vec3 = Field(default=(1.0, 1.0, 1.0), description="clamp of |c_i * integral|, rad/s")
 
@@ -240,6 +252,7 @@ def _dsmc_outer() -> OuterLoopGains:
         c_o=(2.0, 2.0, 2.0),
         k1=(0.1 * _DEG, 0.1 * _DEG, 0.1 * _DEG),
         k2=(3.0, 3.0, 3.0),
+        delta_sE=DELTA_SE_DEFAULT,
         phi=(0.1 * _DEG, 0.1 * _DEG, 0.1 * _DEG),
         imax=(2.0 * _DEG, 2.0 * _DEG, 2.0 * _DEG),
     )
