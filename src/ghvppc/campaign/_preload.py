@@ -45,4 +45,9 @@ def warm() -> None:
 
 
 with contextlib.suppress(Exception):
+    # the fork server itself dies with the driver that started it
+    from ghvppc._procs import set_parent_death_signal
+
+    set_parent_death_signal()
+with contextlib.suppress(Exception):
     warm()

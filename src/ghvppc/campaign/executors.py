@@ -24,7 +24,6 @@ pure function of (case, controller, run index, draw).
 from __future__ import annotations
 
 import os
-import signal
 from abc import ABC, abstractmethod
 from collections.abc import Iterable, Iterator
 from typing import Any
@@ -102,9 +101,11 @@ class SerialExecutor(Executor):
 
 
 # ----------------------------------------------------------------------------- processes
-def _worker_init() -> None:
-    """Worker start-up: leave Ctrl-C to the parent (it stops the pool)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+def _worker_init(owner: int | None = None) -> None:
+    """Worker start-up: leave Ctrl-C to the parent (it stops the pool); die with the driver."""
+    from ghvppc._procs import die_with_parent
+
+    die_with_parent(owner, ignore_sigint=True)
 
 
 class ProcessExecutor(Executor):
@@ -139,8 +140,9 @@ class ProcessExecutor(Executor):
             ctx.set_forkserver_preload(["ghvppc.campaign._preload"])
             forkserver.ensure_running()  # the server imports and warms while we go on
         return ProcessPoolExecutor(
-            max_workers=self.n_workers, mp_context=ctx, initializer=_worker_init
-        )
+            max_workers=self.n_workers, mp_context=ctx, initializer=_worker_init,
+            initargs=(os.getpid(),),
+        )  # fmt: skip
 
     def start(self) -> None:
         """Create the pool."""
@@ -233,16 +235,16 @@ class DaskExecutor(Executor):
         self._cluster: Any = None
         self._client: Any = None
 
-    def start(self) -> None:
-        """Connect (and start the local cluster)."""
+    def start(self, timeout: float | None = None) -> None:
+        """Connect (and start the local cluster); ``timeout`` s to reach a scheduler."""
         if self._client is not None:
             return
         try:
             from distributed import Client, LocalCluster
-        except ImportError as exc:  # pragma: no cover - optional dependency
-            raise RuntimeError(
+        except ImportError:  # optional dependency
+            raise ValueError(
                 "the Dask executor needs dask[distributed]: pip install 'ghvppc[dask]'"
-            ) from exc
+            ) from None
         if self.address == "local":
             self._cluster = LocalCluster(
                 n_workers=self._local_workers, threads_per_worker=1, processes=True,
@@ -250,7 +252,8 @@ class DaskExecutor(Executor):
             )  # fmt: skip
             self._client = Client(self._cluster)
         else:
-            self._client = Client(self.address)
+            kw = {} if timeout is None else {"timeout": timeout}
+            self._client = Client(self.address, **kw)
             info = self._client.scheduler_info()
             self.n_workers = max(
                 1, sum(int(w.get("nthreads", 1)) for w in info.get("workers", {}).values())

@@ -18,6 +18,7 @@ and a survived point above a failed one is reported as ``non_monotone``.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -397,7 +398,7 @@ def run_tolerance(
     ctx = mp.get_context("forkserver")
     ctx.set_forkserver_preload(["ghvppc.campaign._preload"])
     with ProcessPoolExecutor(min(workers, len(tasks)), mp_context=ctx,
-                             initializer=_worker_init) as pool:  # fmt: skip
+                             initializer=_worker_init, initargs=(os.getpid(),)) as pool:  # fmt: skip
         for fut in as_completed([pool.submit(_search_task, t) for t in tasks]):
             finished(fut.result())
     return [done[c] for c in controllers]

@@ -9,7 +9,6 @@ registered with ``pyplot``, so no global backend is switched and no window opens
 from __future__ import annotations
 
 import math
-import os
 import textwrap
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
@@ -64,10 +63,6 @@ CONTROLLER_STYLES: dict[str, dict[str, Any]] = {
     "pid": {"label": "PID", "color": "#2ca02c", "linestyle": "-.", "linewidth": 1.4},
 }
 _FALLBACK_COLORS = ("#ff7f0e", "#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f")
-
-#: permissions of written figures (rw-r--r--, like an ordinary new file)
-_FILE_MODE = 0o644
-
 
 _RC: dict[str, Any] = {
     "font.size": 10,
@@ -208,8 +203,6 @@ def save_figure(
                 meta = {"CreationDate": None, "Creator": "ghvppc", "Producer": None}
             with atomic_path(target) as tmp:
                 fig.savefig(tmp, format=fmt, dpi=dpi, metadata=meta)
-                # mkstemp creates 0600 files; give the figure ordinary permissions
-                os.chmod(tmp, _FILE_MODE)
             paths.append(target)
     finally:
         fig.clear()

@@ -22,6 +22,7 @@ import contextlib
 import logging
 import logging.handlers
 import multiprocessing
+import os
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
@@ -31,7 +32,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from ghvppc.reproduce.jobs import Job, Outcome, execute, plan
-from ghvppc.reproduce.staging import staged_output
+from ghvppc.reproduce.staging import check_output_dir, staged_output
 from ghvppc.scenarios.config import Scenario
 
 __all__ = ["ReproduceSummary", "StageReporter", "reproduce", "resolve_scenarios", "run_jobs"]
@@ -54,8 +55,14 @@ class StageReporter(Protocol):
         """The stage ended."""
 
 
-def _worker_logging(queue: Any) -> None:
-    """Pool initializer: send every log record of the worker to the parent's ``queue``."""
+def _worker_logging(queue: Any, owner: int | None = None) -> None:
+    """Pool initializer: send every log record of the worker to the parent's ``queue``.
+
+    The worker also dies with its parent (:func:`ghvppc._procs.die_with_parent`).
+    """
+    from ghvppc._procs import die_with_parent
+
+    die_with_parent(owner)
     root = logging.getLogger()
     for h in list(root.handlers):
         root.removeHandler(h)
@@ -82,7 +89,7 @@ def forwarded_logs(ctx: Any) -> Iterator[dict[str, Any]]:
     thread = threading.Thread(target=pump, name="ghvppc-log-forward", daemon=True)
     thread.start()
     try:
-        yield {"initializer": _worker_logging, "initargs": (queue,)}
+        yield {"initializer": _worker_logging, "initargs": (queue, os.getpid())}
     finally:
         queue.put(None)
         thread.join()
@@ -209,6 +216,38 @@ def write_claims_csv(claims: Sequence[Any], path: Path) -> None:
     write_atomic(path, lambda p: table.to_csv(p, index=False))
 
 
+def foreign_entries(stage: Path, out: Path, subdir: str | None = None) -> list[str]:
+    """Entries of ``out`` (two levels deep) that the staged run does not write."""
+    base_out = out / subdir if subdir else out
+    base_stage = stage / subdir if subdir else stage
+    found: list[str] = []
+    if not base_out.is_dir():
+        return found
+    for entry in sorted(base_out.iterdir(), key=lambda p: p.name):
+        mine = base_stage / entry.name
+        if not (mine.exists() or mine.is_symlink()):
+            found.append(entry.name + ("/" if entry.is_dir() else ""))
+        elif entry.is_dir() and mine.is_dir():
+            for child in sorted(entry.iterdir(), key=lambda p: p.name):
+                if not (mine / child.name).exists():
+                    found.append(f"{entry.name}/{child.name}" + ("/" if child.is_dir() else ""))
+    return found
+
+
+def _note_foreign_entries(report: Path, stage: Path, out: Path, subdir: str | None) -> None:
+    """Append to the report which entries of the output folder it does not cover."""
+    from ghvppc.results.io import write_text_atomic
+
+    found = foreign_entries(stage, out, subdir)
+    if not found:
+        return
+    lines = ["", "## Not from this run", "",
+             "These entries of the output folder were not written by this run (earlier "
+             "results or other files, left untouched); nothing above covers them:", ""]  # fmt: skip
+    lines += [f"- `{name}`" for name in found]
+    write_text_atomic(report, report.read_text(encoding="utf-8") + "\n".join(lines) + "\n")
+
+
 def reproduce(
     out: str | Path = "ghvppc-results",
     scenarios: Sequence[Scenario] | None = None,
@@ -274,6 +313,7 @@ def reproduce(
             reporter.advance(completed=done, detail=scenario)
         log.debug("figures of %s: %d files", scenario, n_files)
 
+    check_output_dir(out)
     with staged_output(out) as stage:
         log.info(
             "%d run%s of %d scenario%s on %d worker%s -> %s",
@@ -307,6 +347,7 @@ def reproduce(
         elapsed = time.perf_counter() - t0
         write_report(base / "report.md", scs, outcomes, claims, figs, elapsed=elapsed)
         tuned_claims = _tuned_claims(base / "report.md", scs, tuned, tuned_outcomes, claims)
+        _note_foreign_entries(base / "report.md", stage, Path(out), subdir)
         if reporter is not None:
             reporter.end(f"{len(claims)} claims")
     return ReproduceSummary(

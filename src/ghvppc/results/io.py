@@ -1,34 +1,55 @@
-"""Atomic file writing: write to a temporary file in the target folder, then rename."""
+"""Atomic file writing: write to a temporary file in the target folder, then rename.
+
+Temporary files are created with :func:`os.open` and mode ``0o666``, so the
+kernel applies the process umask exactly as for any other file (the umask is
+never read or changed: changing it is process-wide and races with other
+threads creating files).
+"""
 
 from __future__ import annotations
 
 import contextlib
 import os
-import tempfile
+import secrets
 from collections.abc import Callable, Iterator
 from pathlib import Path
+
+__all__ = ["atomic_path", "new_file", "write_atomic", "write_text_atomic"]
+
+#: mode of new files before the umask (the usual ``0666 & ~umask``)
+FILE_MODE = 0o666
+
+
+def new_file(path: str | os.PathLike[str]) -> None:
+    """Create the empty file ``path`` (must not exist) with ``0o666 & ~umask``."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, FILE_MODE)
+    os.close(fd)
 
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; on success rename it onto ``path``.
 
-    On any exception the temporary file is removed and ``path`` is untouched.
+    The temporary (``.NAME.XXXXXXXX.tmp``) already exists, empty, with the
+    permissions the umask gives a new file.  On any exception it is removed and
+    ``path`` is untouched.
     """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    os.close(fd)
-    tmp_path = Path(tmp)
-    # mkstemp creates 0600; give the final file the usual permissions (0666 & ~umask)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp_path, 0o666 & ~umask)
+    for _ in range(100):
+        tmp_path = target.parent / f".{target.name}.{secrets.token_hex(4)}.tmp"
+        try:
+            new_file(tmp_path)
+            break
+        except FileExistsError:  # pragma: no cover - 32 random bits collided
+            continue
+    else:  # pragma: no cover
+        raise FileExistsError(f"cannot create a temporary file next to {str(target)!r}")
     try:
         yield tmp_path
         os.replace(tmp_path, target)
     except BaseException:
-        with contextlib.suppress(FileNotFoundError):
+        with contextlib.suppress(OSError):
             tmp_path.unlink()
         raise
 
