@@ -28,7 +28,7 @@ import numpy as np
 from ghvppc.campaign.dispersions import DispersionSet
 from ghvppc.campaign.draws import draw_run
 from ghvppc.campaign.executors import Executor, SerialExecutor
-from ghvppc.campaign.storage import CampaignError, CampaignStore, iter_batches
+from ghvppc.campaign.storage import FORMAT, CampaignError, CampaignStore
 from ghvppc.campaign.worker import BatchOutput, BatchTask, SeriesSpec, series_grid
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -125,6 +125,30 @@ class CampaignResult:
     simulated: int
     elapsed: float
     summary: dict[str, Any] = field(default_factory=dict)
+    #: files found in the folder that did not belong (moved to ``DIR/rejected/``) and why
+    rejected: list[tuple[Path, str]] = field(default_factory=list)
+
+
+#: memory of one (run, controller) row of the run table while it is assembled
+#: (about 100 float64 columns, held up to three times by pandas), bytes
+ROW_BYTES = 100 * 8 * 3
+
+
+def check_campaign_memory(spec: CampaignSpec) -> None:
+    """Refuse a campaign whose final run table cannot fit in memory (one line)."""
+    from ghvppc.simulate.engine import check_memory
+
+    rows = spec.runs * len(spec.controllers)
+    check_memory(
+        rows * ROW_BYTES,
+        f"the run table of {spec.runs} runs x {len(spec.controllers)} controllers ({rows} rows)",
+        "lower --runs (or split the campaign into several folders with different seeds)",
+    )
+
+
+def batch_runs(batch: int, runs: int, batch_size: int) -> range:
+    """The run indices of batch ``batch``."""
+    return range(batch * batch_size, min(runs, (batch + 1) * batch_size))
 
 
 def default_batch_size(runs: int, workers: int) -> int:
@@ -140,7 +164,7 @@ def build_manifest(spec: CampaignSpec, batch_size: int) -> dict[str, Any]:
     if spec.series is not None:
         series = {"every": spec.series.every, "variables": list(spec.series.variables)}
     return {
-        "format": "ghvppc-campaign/1",
+        "format": FORMAT,
         "package_version": __version__,
         "scenario": getattr(spec.case, "label", ""),
         "case": spec.case.describe(),
@@ -196,23 +220,29 @@ def _n_failed(rows: Iterable[Mapping[str, Any]]) -> int:
 
 def execute_tasks(
     executor: Executor,
-    tasks: list[BatchTask],
+    tasks: Iterable[BatchTask],
     on_output: Callable[[BatchOutput], None],
 ) -> None:
-    """Run ``tasks``; retry work lost to dead workers.
+    """Run ``tasks`` (consumed lazily); retry work lost to dead workers.
 
     A lost batch is split run by run; a lost single run is retried in
     isolation (alone in flight, so that a run that kills its worker takes no
     bystander with it), and recorded as ``worker_lost`` if it fails there twice.
     """
-    queue = list(tasks)
-    while queue:
+    queue: Iterable[BatchTask] = tasks
+    first = True
+    while True:
         retry: list[BatchTask] = []
-        normal = [t for t in queue if t.attempt == 0]
-        isolated = [t for t in queue if t.attempt > 0]
-        for group, limit in ((normal, None), (isolated, 1)):
-            if not group:
-                continue
+        if first:
+            groups: list[tuple[Iterable[BatchTask], int | None]] = [(queue, None)]
+        else:
+            items = list(queue)
+            if not items:
+                return
+            groups = [([t for t in items if t.attempt == 0], None),
+                      ([t for t in items if t.attempt > 0], 1)]  # fmt: skip
+        first = False
+        for group, limit in groups:
             for task, out in executor.imap_unordered(group, max_in_flight=limit):
                 if isinstance(out, BatchOutput):
                     on_output(out)
@@ -268,11 +298,31 @@ def run_campaign(
     t_start = time.perf_counter()
     executor = executor or SerialExecutor()
     store = CampaignStore(out_dir)
+    existed = store.root.exists()
     try:
         with store.locked():
             return _run(spec, store, executor, resume, progress, summary, plots, t_start)
+    except BaseException:
+        if not existed:
+            _remove_if_unused(store)
+        raise
     finally:
         executor.close()
+
+
+def _remove_if_unused(store: CampaignStore) -> None:
+    """Remove a folder this call created when it failed before finishing any batch."""
+    import contextlib
+
+    if store.done_batches():
+        return  # checkpoints worth resuming
+    for name in (".lock", "manifest.json"):
+        with contextlib.suppress(OSError):
+            (store.root / name).unlink()
+    store.clean_temporaries()
+    for folder in (store.parts, store.series, store.root):
+        with contextlib.suppress(OSError):
+            folder.rmdir()  # only if empty: never anything this call did not write
 
 
 def check_folder(spec: CampaignSpec, out_dir: str | Path, resume: bool) -> dict[str, Any] | None:
@@ -285,8 +335,17 @@ def check_folder(spec: CampaignSpec, out_dir: str | Path, resume: bool) -> dict[
         does not match ``spec``.
     """
     store = CampaignStore(out_dir)
+    if store.root.exists() and not store.root.is_dir():
+        raise CampaignError(f"--out {str(store.root)!r} exists and is not a folder")
+    check_campaign_memory(spec)
     stored = store.read_manifest()
     if stored is None:
+        found = store.foreign_entries()
+        if found:
+            raise CampaignError(
+                f"{str(store.root)!r} holds campaign files ({', '.join(found)}) but no "
+                "manifest.json, so nothing proves what they are; use another --out"
+            )
         return None
     if not resume:
         raise CampaignError(
@@ -320,32 +379,42 @@ def _run(
         manifest = build_manifest(spec, batch_size)
     store.clean_temporaries()
     store.write_manifest(manifest)
+    store.bind(manifest)
 
-    done = store.done_batches()
-    batches = dict(iter_batches(spec.runs, batch_size))
-    done &= set(batches)
+    n_batches = -(-spec.runs // batch_size)
+    rejected: list[tuple[Path, str]] = []
+    done, rejected = store.audit(spec.runs, batch_size, len(spec.controllers),
+                                 spec.series is not None)  # fmt: skip
     t_grid = None
     if spec.series is not None:
         t0, dt, n_steps, decim = spec.case.timing()
         t_grid = series_grid(t0, dt, n_steps, decim, spec.series.every)
-    tasks = [
-        BatchTask(
-            batch=b,
-            runs=tuple(rr),
-            draws=tuple(draw_run(spec.dispersions, spec.seed, i) for i in rr),
-            case=spec.case,
-            controllers=tuple(spec.controllers),
-            series=spec.series,
-            time=t_grid,
-        )  # fmt: skip
-        for b, rr in batches.items()
-        if b not in done
-    ]
-    n_done = sum(len(batches[b]) for b in done)
-    if tasks:
+
+    def runs_of(b: int) -> range:
+        return batch_runs(b, spec.runs, batch_size)
+
+    def make_tasks() -> Iterable[BatchTask]:
+        """Tasks of the missing batches, built lazily (draws from the SeedSequence rule)."""
+        for b in range(n_batches):
+            if b in done:
+                continue
+            rr = runs_of(b)
+            yield BatchTask(
+                batch=b,
+                runs=tuple(rr),
+                draws=tuple(draw_run(spec.dispersions, spec.seed, i) for i in rr),
+                case=spec.case,
+                controllers=tuple(spec.controllers),
+                series=spec.series,
+                time=t_grid,
+            )  # fmt: skip
+
+    n_done = sum(len(runs_of(b)) for b in done)
+    todo = n_done < spec.runs
+    if todo:
         executor.start()  # before the progress thread (no thread when the pool starts)
     if progress is not None:
-        failed0 = _n_failed(store.read_table().to_dict("records")) if done else 0
+        failed0 = _n_failed(store.read_table(batches=done).to_dict("records")) if done else 0
         progress.start(spec.runs, n_done, failed0)
 
     partial: dict[int, list[BatchOutput]] = {}
@@ -356,27 +425,33 @@ def _run(
         pieces = partial.setdefault(out.batch, [])
         pieces.append(out)
         got = {r for o in pieces for r in o.runs}
-        if got != set(batches[out.batch]):
+        rr = runs_of(out.batch)
+        if got != set(rr):
             return
         merged = _merge(partial.pop(out.batch))
-        store.write_batch(merged, spec.controllers)
+        store.write_batch(merged, spec.controllers, rr)
+        done.add(out.batch)
         simulated += len(merged.runs)
         if progress is not None:
             progress.advance(len(merged.runs), _n_failed(merged.rows))
 
     try:
-        if tasks:
-            execute_tasks(executor, tasks, on_output)
+        if todo:
+            execute_tasks(executor, make_tasks(), on_output)
     finally:
         if progress is not None:
             progress.stop()
     executor.close()
 
-    table = store.read_table(spec.controllers)
+    missing = n_batches - len(done)
+    if missing:  # pragma: no cover - execute_tasks records every batch
+        raise CampaignError(f"{missing} batches were not recorded; rerun with --resume")
+    table = store.read_table(spec.controllers, batches=range(n_batches))
     store.write_table(table)
     summ: dict[str, Any] = {}
     if summary:
         from ghvppc.campaign.summary import write_summary
 
         summ = write_summary(store.root, table, manifest, plots=plots)
-    return CampaignResult(store.root, table, simulated, time.perf_counter() - t_start, summ)
+    return CampaignResult(store.root, table, simulated, time.perf_counter() - t_start, summ,
+                          rejected)  # fmt: skip

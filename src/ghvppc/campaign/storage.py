@@ -17,13 +17,25 @@ Every file is written to a temporary name in its folder and renamed into place
 (:mod:`ghvppc.results.io`), so a kill at any moment leaves either the complete
 file or none; stale temporaries are removed on resume.  The series file of a
 batch is written before its part, so a part implies its series.
+
+Every part and series file proves that it belongs before it is used: it
+carries the campaign identity (:func:`campaign_identity`, a SHA-256 of what the
+manifest compares plus the batch size), its batch index, its run range, its row
+count and a checksum of its content (:func:`table_digest`,
+:func:`series_digest`).  A file that does not prove it (foreign, copied over
+another batch, truncated, edited, a stray extra batch) is moved to
+``DIR/rejected/`` -- never deleted, never used -- and its batch is recomputed.
 """
 
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
+import logging
 import math
+import os
+import time
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -38,8 +50,14 @@ if TYPE_CHECKING:  # pragma: no cover
 
     from ghvppc.campaign.worker import BatchOutput
 
+log = logging.getLogger(__name__)
+
 __all__ = [
     "COMPARED_KEYS",
+    "FORMAT",
+    "campaign_identity",
+    "series_digest",
+    "table_digest",
     "LEADING_COLUMNS",
     "CampaignError",
     "CampaignStore",
@@ -50,7 +68,13 @@ __all__ = [
 ]
 
 MANIFEST = "manifest.json"
-FORMAT = "ghvppc-campaign/1"
+FORMAT = "ghvppc-campaign/2"
+#: key of the identity record in a part's Parquet schema metadata
+PART_META_KEY = b"ghvppc"
+#: names a campaign writes in its folder (a folder holding any of them needs a manifest)
+CAMPAIGN_ENTRIES: tuple[str, ...] = (
+    "parts", "series", "runs.parquet", "summary.md", "summary.json", "percentiles.csv",
+)  # fmt: skip
 #: manifest entries that must match for ``--resume``
 COMPARED_KEYS: tuple[str, ...] = (
     "format", "package_version", "case", "controllers", "runs", "seed", "dispersions", "series",
@@ -103,6 +127,40 @@ def first_difference(a: Any, b: Any, path: str = "") -> str | None:
 def _jsonable(obj: Any) -> Any:
     """Round-trip through JSON (tuples become lists, as in the stored manifest)."""
     return json.loads(json.dumps(obj, sort_keys=True, default=str))
+
+
+def campaign_identity(manifest: Mapping[str, Any]) -> str:
+    """SHA-256 (hex) of what makes a campaign: the compared manifest keys and the batch size."""
+    ident = {k: manifest.get(k) for k in COMPARED_KEYS}
+    ident["batch_size"] = manifest.get("batch_size")
+    text = json.dumps(_jsonable(ident), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def table_digest(table: pd.DataFrame) -> str:
+    """SHA-256 of a normalised run table: column names, dtypes and every value."""
+    import pandas as pd
+
+    h = hashlib.sha256()
+    names = [[str(c) for c in table.columns], [str(t) for t in table.dtypes]]
+    h.update(json.dumps(names).encode())
+    rows = pd.util.hash_pandas_object(table, index=False).to_numpy()
+    h.update(np.ascontiguousarray(rows).tobytes())
+    return h.hexdigest()
+
+
+def series_digest(ds: xr.Dataset) -> str:
+    """SHA-256 of a batch's series: run, controller and time coordinates, every variable."""
+    h = hashlib.sha256()
+    h.update(np.ascontiguousarray(np.asarray(ds["run"].values, dtype=np.int64)).tobytes())
+    h.update(json.dumps([str(c) for c in ds["controller"].values]).encode())
+    h.update(np.ascontiguousarray(np.asarray(ds["time"].values, dtype=np.float64)).tobytes())
+    for name in sorted(str(v) for v in ds.data_vars):
+        a = np.asarray(ds[name].values, dtype=np.float32)
+        a = np.where(np.isnan(a), np.float32(np.nan), a)  # one NaN bit pattern
+        h.update(name.encode() + str(a.shape).encode())
+        h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
 
 
 # ----------------------------------------------------------------------------- table
@@ -166,40 +224,86 @@ def _missing(v: Any) -> bool:
 
 
 def read_runs(path: str | Path) -> pd.DataFrame:
-    """The run table of a campaign folder (``runs.parquet``, else the parts)."""
+    """The run table of a campaign folder (``runs.parquet``, else the verified parts)."""
     p = Path(path)
     if p.is_dir():
         if (p / "runs.parquet").is_file():
             p = p / "runs.parquet"
         else:
-            return CampaignStore(p).read_table()
+            store = CampaignStore(p)
+            store.bind(store.require_manifest())
+            return store.read_table()
     import pandas as pd
 
     return pd.read_parquet(p)
 
 
+def _have_dask() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("dask") is not None
+
+
 def open_series(path: str | Path, chunks: Any = "auto") -> xr.Dataset:
-    """Every batch's time series as one lazy Dataset (dims run, controller, time).
+    """Every batch's time series as one Dataset (dims run, controller, time).
+
+    Only the files that prove they belong to the campaign of ``DIR/manifest.json``
+    (identity, batch, runs and, with ``verify``, checksum) are used; any other
+    file raises :class:`CampaignError`.  With Dask installed the Dataset is
+    lazy (one chunk per file); without it (the plain install) the files are
+    read into memory.
 
     Parameters
     ----------
     path : str or Path
         The campaign folder (or its ``series`` folder).
     chunks : optional
-        Dask chunks (default one chunk per file).
+        Dask chunks (default one chunk per file); ignored without Dask.
     """
     import xarray as xr
 
     p = Path(path)
-    folder = p / "series" if (p / "series").is_dir() else p
+    root = p if (p / "series").is_dir() or (p / "manifest.json").is_file() else p.parent
+    store = CampaignStore(root)
+    manifest = store.read_manifest()
+    folder = store.series
     files = sorted(folder.glob("batch-*.nc"))
     if not files:
         raise CampaignError(f"no series files in {str(folder)!r}")
-    return xr.open_mfdataset(
-        [str(f) for f in files], combine="nested", concat_dim="run",
-        data_vars="minimal", coords="minimal", compat="override", join="exact",
-        parallel=False, chunks={} if chunks == "auto" else chunks,
+    if manifest is not None:
+        store.bind(manifest)
+        bs = int(manifest.get("batch_size") or 0)
+        runs = int(manifest.get("runs") or 0)
+        for f in files:
+            b = _batch_index(f)
+            rng = range(b * bs, min(runs, (b + 1) * bs)) if b is not None and bs else range(0)
+            why = store.verify_series(b if b is not None else -1, rng, full=False)
+            if why is not None:
+                raise CampaignError(f"series file {str(f)!r} does not belong: {why}")
+    opts: dict[str, Any] = dict(
+        combine="nested", concat_dim="run", data_vars="minimal", coords="minimal",
+        compat="override", join="exact",
     )  # fmt: skip
+    if _have_dask():
+        return xr.open_mfdataset(
+            [str(f) for f in files], parallel=False,
+            chunks={} if chunks == "auto" else chunks, **opts,
+        )  # fmt: skip
+    parts = []
+    for f in files:
+        with xr.open_dataset(f, engine="scipy") as ds:
+            parts.append(ds.load())
+    return xr.combine_nested(parts, concat_dim="run", data_vars="minimal", coords="minimal",
+                             compat="override", join="exact")  # fmt: skip
+
+
+def _batch_index(path: Path) -> int | None:
+    """``B`` of ``part-BBBBB.parquet`` / ``batch-BBBBB.nc`` (``None`` if not such a name)."""
+    stem = path.name.split(".", 1)[0]
+    head, _, digits = stem.partition("-")
+    if head not in ("part", "batch") or not digits.isdigit() or len(digits) < 5:
+        return None
+    return int(digits)
 
 
 # ----------------------------------------------------------------------------- store
@@ -216,6 +320,13 @@ class CampaignStore:
         self.root = Path(root)
         self.parts = self.root / "parts"
         self.series = self.root / "series"
+        self.rejected = self.root / "rejected"
+        #: the campaign identity files must carry (set by :meth:`bind`)
+        self.identity: str | None = None
+
+    def bind(self, manifest: Mapping[str, Any]) -> None:
+        """Accept only files of the campaign described by ``manifest``."""
+        self.identity = campaign_identity(_jsonable(manifest))
 
     # -- manifest
     @property
@@ -229,11 +340,27 @@ class CampaignStore:
             return None
         try:
             data = json.loads(self.manifest_path.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError) as exc:
-            raise CampaignError(f"unreadable manifest {str(self.manifest_path)!r}: {exc}") from None
+        except (OSError, ValueError, RecursionError) as exc:
+            reason = " ".join(str(exc).split())[:120]
+            raise CampaignError(
+                f"unreadable manifest {str(self.manifest_path)!r}: {reason}"
+            ) from None
         if not isinstance(data, dict):
             raise CampaignError(f"manifest {str(self.manifest_path)!r} is not a JSON object")
         return data
+
+    def require_manifest(self) -> dict[str, Any]:
+        """The stored manifest; :class:`CampaignError` when there is none."""
+        m = self.read_manifest()
+        if m is None:
+            raise CampaignError(f"{str(self.root)!r} has no manifest.json: not a campaign folder")
+        return m
+
+    def foreign_entries(self) -> list[str]:
+        """Campaign files present in a folder that has no manifest (they cannot be trusted)."""
+        if self.manifest_path.is_file():
+            return []
+        return [n for n in CAMPAIGN_ENTRIES if (self.root / n).exists()]
 
     def write_manifest(self, manifest: Mapping[str, Any]) -> None:
         """Atomically write the manifest."""
@@ -290,47 +417,193 @@ class CampaignStore:
         return self.series / f"batch-{batch:05d}.nc"
 
     def clean_temporaries(self) -> int:
-        """Remove temporaries left by a killed writer; return how many."""
+        """Remove temporaries left by a killed writer (``.NAME.XXXX.tmp``); return how many."""
         n = 0
-        for folder in (self.root, self.parts, self.series):
+        for folder in (self.root, self.parts, self.series, self.root / "plots"):
             if folder.is_dir():
                 for f in folder.glob(".*.tmp"):
-                    f.unlink(missing_ok=True)
-                    n += 1
+                    if f.is_file() and not f.is_symlink():
+                        f.unlink(missing_ok=True)
+                        n += 1
         return n
 
     def done_batches(self) -> set[int]:
-        """Batches whose part exists."""
+        """Batches whose part file exists (not yet verified: see :meth:`audit`)."""
         if not self.parts.is_dir():
             return set()
         out = set()
         for f in self.parts.glob("part-*.parquet"):
-            try:
-                out.add(int(f.stem.split("-")[1]))
-            except (IndexError, ValueError):
-                continue
+            b = _batch_index(f)
+            if b is not None:
+                out.add(b)
         return out
 
-    def write_batch(self, output: BatchOutput, controllers: Sequence[str]) -> None:
-        """Write a finished batch: series first, then the part (atomic each)."""
-        import pandas as pd
+    def reject(self, path: Path, reason: str) -> Path:
+        """Move a file that does not belong to ``DIR/rejected/`` (never deleted); return it."""
+        self.rejected.mkdir(parents=True, exist_ok=True)
+        stamp = time.strftime("%Y%m%dT%H%M%S")
+        dest = self.rejected / f"{stamp}-{path.parent.name}-{path.name}"
+        k = 1
+        while dest.exists():
+            dest = self.rejected / f"{stamp}-{k}-{path.parent.name}-{path.name}"
+            k += 1
+        os.replace(path, dest)
+        log.warning("campaign %s: %s does not belong (%s); moved to %s", self.root, path.name,
+                    reason, dest)  # fmt: skip
+        return dest
 
+    def verify_part(self, batch: int, runs: range, n_controllers: int, full: bool = True
+                    ) -> str | None:  # fmt: skip
+        """Why the part of ``batch`` cannot be used (``None``: it belongs and is intact)."""
+        import pyarrow.parquet as pq
+
+        path = self.part_path(batch)
+        try:
+            meta = (pq.read_schema(path).metadata or {}).get(PART_META_KEY)
+            if meta is None:
+                return "no campaign identity"
+            info = json.loads(meta)
+        except Exception as exc:  # unreadable, truncated, not Parquet
+            return f"unreadable ({type(exc).__name__})"
+        why = _check_identity(info, self.identity, batch, runs, len(runs) * n_controllers)
+        if why is not None or not full:
+            return why
+        try:
+            import pandas as pd
+
+            table = normalise_table(pd.read_parquet(path))
+        except Exception as exc:
+            return f"unreadable ({type(exc).__name__})"
+        if len(table) != info.get("rows"):
+            return f"{len(table)} rows, the file says {info.get('rows')}"
+        if sorted(set(table["run"].tolist())) != list(runs):
+            return "its rows are not the runs of its batch"
+        if table_digest(table) != info.get("checksum"):
+            return "checksum mismatch"
+        return None
+
+    def verify_series(self, batch: int, runs: range, full: bool = True) -> str | None:
+        """Why the series file of ``batch`` cannot be used (``None``: it belongs, intact)."""
+        import xarray as xr
+
+        path = self.series_path(batch)
+        if not path.is_file():
+            return "missing"
+        try:
+            with xr.open_dataset(path, engine="scipy") as ds:
+                attrs = ds.attrs
+                info = {
+                    "campaign": attrs.get("ghvppc_campaign"),
+                    "batch": int(attrs.get("ghvppc_batch", -1)),
+                    "runs": [int(x) for x in str(attrs.get("ghvppc_runs", "")).split(":")],
+                    "rows": int(ds.sizes.get("run", -1)),
+                    "checksum": attrs.get("ghvppc_checksum"),
+                }
+                why = _check_identity(info, self.identity, batch, runs, len(runs))
+                if why is None and [int(r) for r in ds["run"].values] != list(runs):
+                    why = "its runs are not the runs of its batch"
+                if why is None and full and series_digest(ds.load()) != info["checksum"]:
+                    why = "checksum mismatch"
+        except Exception as exc:  # unreadable, truncated, not netCDF
+            return f"unreadable ({type(exc).__name__})"
+        return why
+
+    def audit(self, n_runs: int, batch_size: int, n_controllers: int, series: bool
+              ) -> tuple[set[int], list[tuple[Path, str]]]:  # fmt: skip
+        """Verify every part (and series) file; move the ones that do not belong aside.
+
+        Returns
+        -------
+        good : set of int
+            Batches whose files belong to this campaign and are intact.
+        rejected : list of (Path, str)
+            Files moved to ``DIR/rejected/`` and why.
+        """
+        n_batches = -(-n_runs // batch_size)
+        good: set[int] = set()
+        rejected: list[tuple[Path, str]] = []
+        seen: set[int] = set()
+        for folder, pattern in ((self.parts, "*"), (self.series, "*")):
+            if not folder.is_dir():
+                continue
+            for f in sorted(folder.glob(pattern)):
+                if f.name.startswith(".") or f.is_dir():
+                    continue
+                b = _batch_index(f)
+                expected = (self.part_path(b) if folder == self.parts else self.series_path(b)
+                            ) if b is not None else None  # fmt: skip
+                if b is None or expected != f or not 0 <= b < n_batches:
+                    rejected.append((self.reject(f, "not a batch of this campaign"), "stray"))
+                    continue
+                seen.add(b)
+        for b in sorted(seen):
+            runs = range(b * batch_size, min(n_runs, (b + 1) * batch_size))
+            part = self.part_path(b)
+            why = self.verify_part(b, runs, n_controllers) if part.is_file() else "missing"
+            if why is None and series:
+                why = self.verify_series(b, runs)
+                if why is not None:
+                    why = f"series: {why}"
+            if why is None:
+                good.add(b)
+                continue
+            for f in (part, self.series_path(b)):
+                if f.is_file():
+                    rejected.append((self.reject(f, why), why))
+        return good, rejected
+
+    def write_batch(self, output: BatchOutput, controllers: Sequence[str],
+                    runs: range | None = None) -> None:  # fmt: skip
+        """Write a finished batch: series first, then the part (atomic each, with identity)."""
+        import pandas as pd
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        rr = runs if runs is not None else range(min(output.runs), max(output.runs) + 1)
+        ident = self.identity or ""
         if output.series is not None and output.time is not None:
             ds = batch_dataset(output, controllers)
             # netCDF3 (scipy): ~15x faster to write than netCDF4/HDF5 for these small
             # files (HDF5 metadata dominates) and just as lazily readable; no int64
             ds = ds.assign_coords(run=ds["run"].astype(np.int32))
+            ds.attrs.update(ghvppc_campaign=ident, ghvppc_batch=str(int(output.batch)),
+                            ghvppc_runs=f"{rr.start}:{rr.stop}",
+                            ghvppc_checksum=series_digest(ds))  # fmt: skip
             with atomic_path(self.series_path(output.batch)) as tmp:
                 ds.to_netcdf(tmp, engine="scipy", format="NETCDF3_64BIT")
         table = normalise_table(pd.DataFrame(output.rows), controllers)
+        info = {"campaign": ident, "batch": int(output.batch), "runs": [rr.start, rr.stop],
+                "rows": len(table), "checksum": table_digest(table)}  # fmt: skip
+        arrow = pa.Table.from_pandas(table, preserve_index=False)
+        meta = dict(arrow.schema.metadata or {})
+        meta[PART_META_KEY] = json.dumps(info).encode()
+        arrow = arrow.replace_schema_metadata(meta)
         with atomic_path(self.part_path(output.batch)) as tmp:
-            table.to_parquet(tmp, engine="pyarrow", index=False)
+            pq.write_table(arrow, tmp)
 
-    def read_table(self, controllers: Sequence[str] | None = None) -> pd.DataFrame:
-        """All parts, concatenated and normalised."""
+    def read_table(self, controllers: Sequence[str] | None = None,
+                   batches: Iterable[int] | None = None) -> pd.DataFrame:  # fmt: skip
+        """The parts of ``batches`` (default: every part), concatenated and normalised.
+
+        Without ``batches`` every part must prove it belongs (identity, batch,
+        row count, checksum) against the bound manifest (:meth:`bind`).
+        """
         import pandas as pd
 
-        files = sorted(self.parts.glob("part-*.parquet")) if self.parts.is_dir() else []
+        if batches is not None:
+            files = [self.part_path(b) for b in sorted(batches)]
+        else:
+            files = sorted(self.parts.glob("part-*.parquet")) if self.parts.is_dir() else []
+            if files and self.identity is not None:
+                m = self.read_manifest() or {}
+                bs, n = int(m.get("batch_size") or 0), int(m.get("runs") or 0)
+                nc = len(m.get("controllers") or [])
+                for f in files:
+                    b = _batch_index(f)
+                    rng = range(b * bs, min(n, (b + 1) * bs)) if b is not None and bs else range(0)
+                    why = self.verify_part(b if b is not None else -1, rng, nc)
+                    if why is not None:
+                        raise CampaignError(f"part {str(f)!r} does not belong: {why}")
         if not files:
             return normalise_table(pd.DataFrame({c: [] for c in LEADING_COLUMNS}), controllers)
         frames = [pd.read_parquet(f) for f in files]
@@ -342,6 +615,20 @@ class CampaignStore:
         with atomic_path(path) as tmp:
             table.to_parquet(tmp, engine="pyarrow", index=False)
         return path
+
+
+def _check_identity(info: Mapping[str, Any], identity: str | None, batch: int, runs: range,
+                    rows: int) -> str | None:  # fmt: skip
+    """Why a file's identity record does not match (``None``: it matches)."""
+    if identity is not None and info.get("campaign") != identity:
+        return "another campaign's file"
+    if info.get("batch") != batch:
+        return f"it is batch {info.get('batch')}'s file"
+    if list(info.get("runs") or []) != [runs.start, runs.stop]:
+        return f"runs {info.get('runs')} instead of [{runs.start}, {runs.stop}]"
+    if info.get("rows") != rows:
+        return f"{info.get('rows')} rows instead of {rows}"
+    return None
 
 
 def batch_dataset(output: BatchOutput, controllers: Sequence[str]) -> xr.Dataset:
