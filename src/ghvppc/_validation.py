@@ -8,15 +8,91 @@ Every parameter and configuration object of the package derives from
 from __future__ import annotations
 
 import difflib
+import types
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, ValidationError
+from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
+
+
+def _admits_bool(ann: Any) -> bool:
+    """Whether an annotation accepts a ``bool`` as such (``bool``, ``Any``, a union with it)."""
+    import typing
+
+    if ann is bool or ann is Any or ann is object:
+        return True
+    origin = typing.get_origin(ann)
+    if origin is typing.Annotated:
+        return _admits_bool(typing.get_args(ann)[0])
+    if origin is typing.Literal:
+        return any(isinstance(a, bool) for a in typing.get_args(ann))
+    if origin in (typing.Union, types.UnionType):
+        return any(_admits_bool(a) for a in typing.get_args(ann))
+    return False
+
+
+def _item_annotation(ann: Any) -> Any | None:
+    """Element annotation of ``tuple[X, ...]``/``list[X]``/``tuple[X, Y]`` (first), else None."""
+    import typing
+
+    origin = typing.get_origin(ann)
+    if origin is typing.Annotated:
+        return _item_annotation(typing.get_args(ann)[0])
+    if origin in (typing.Union, types.UnionType):
+        for a in typing.get_args(ann):
+            found = _item_annotation(a)
+            if found is not None:
+                return found
+        return None
+    if origin in (tuple, list, set, frozenset):
+        args = [a for a in typing.get_args(ann) if a is not Ellipsis]
+        return args[0] if args else Any
+    return None
+
+
+def _numeric(ann: Any) -> bool:
+    import typing
+
+    if ann in (int, float):
+        return True
+    origin = typing.get_origin(ann)
+    if origin is typing.Annotated:
+        return _numeric(typing.get_args(ann)[0])
+    if origin in (typing.Union, types.UnionType):
+        return any(_numeric(a) for a in typing.get_args(ann))
+    return False
+
+
+def _bool_where_number(ann: Any, value: Any, depth: int = 0) -> bool:
+    """A ``bool`` given where ``ann`` wants a number (also inside tuples/lists of numbers)."""
+    if isinstance(value, bool):
+        return _numeric(ann) and not _admits_bool(ann)
+    if depth < 4 and isinstance(value, list | tuple):
+        item = _item_annotation(ann)
+        if item is not None:
+            return any(_bool_where_number(item, v, depth + 1) for v in value)
+    return False
 
 
 class StrictModel(BaseModel):
-    """Base for frozen parameter objects: unknown keys are errors."""
+    """Base for frozen parameter objects.
 
-    model_config = ConfigDict(frozen=True, extra="forbid", validate_default=True)
+    Unknown keys are errors, non-finite floats (NaN, +-inf) are errors, and a
+    boolean is not a number (``true`` for a float or int field is an error, not 1).
+    """
+
+    model_config = ConfigDict(
+        frozen=True, extra="forbid", validate_default=True, allow_inf_nan=False
+    )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_bools_for_numbers(cls, data: Any) -> Any:
+        if isinstance(data, dict):
+            for name, field in cls.model_fields.items():
+                key = name if name in data else field.alias
+                if key in data and _bool_where_number(field.annotation, data[key]):
+                    raise ValueError(f"{name}: a boolean is not a number (got {data[key]!r})")
+        return data
 
     @classmethod
     def field_names(cls) -> list[str]:
@@ -72,6 +148,9 @@ def format_validation_error(exc: ValidationError, model: type[BaseModel] | None 
         else:
             msg = err.get("msg", "invalid value")
             if err.get("type") == "missing":
+                lines.append(f"{where}: {msg}")
+                continue
+            if "(got " in msg:  # the validator already quoted the value
                 lines.append(f"{where}: {msg}")
                 continue
             got = repr(err.get("input"))

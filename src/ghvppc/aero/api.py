@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ghvppc._args import finite_array
 from ghvppc.aero.database import PIECE_NAMES, TOTAL_NAMES, load_table
 from ghvppc.aero.kernels import ALPHA_SCALE_DEG, ALPHA_SCALE_PAPER, pieces_array, totals_array
 
@@ -30,8 +32,10 @@ def alpha_scale_for(variant: AeroVariant | float) -> float:
         if variant == "paper":
             return ALPHA_SCALE_PAPER
         raise ValueError(f"aero variant must be 'faithful' or 'paper', got {variant!r}")
+    if isinstance(variant, bool):
+        raise TypeError("variant must be 'faithful', 'paper' or a number > 0, got a bool")
     scale = float(variant)
-    if not scale > 0.0:
+    if not (math.isfinite(scale) and scale > 0.0):
         raise ValueError(f"alpha_scale must be > 0, got {scale}")
     return scale
 
@@ -81,7 +85,11 @@ def coefficients(
         broadcast input shape.  CL and CD are stability-axis coefficients, CY a
         body-axis side force; moments are about the moment reference centre.
     """
-    shape, a = _broadcast(mach, alpha, beta, delta_e, delta_a, delta_r, p, q, r, velocity)
+    args = {"mach": mach, "alpha": alpha, "beta": beta, "delta_e": delta_e, "delta_a": delta_a,
+            "delta_r": delta_r, "p": p, "q": q, "r": r}  # fmt: skip
+    checked = [finite_array(k, v) for k, v in args.items()]
+    checked.append(finite_array("velocity (m/s)", velocity, 0.0, low_open=True))
+    shape, a = _broadcast(*checked)
     out = np.empty((a[0].shape[0], 6))
     totals_array(*a, B_SPAN_M, C_MAC_M, alpha_scale_for(variant), out)  # type: ignore[call-arg]
     return {name: out[:, k].reshape(shape) for k, name in enumerate(TOTAL_NAMES)}
@@ -101,7 +109,9 @@ def pieces(
     Pieces that multiply beta or a non-dimensional rate are returned as the
     bare derivative (per rad), as in the database.
     """
-    shape, a = _broadcast(mach, alpha, delta_e, delta_a, delta_r)
+    args = {"mach": mach, "alpha": alpha, "delta_e": delta_e, "delta_a": delta_a,
+            "delta_r": delta_r}  # fmt: skip
+    shape, a = _broadcast(*[finite_array(k, v) for k, v in args.items()])
     out = np.empty((a[0].shape[0], len(PIECE_NAMES)))
     pieces_array(*a, alpha_scale_for(variant), out)  # type: ignore[call-arg]
     return {name: out[:, k].reshape(shape) for k, name in enumerate(PIECE_NAMES)}

@@ -223,7 +223,7 @@ class CommandProfile(StrictModel):
         return out
 
 
-_NAME_RE = re.compile(r"^[a-z0-9][a-z0-9._-]*$")
+_NAME_RE = re.compile(r"[a-z0-9][a-z0-9._-]*")
 
 
 class Scenario(StrictModel):
@@ -299,7 +299,7 @@ class Scenario(StrictModel):
     @field_validator("name")
     @classmethod
     def _check_name(cls, v: str) -> str:
-        if not _NAME_RE.match(v):
+        if not _NAME_RE.fullmatch(v):
             raise ValueError(f"scenario name must match {_NAME_RE.pattern}, got {v!r}")
         return v
 

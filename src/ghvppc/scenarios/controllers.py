@@ -13,6 +13,7 @@ tests and campaigns).
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -203,18 +204,27 @@ def _build_lqr(
         raise ControllerError(
             f"unknown lqr parameter {bad!r}{closest(bad, allowed)} (allowed: {', '.join(allowed)})"
         )
-    q_angle = float(overrides.get("q_angle", 400.0))
-    q_rate = float(overrides.get("q_rate", 10.0))
-    r_input = float(overrides.get("r_input", 1.0))
-    if min(q_angle, q_rate, r_input) <= 0.0:
-        raise ControllerError("lqr weights q_angle, q_rate, r_input must be > 0")
+    weights = {"q_angle": 400.0, "q_rate": 10.0, "r_input": 1.0}
+    for key in weights:
+        v = overrides.get(key, weights[key])
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise ControllerError(f"lqr {key} must be a number > 0 (finite, <= 1e12), got {v!r}")
+        if not (math.isfinite(v) and 0.0 < v <= 1e12):
+            raise ControllerError(f"lqr {key} must be > 0 and <= 1e12 (finite), got {v!r}")
+        weights[key] = float(v)
+    q_angle, q_rate, r_input = weights["q_angle"], weights["q_rate"], weights["r_input"]
     A, B = jacobians(np.asarray(x0, dtype=np.float64), model_plant)
     idx = np.arange(6, 12)
     As = A[np.ix_(idx, idx)]
     Bs = B[idx, :]
     Q = np.diag([q_angle] * 3 + [q_rate] * 3)
     R = np.eye(3) * r_input
-    Pm = scipy.linalg.solve_continuous_are(As, Bs, Q, R)
+    try:
+        Pm = scipy.linalg.solve_continuous_are(As, Bs, Q, R)
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        raise ControllerError(
+            f"lqr: no stabilising solution of the Riccati equation ({exc})"
+        ) from None
     K = np.linalg.solve(R, Bs.T @ Pm)
     u0 = np.asarray(x0[12:15], dtype=np.float64)
     settings = {"q_angle": q_angle, "q_rate": q_rate, "r_input": r_input, "gain": (-K).tolist()}

@@ -36,12 +36,53 @@ class ScenarioError(ValueError):
     """A scenario could not be found, parsed or validated (the message is one line)."""
 
 
+#: largest scenario file read, bytes (a scenario is a few kB)
+MAX_FILE_BYTES = 4 * 1024 * 1024
+#: deepest nesting of arrays/tables accepted in a file or a --set value
+MAX_DEPTH = 32
+#: bracket nesting of raw text refused before parsing (brackets in strings count too)
+MAX_RAW_DEPTH = 200
+
+
+def _depth(obj: Any, limit: int = MAX_DEPTH) -> int:
+    """Nesting depth of parsed TOML data (stops counting past ``limit``)."""
+    stack = [(obj, 1)]
+    deepest = 0
+    while stack:
+        node, d = stack.pop()
+        deepest = max(deepest, d)
+        if d > limit:
+            return d
+        if isinstance(node, dict):
+            stack.extend((v, d + 1) for v in node.values())
+        elif isinstance(node, list):
+            stack.extend((v, d + 1) for v in node)
+    return deepest
+
+
+def _raw_depth(text: str) -> int:
+    """Largest bracket nesting in TOML text (a cheap guard before parsing)."""
+    depth = deepest = 0
+    for ch in text:
+        if ch in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif ch in "]}":
+            depth = max(0, depth - 1)
+    return deepest
+
+
 def parse_value(text: str) -> Any:
     """Parse one override value as a TOML value; fall back to the bare string."""
+    if _raw_depth(text) > MAX_RAW_DEPTH:
+        raise ScenarioError(f"--set value nests deeper than {MAX_DEPTH} levels")
     try:
-        return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
+        value = tomllib.loads(f"v = {text}")["v"]
+    except (tomllib.TOMLDecodeError, RecursionError):
         return text
+    if _depth(value) > MAX_DEPTH:
+        raise ScenarioError(f"--set value nests deeper than {MAX_DEPTH} levels")
+    return value
 
 
 def parse_assignments(items: Iterable[str]) -> dict[str, Any]:
@@ -129,13 +170,38 @@ def _format(exc: ValidationError) -> str:
 def read_toml(path: Path) -> dict[str, Any]:
     """Read a TOML file; a syntax error becomes a one-line :class:`ScenarioError`."""
     try:
-        text = path.read_text(encoding="utf-8")
+        with open(path, "rb") as fh:
+            raw = fh.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
-        raise ScenarioError(f"cannot read scenario file {str(path)!r}: {exc.strerror}") from None
+        reason = exc.strerror or type(exc).__name__
+        raise ScenarioError(f"cannot read scenario file {str(path)!r}: {reason}") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise ScenarioError(
+            f"scenario file {str(path)!r} is larger than {MAX_FILE_BYTES // 1024 // 1024} MiB"
+        )
+    if raw[:2] in (b"\xff\xfe", b"\xfe\xff"):
+        raise ScenarioError(f"scenario file {str(path)!r} is UTF-16 text; save it as UTF-8")
+    if b"\x00" in raw:
+        raise ScenarioError(f"scenario file {str(path)!r} is not text (it contains NUL bytes)")
     try:
-        return tomllib.loads(text)
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            f"scenario file {str(path)!r} is not UTF-8 text (byte {exc.start}); save it as UTF-8"
+        ) from None
+    if _raw_depth(text) > MAX_RAW_DEPTH:
+        raise ScenarioError(f"scenario file {str(path)!r} nests deeper than {MAX_DEPTH} levels")
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"invalid TOML in {str(path)!r}: {exc}") from None
+        raise ScenarioError(
+            f"invalid TOML in {str(path)!r}: {' '.join(str(exc).split())}"
+        ) from None
+    except RecursionError:
+        raise ScenarioError(f"scenario file {str(path)!r} nests too deeply") from None
+    if _depth(data) > MAX_DEPTH:
+        raise ScenarioError(f"scenario file {str(path)!r} nests deeper than {MAX_DEPTH} levels")
+    return data
 
 
 def _looks_like_path(ref: str) -> bool:
@@ -184,6 +250,8 @@ def load_scenario(
         path = Path(ref)
         if isinstance(ref, Path) or _looks_like_path(str(ref)) or path.is_file():
             if not path.is_file():
+                if path.exists():
+                    raise ScenarioError(f"scenario file {str(path)!r} is not a regular file")
                 raise ScenarioError(f"scenario file {str(path)!r} does not exist")
             data = read_toml(path)
             source = repr(str(path))

@@ -8,6 +8,7 @@ user-written Python controller through the same step sequence.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -21,6 +22,53 @@ from ghvppc.results.result import SimulationResult
 from ghvppc.simulate.loop import TERMINATION_REASONS, default_health, run_loop
 from ghvppc.vehicle.layout import N_STATE
 from ghvppc.vehicle.params import PlantParams
+
+#: bytes kept per stored sample: the loop's buffers (t, x, cmd, cmd_dot, u, diag, flag),
+#: the result's trimmed copies of them and its recomputed Mach and dynamic pressure
+SAMPLE_BYTES = 2 * 8 * (1 + N_STATE + 3 + 3 + 3 + N_DIAG + 1) + 2 * 8
+
+
+class MemoryLimitError(ValueError):
+    """A request needs more memory than the machine has available (one-line message)."""
+
+
+def available_memory() -> int | None:
+    """Memory available to new allocations (``MemAvailable`` of ``/proc/meminfo``), bytes."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):  # pragma: no cover - not Linux
+        pass
+    try:  # pragma: no cover - fallback
+        return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):  # pragma: no cover
+        return None
+
+
+def format_bytes(n: float) -> str:
+    """``1.5 GiB``-style size."""
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if abs(n) < 1024.0 or unit == "PiB":
+            return f"{n:.3g} {unit}" if unit != "B" else f"{int(n)} B"
+        n /= 1024.0
+    return f"{n:.3g} PiB"  # pragma: no cover
+
+
+def run_memory(n_steps: int, decimation: int = 1) -> int:
+    """Estimated memory of one run with ``n_steps`` steps keeping every ``decimation``-th."""
+    return int((n_steps // max(1, decimation) + 3) * SAMPLE_BYTES)
+
+
+def check_memory(needed: int, what: str, hint: str) -> None:
+    """Raise :class:`MemoryLimitError` when ``needed`` bytes exceed the available memory."""
+    avail = available_memory()
+    if avail is not None and needed > avail:
+        raise MemoryLimitError(
+            f"{what} would need about {format_bytes(needed)} of memory but "
+            f"{format_bytes(avail)} is available; {hint}"
+        )
 
 
 @dataclass(frozen=True)
@@ -99,6 +147,13 @@ class RunSpec:
         if self.tau_prefilter < 0.0:
             raise ValueError(f"tau_prefilter must be >= 0 s, got {self.tau_prefilter}")
         get_tableau(self.integrator)
+        steps = (self.t_final - self.t0) / self.dt
+        check_memory(
+            run_memory(int(min(steps, 2**62)), self.decimation),
+            f"a run of {self.t_final - self.t0:g} s at dt = {self.dt:g} s ({steps:.3g} steps, "
+            f"every {self.decimation} kept)",
+            "raise dt or output_decimation, or shorten duration",
+        )
 
     @property
     def n_steps(self) -> int:

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ghvppc._args import integer, real
 from ghvppc.atmosphere.us76 import density_and_sound_speed
 from ghvppc.vehicle.layout import N_STATE, S_ALPHA, S_BETA, S_DA, S_DE, S_DR, S_H, S_MU, S_V
 from ghvppc.vehicle.moments import cg_moment_coefficients
@@ -92,16 +93,28 @@ def trim(
     tol : float
         Convergence tolerance on the largest moment coefficient.
     max_iter : int
-        Newton iteration limit.
+        Newton iteration limit (>= 1).
+
+    Raises
+    ------
+    TypeError
+        A non-numeric argument (an array, ``None``, a bool).
+    ValueError
+        A non-finite or out-of-range argument.
 
     Returns
     -------
     TrimResult
     """
-    if not (velocity > 0 and math.isfinite(velocity)):
-        raise ValueError(f"velocity must be > 0 m/s, got {velocity}")
-    if not (-5000.0 <= altitude <= 86000.0):
-        raise ValueError(f"altitude must be in [-5000, 86000] m, got {altitude}")
+    velocity = real("velocity", velocity, 0.0, low_open=True, unit="m/s")
+    altitude = real("altitude", altitude, -5000.0, 86000.0, unit="m")
+    alpha = real("alpha", alpha, -math.pi / 2, math.pi / 2, unit="rad")
+    beta = real("beta", beta, -math.pi / 2, math.pi / 2, unit="rad")
+    mu = real("mu", mu, -math.pi, math.pi, unit="rad")
+    tol = real("tol", tol, 0.0, low_open=True)
+    max_iter = integer("max_iter", max_iter, 1, 10_000)
+    if plant is not None and not isinstance(plant, PlantParams):
+        raise TypeError(f"plant must be a PlantParams, got {type(plant).__name__}")
     plant = plant or PlantParams()
     v = plant.vehicle
     rho, a = density_and_sound_speed(float(altitude))
