@@ -8,6 +8,7 @@ code 130 whose message tells how to resume.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 from pathlib import Path
@@ -164,6 +165,36 @@ def _check_controllers(case: Any, controllers: tuple[str, ...]) -> None:
         build_run_spec(case.scenario, c, case.sweep_value)
 
 
+#: metrics ``--metric`` accepts (a ``*.max_abs`` of a channel or surface, or the check window's)
+TOLERANCE_METRICS: tuple[str, ...] = (
+    "alpha.max_abs", "beta.max_abs", "mu.max_abs",
+    "delta_e.max_abs", "delta_a.max_abs", "delta_r.max_abs", "peak_error_deg",
+)  # fmt: skip
+
+
+def _check_metric(metric: str) -> None:
+    if metric not in TOLERANCE_METRICS:
+        from ghvppc.scenarios.loader import closest
+
+        _fail(f"unknown --metric {metric!r}{closest(metric, TOLERANCE_METRICS)} "
+              f"(allowed: {', '.join(TOLERANCE_METRICS)})")  # fmt: skip
+
+
+#: seconds to wait for a Dask scheduler before giving up
+DASK_CONNECT_TIMEOUT = 5.0
+
+
+def start_dask(executor: Any, address: str) -> None:
+    """Connect the Dask executor now; an unreachable scheduler is one line (exit 2)."""
+    try:
+        executor.start(timeout=DASK_CONNECT_TIMEOUT)
+    except Exception as exc:  # connection refused, timeout, bad address, no dask
+        with contextlib.suppress(Exception):
+            executor.close()
+        reason = " ".join(str(exc).split())[:200] or type(exc).__name__
+        _fail(f"cannot use the Dask scheduler {address!r}: {reason}")
+
+
 def _rates_table(summary: dict[str, Any], title: str) -> Table:
     table = Table(title=title)
     for col in ("controller", "flag", "k / n", "rate", "95 % CI (Wilson)"):
@@ -215,6 +246,7 @@ def campaign_command(
             "-j",
             "--workers",
             min=1,
+            max=64,
             help="Local worker processes (default: all cores; --workers: same).",
         ),
     ] = None,  # fmt: skip
@@ -246,7 +278,12 @@ def campaign_command(
     set_: SetOption = None,
     sweep_value: Annotated[
         float | None,
-        typer.Option("--sweep-value", help="Shock amplitude of a sweep scenario (default: first)."),
+        typer.Option(
+            "--sweep-value",
+            min=-1e10,
+            max=1e10,
+            help="Shock amplitude of a sweep scenario (default: first), |A| <= 1e10.",
+        ),
     ] = None,
     series_every: Annotated[
         float, typer.Option("--series-every", min=0.0, help="Stored series spacing, s.")
@@ -274,8 +311,11 @@ def campaign_command(
     from ghvppc.campaign.runner import CampaignSpec, check_folder, run_campaign
     from ghvppc.campaign.storage import CampaignStore
     from ghvppc.campaign.worker import SeriesSpec
+    from ghvppc.results.staging import check_output_dir
 
     _consoles(verbose)
+    if sweep_value is not None and not math.isfinite(sweep_value):
+        _fail(f"--sweep-value must be finite with |A| <= 1e10, got {sweep_value}")
     if workers is not None and dask is not None and dask != "local":
         _fail("--jobs/--workers applies to the local pool or --dask local, not to a remote one")
     try:
@@ -292,8 +332,11 @@ def campaign_command(
             seed = int(stored["seed"]) if stored and "seed" in stored else fresh_seed()
         series = None if no_series or series_every <= 0 else SeriesSpec(every=series_every)
         spec = CampaignSpec(case, ctrls, runs, int(seed), disp, series, batch_size)
+        check_output_dir(folder)
         check_folder(spec, folder, resume)
         executor = make_executor(workers, dask, executor_kind)
+        if dask is not None:
+            start_dask(executor, dask)  # fail fast, before the folder is touched
         progress = None if quiet else _progress_for(f"{sc.name} x {len(ctrls)}")
         _err.print(
             f"campaign {sc.name}: {plural(runs, 'run')} x {', '.join(ctrls)}, seed {seed}, "
@@ -309,6 +352,12 @@ def campaign_command(
         _fail(str(exc))
     except KeyboardInterrupt:
         _interrupted(locals().get("folder"), runs)
+    if result.rejected:
+        _err.print(
+            f"{len(result.rejected)} file(s) in {folder} did not belong to this campaign "
+            f"(moved to {folder / 'rejected'}); their batches were recomputed",
+            markup=False,
+        )
     _out.print(_rates_table(result.summary, f"{sc.name}: {plural(runs, 'run')}"))
     _out.print(
         f"{_simulated_line(result.simulated, len(ctrls), runs)} in {result.elapsed:.1f} s; "
@@ -381,6 +430,7 @@ def tolerance_command(
             "-j",
             "--workers",
             min=1,
+            max=64,
             help="Worker processes: controllers searched in parallel (--workers: same).",
         ),
     ] = None,  # fmt: skip
@@ -395,6 +445,7 @@ def tolerance_command(
     """Largest disturbance amplitude each controller survives (bracketing + bisection)."""
     from ghvppc.campaign.executors import cpu_count
     from ghvppc.campaign.tolerance import Criterion, resolve_target, run_tolerance, tolerance_case
+    from ghvppc.results.staging import check_output_dir
 
     _consoles(verbose)
     try:
@@ -415,6 +466,9 @@ def tolerance_command(
                 f"({sc.duration:g} s): lower --recovery or raise duration with --set"
             )
         crit = Criterion(band_deg=band_deg, check_from=check_from)
+        _check_metric(metric)
+        folder = out or Path(f"tolerance-{sc.name}")
+        check_output_dir(folder)
     except _input_errors() as exc:
         _fail(str(exc))
     except ValueError as exc:
@@ -436,7 +490,6 @@ def tolerance_command(
             reporter.end(plural(sum(len(r.evaluations) for r in results), "simulation"))
     except KeyboardInterrupt:
         _stop("interrupted; nothing was written", EXIT_INTERRUPTED)
-    folder = out or Path(f"tolerance-{sc.name}")
     write_tolerance(folder, sc.name, target, crit, rel_tol, metric, results)
     table = Table(title=f"{sc.name}: tolerance of {disturbance} [{target.unit}]")
     for col in ("controller", "tolerance", "bracket (survived, failed)", "status", "runs"):
@@ -459,7 +512,25 @@ def write_tolerance(
     metric: str,
     results: list[Any],
 ) -> None:
-    """Write ``tolerance.md``, ``tolerance.json``, ``evaluations.csv`` and ``tolerance.png``."""
+    """Write ``tolerance.md``, ``tolerance.json``, ``evaluations.csv`` and ``tolerance.png``.
+
+    All four are staged and merged into ``folder`` together (all or none).
+    """
+    from ghvppc.results.staging import staged_output
+
+    with staged_output(folder) as stage:
+        _write_tolerance_files(stage, scenario, target, crit, rel_tol, metric, results)
+
+
+def _write_tolerance_files(
+    folder: Path,
+    scenario: str,
+    target: Any,
+    crit: Any,
+    rel_tol: float,
+    metric: str,
+    results: list[Any],
+) -> None:
     import pandas as pd
 
     from ghvppc.campaign.tolerance import evaluations_table, plot_tolerance, results_table
@@ -467,7 +538,6 @@ def write_tolerance(
 
     sign = -1.0 if target.start < 0 else 1.0
     rows = results_table(results, sign)
-    folder.mkdir(parents=True, exist_ok=True)
     doc = {
         "scenario": scenario,
         "disturbance": target.name,

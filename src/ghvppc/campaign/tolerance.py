@@ -397,8 +397,8 @@ def run_tolerance(
 
     ctx = mp.get_context("forkserver")
     ctx.set_forkserver_preload(["ghvppc.campaign._preload"])
-    with ProcessPoolExecutor(min(workers, len(tasks)), mp_context=ctx,
-                             initializer=_worker_init, initargs=(os.getpid(),)) as pool:  # fmt: skip
+    n, owner = min(workers, len(tasks)), (os.getpid(),)
+    with ProcessPoolExecutor(n, mp_context=ctx, initializer=_worker_init, initargs=owner) as pool:
         for fut in as_completed([pool.submit(_search_task, t) for t in tasks]):
             finished(fut.result())
     return [done[c] for c in controllers]

@@ -334,6 +334,40 @@ def show_cmd(
         typer.echo(packaged_path(sc.name).read_text(encoding="utf-8"), nl=False)
 
 
+EXIT_FAILURE = 1
+
+
+def _one_line(text: object) -> str:
+    return " ".join(str(text).split())
+
+
+def _report_failure(exc: Exception) -> int:
+    """One stderr line for an error outside click: bad input (2) or a failed run (1).
+
+    ``GHVPPC_TRACEBACK=1`` re-raises instead (for debugging).
+    """
+    import os
+
+    if os.environ.get("GHVPPC_TRACEBACK") == "1":
+        raise exc
+    if isinstance(exc, ValueError):  # bad input the library rejected (OutputError, memory...)
+        _err.print(f"error: {_one_line(exc)}", markup=False)
+        return EXIT_USAGE
+    if isinstance(exc, OSError):
+        where = f" {exc.filename!r}" if getattr(exc, "filename", None) else ""
+        reason = exc.strerror or _one_line(exc)
+        _err.print(f"error: cannot write{where}: {reason}; the output folder was left as it "
+                   "was (a campaign keeps its finished batches: rerun with --resume)",
+                   markup=False)  # fmt: skip
+        return EXIT_FAILURE
+    if isinstance(exc, MemoryError):
+        _err.print("error: out of memory; reduce the request (duration/dt, runs)", markup=False)
+        return EXIT_FAILURE
+    _err.print(f"error: {type(exc).__name__}: {_one_line(exc)[:300]} (unexpected; set "
+               "GHVPPC_TRACEBACK=1 to see where)", markup=False)  # fmt: skip
+    return EXIT_FAILURE
+
+
 def main(argv: list[str] | None = None) -> int:
     """Console-script entry point; returns the exit code (2 for bad input)."""
     args = list(sys.argv[1:] if argv is None else argv)
@@ -363,6 +397,8 @@ def main(argv: list[str] | None = None) -> int:
     except (typer.Abort, KeyboardInterrupt):
         _err.print("interrupted; nothing was written to the output folder")
         return 130
+    except Exception as exc:  # noqa: BLE001 - no input ends in a traceback
+        return _report_failure(exc)
     log.debug("done in %.2f s", time.perf_counter() - t0)
     # with standalone_mode=False click returns a command's typer.Exit code instead of raising
     if isinstance(rc, int):
