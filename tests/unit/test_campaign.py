@@ -145,15 +145,33 @@ def test_resume_refuses_a_different_manifest_and_fresh_run_refuses_a_used_folder
 
 _KILL_SCRIPT = """
 import sys
+import time
+from pathlib import Path
+
+from ghvppc.campaign import storage
 from ghvppc.campaign.cases import FixedGainCase
 from ghvppc.campaign.dispersions import load_dispersions
 from ghvppc.campaign.executors import SerialExecutor
 from ghvppc.campaign.runner import CampaignSpec, run_campaign
 from ghvppc.campaign.worker import SeriesSpec
 
+# after the second checkpoint: announce it and wait for the signal (never finish first)
+_write = storage.CampaignStore.write_batch
+_count = [0]
+
+
+def write_batch(self, *args, **kwargs):
+    _write(self, *args, **kwargs)
+    _count[0] += 1
+    if _count[0] == 2:
+        Path(sys.argv[2]).write_text("2")
+        while True:
+            time.sleep(0.05)
+
+
+storage.CampaignStore.write_batch = write_batch
 d = load_dispersions({MASS!r})
-case = FixedGainCase(dispersions=d, duration=1.0, gains={{"fixed": 1.0, "soft": 0.5}},
-                     sleep=float(sys.argv[2]))
+case = FixedGainCase(dispersions=d, duration=1.0, gains={{"fixed": 1.0, "soft": 0.5}})
 spec = CampaignSpec(case, ("fixed", "soft"), 12, 11, d, series=SeriesSpec(every=0.05),
                     batch_size=1)
 try:
@@ -164,17 +182,22 @@ except KeyboardInterrupt:
 
 
 def _start_and_signal(tmp_path, folder, sig):
+    """Start the campaign child, wait for its second checkpoint (an observed file), signal it."""
     script = tmp_path / "campaign_child.py"
     script.write_text(textwrap.dedent(_KILL_SCRIPT.format(MASS=MASS)))
-    proc = subprocess.Popen([sys.executable, str(script), str(folder), "0.15"])
-    parts = Path(folder) / "parts"
-    deadline = time.monotonic() + 40
-    while time.monotonic() < deadline:
-        if parts.is_dir() and len(list(parts.glob("part-*.parquet"))) >= 2:
-            break
-        time.sleep(0.02)
-    proc.send_signal(sig)
-    return proc.wait(timeout=30)
+    flag = tmp_path / "checkpoint-2"
+    proc = subprocess.Popen([sys.executable, str(script), str(folder), str(flag)])
+    try:
+        while not flag.exists():  # the event itself; the child blocks after writing it
+            if proc.poll() is not None:
+                raise AssertionError(f"campaign child ended early (rc {proc.returncode})")
+            time.sleep(0.02)
+        proc.send_signal(sig)
+        return proc.wait(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
 
 
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT])
@@ -186,7 +209,7 @@ def test_killed_campaign_resumes_to_the_same_results(tmp_path, sig):
     rc = _start_and_signal(tmp_path, folder, sig)
     assert rc == (-signal.SIGKILL if sig == signal.SIGKILL else 130)
     done = CampaignStore(folder).done_batches()
-    assert 2 <= len(done) < 12
+    assert done == {0, 1}
     for f in (folder / "parts").glob("part-*.parquet"):
         pd.read_parquet(f)  # every part on disk is complete
     res = _run(tmp_path, "killed", spec, resume=True)
