@@ -43,7 +43,11 @@ def test_bumpless_start_at_trim():
 
 def test_cascade_equations():
     MP, x = _setup()
-    p = PIDParams(kd_angle=(0.3, 0.2, 0.1))
+    # explicit gains (not the shipped defaults): the perturbation below must stay unsaturated
+    p = PIDParams(
+        kp_angle=(4.53, 4.53, 4.53), ki_angle=(22.1, 22.1, 22.1), kp_rate=(19.5, 19.5, 19.5),
+        ki_rate=(215.0, 215.0, 215.0), kd_angle=(0.3, 0.2, 0.1),
+    )  # fmt: skip
     CP = p.pack()
     CS = np.zeros(Q.N_PID_STATE)
     cmd = x[6:9].copy()

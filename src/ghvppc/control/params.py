@@ -281,13 +281,21 @@ class DSMCParams(StrictModel):
 
 
 class PIDParams(StrictModel):
-    """Cascaded PID gains (defaults from ``tools/tune_pid.py``, see docs/controllers.md)."""
+    """Cascaded PID gains.
 
-    kp_angle: Vec3 = Field(default=(4.53, 4.53, 4.53), description="angle-loop P gain, 1/s")
-    ki_angle: Vec3 = Field(default=(22.1, 22.1, 22.1), description="angle-loop I gain, 1/s^2")
+    The default gains come from (docs/tuning.md, docs/controllers.md §7)::
+
+        ghvppc tune paper-pitch-step,faithful-pitch-step -c pid --trials 600 --seed 0 --out pid
+
+    (objective ``step-error``: error against the prefiltered command, best trial 343),
+    rounded to 4 significant digits.
+    """
+
+    kp_angle: Vec3 = Field(default=(5.711, 5.711, 5.711), description="angle-loop P gain, 1/s")
+    ki_angle: Vec3 = Field(default=(6.126, 6.126, 6.126), description="angle-loop I gain, 1/s^2")
     kd_angle: Vec3 = Field(default=(0.0, 0.0, 0.0), description="angle-loop D gain, 1")
-    kp_rate: Vec3 = Field(default=(19.5, 19.5, 19.5), description="rate-loop P gain, 1/s")
-    ki_rate: Vec3 = Field(default=(215.0, 215.0, 215.0), description="rate-loop I gain, 1/s^2")
+    kp_rate: Vec3 = Field(default=(29.19, 29.19, 29.19), description="rate-loop P gain, 1/s")
+    ki_rate: Vec3 = Field(default=(326.2, 326.2, 326.2), description="rate-loop I gain, 1/s^2")
     imax_angle: Vec3 = Field(default=(0.5, 0.5, 0.5), description="clamp of |Ki_a int e|, rad/s")
     imax_rate: Vec3 = Field(default=(5.0, 5.0, 5.0), description="clamp of |Ki_w int e_w|, rad/s^2")
     tau_derivative: float = Field(default=0.02, gt=0.0, le=1.0, description="D-term filter, s")

@@ -120,7 +120,7 @@ CONTROLLERS: dict[str, ControllerSpec] = {
         ),
         ControllerSpec(
             "pid", KIND_PID, PIDParams, N_PID_STATE,
-            "cascaded PID (angle PI -> rate PI -> g_f allocation), tuned by tools/tune_pid.py",
+            "cascaded PID (angle PI -> rate PI -> g_f allocation), tuned by ghvppc tune",
             False,
         ),
     )
