@@ -18,9 +18,9 @@ __all__ = ["__version__", "aero", "linearize", "trim", "simulate"]
 
 
 def __getattr__(name: str) -> Any:
-    if name == "aero":
-        import importlib
+    import importlib
 
+    if name == "aero":
         return importlib.import_module("ghvppc.aero")
     if name == "trim":
         from ghvppc.vehicle.trim import trim
@@ -31,7 +31,6 @@ def __getattr__(name: str) -> Any:
 
         return linearize
     if name == "simulate":
-        from ghvppc.simulate.api import simulate
-
-        return simulate
+        # the callable package (the same object however ghvppc.simulate.* was imported)
+        return importlib.import_module("ghvppc.simulate")
     raise AttributeError(f"module 'ghvppc' has no attribute {name!r}")

@@ -377,5 +377,6 @@ def test_real_result_layout_and_netcdf_roundtrip(tmp_path: Path) -> None:
     json.dumps(m_res, allow_nan=False)
     pytest.importorskip("h5py")  # the h5netcdf engine needs it
     path = res.save(tmp_path / "run.nc")
-    with SimulationResult.from_netcdf(path) as ds:
-        assert compute_metrics(ds, step=step) == m_res
+    loaded = SimulationResult.from_netcdf(path)
+    assert isinstance(loaded, SimulationResult)
+    assert compute_metrics(loaded, step=step) == m_res

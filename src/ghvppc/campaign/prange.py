@@ -71,7 +71,7 @@ def run_specs_parallel(specs: list[Any]) -> list[Any]:
     """
     from ghvppc.control.diagnostics import N_DIAG
     from ghvppc.integrate.tableaus import get_tableau
-    from ghvppc.results.result import SimulationResult
+    from ghvppc.results.result import SimulationResult, step_time
     from ghvppc.simulate.loop import TERMINATION_REASONS, default_health
     from ghvppc.vehicle.layout import N_STATE
 
@@ -137,13 +137,18 @@ def run_specs_parallel(specs: list[Any]) -> list[Any]:
                 mach=mach,
                 qbar=qbar,
                 termination=TERMINATION_REASONS[int(codes[i])],
-                termination_time=float(t_ends[i]),
+                termination_time=step_time(s.t0, s.dt, _step_of(t_ends[i], s.t0, s.dt)),
+                termination_step=_step_of(t_ends[i], s.t0, s.dt),
                 dt=s.dt,
                 is_ppc=s.is_ppc,
                 attrs=dict(s.attrs),
             )  # fmt: skip
         )
     return results
+
+
+def _step_of(t_end: float, t0: float, dt: float) -> int:
+    return int(round((float(t_end) - t0) / dt))
 
 
 def _air_data(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - fallback

@@ -152,7 +152,8 @@ def _summary_table(outcomes: list[Any], title: str) -> Table:
     import math
 
     table = Table(title=title, show_lines=False)
-    for col in ("run", "termination", "max |e| alpha/beta/mu (deg)", "PCR resets", "wall (s)"):
+    cols = ("run", "termination", "tracked", "max |e| alpha/beta/mu (deg)", "PCR resets")
+    for col in (*cols, "wall (s)"):
         table.add_column(col)
     for o in outcomes:
         m = o.metrics
@@ -165,8 +166,17 @@ def _summary_table(outcomes: list[Any], title: str) -> Table:
         term = o.termination
         if term != "completed":
             term = f"[red]{term} at {o.termination_time:.2f} s[/red]"
-        table.add_row(o.label, term, " / ".join(errs), n_res, f"{o.elapsed:.2f}")
+        tracked = "[green]yes[/green]" if m.get("tracked") else "[red]no[/red]"
+        if not m.get("tracked") and o.termination == "completed" and m.get("tracked_reason"):
+            tracked += f" ({m['tracked_reason']})"
+        table.add_row(o.label, term, tracked, " / ".join(errs), n_res, f"{o.elapsed:.2f}")
     return table
+
+
+def _tracking_note() -> str:
+    from ghvppc.metrics import tracking_criterion
+
+    return f"completed = reached the final time; {tracking_criterion()} (docs/metrics.md)"
 
 
 def _claims_table(claims: list[Any]) -> Table:
@@ -230,6 +240,7 @@ def reproduce_cmd(
     doc = _read_tuned(tuned, scs) if tuned is not None else None
     summary = _run_with_progress(scs, out, jobs, not no_figures, "reproduce", None, doc)
     _out.print(_summary_table(summary.outcomes, plural(len(summary.outcomes), "run")))
+    _out.print(_tracking_note())
     _out.print(_claims_table(summary.claims))
     if summary.tuned_claims:
         _out.print("With the tuned baselines of --tuned (report.md: both verdicts side by side):")
@@ -294,6 +305,7 @@ def run_cmd(
     sc = load_scenario(ref, ov or None)
     summary = _run_with_progress([sc], out, jobs, not no_figures, sc.name, sc.name)
     _out.print(_summary_table(summary.outcomes, sc.name))
+    _out.print(_tracking_note())
     _out.print(f"Results in {out / sc.name}; report: {out / sc.name / 'report.md'}")
 
 

@@ -8,6 +8,8 @@ metrics_table
     pandas table with one row per (scenario, controller, channel).
 StepSpec
     Description of a step test (channel, time, amplitude in rad).
+tracking_criterion
+    The tolerance behind the ``tracked`` status, in words.
 """
 
 from __future__ import annotations
@@ -20,9 +22,12 @@ from ghvppc.metrics.core import (
     RATE_LIMIT_FRACTION,
     SS_FRACTION,
     SURFACES,
+    TRACK_BAND,
+    TRACK_MAX_OUTSIDE_FRACTION,
     StepSpec,
     as_dataset,
     compute_metrics,
+    tracking_criterion,
 )
 from ghvppc.metrics.step import (
     SETTLING_BAND,
@@ -44,6 +49,8 @@ __all__ = [
     "SETTLING_BAND",
     "SS_FRACTION",
     "SURFACES",
+    "TRACK_BAND",
+    "TRACK_MAX_OUTSIDE_FRACTION",
     "StepSpec",
     "as_dataset",
     "compute_metrics",
@@ -52,6 +59,7 @@ __all__ = [
     "first_crossing",
     "metrics_table",
     "step_metrics",
+    "tracking_criterion",
     "trapezoid",
     "zoh_duration",
 ]

@@ -37,9 +37,12 @@ __all__ = [
     "RATE_LIMIT_FRACTION",
     "SS_FRACTION",
     "SURFACES",
+    "TRACK_BAND",
+    "TRACK_MAX_OUTSIDE_FRACTION",
     "StepSpec",
     "as_dataset",
     "compute_metrics",
+    "tracking_criterion",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -58,6 +61,20 @@ AMPLITUDE_LIMIT_FRACTION = 0.999
 RATE_LIMIT_FRACTION = 0.999
 #: steady-state error: time average over the last 10 % of the evaluated span
 SS_FRACTION = 0.1
+#: "tracked": |e_X| within this band (rad, 0.5 deg) over the final 10 % of the run ...
+TRACK_BAND = math.radians(0.5)
+#: ... and outside it for at most this fraction of the evaluated span (docs/metrics.md)
+TRACK_MAX_OUTSIDE_FRACTION = 0.1
+
+
+def tracking_criterion() -> str:
+    """The tracking tolerance in words (stored with every run, printed by the CLI)."""
+    return (
+        f"tracked = completed and, on every channel alpha, beta, mu, "
+        f"|e| <= {math.degrees(TRACK_BAND):g} deg over the last {100 * SS_FRACTION:g} % "
+        f"of the run and |e| > {math.degrees(TRACK_BAND):g} deg for at most "
+        f"{100 * TRACK_MAX_OUTSIDE_FRACTION:g} % of it (e = angle - prefiltered command)"
+    )
 
 
 @dataclass(frozen=True)
@@ -144,10 +161,13 @@ def _channel_error(ds: Any, ch: str) -> FloatArray | None:
     return y - c
 
 
+_ERROR_KEYS = ("iae", "ise", "itae", "rms", "max_abs", "ss_error", "final_max_abs", "time_off_band")
+
+
 def _error_metrics(t: FloatArray, e: FloatArray, t_ref: float) -> dict[str, MetricValue]:
-    """IAE, ISE, ITAE, RMS, max |e|, steady-state error of finite samples."""
+    """IAE, ISE, ITAE, RMS, max |e|, steady-state error, tracking-band numbers."""
     if e.size == 0:
-        return {k: None for k in ("iae", "ise", "itae", "rms", "max_abs", "ss_error")}
+        return dict.fromkeys(_ERROR_KEYS)
     ae = np.abs(e)
     ise = trapezoid(e * e, t)
     span = float(t[-1] - t[0])
@@ -163,7 +183,29 @@ def _error_metrics(t: FloatArray, e: FloatArray, t_ref: float) -> dict[str, Metr
         "rms": _num(rms),
         "max_abs": _num(float(np.max(ae))),
         "ss_error": _num(ss),
+        "final_max_abs": _num(float(np.max(np.abs(e_tail)))),
+        "time_off_band": _num(zoh_duration(ae > TRACK_BAND, t)),
     }
+
+
+def _tracked(out: Mapping[str, MetricValue], completed: bool) -> tuple[bool, str]:
+    """The tracked status and, when not tracked, why (first failing condition)."""
+    if not completed:
+        return False, "run did not complete"
+    t0, t1 = out.get("t_start"), out.get("t_end")
+    total = float(t1) - float(t0) if t0 is not None and t1 is not None else 0.0
+    band = math.degrees(TRACK_BAND)
+    for ch in CHANNELS:
+        fin, off = out.get(f"{ch}.final_max_abs"), out.get(f"{ch}.time_off_band")
+        if fin is None and off is None:
+            continue
+        if fin is None or off is None:
+            return False, f"{ch} error not finite"
+        if float(fin) > TRACK_BAND:
+            return False, f"final |e_{ch}| {math.degrees(float(fin)):.3g} deg"
+        if float(off) > TRACK_MAX_OUTSIDE_FRACTION * total:
+            return False, f"|e_{ch}| > {band:g} deg for {float(off):.3g} s"
+    return True, ""
 
 
 def _bounds_on(src: Any, ch: str, t: FloatArray) -> tuple[FloatArray, FloatArray] | None:
@@ -245,10 +287,14 @@ def compute_metrics(
 
         * run: ``termination``, ``termination_time``, ``t_start``, ``t_end``,
           ``n_samples``, ``n_nonfinite`` (samples of the window excluded because an
-          attitude error is non-finite), ``limits.amplitude``, ``limits.rate``;
+          attitude error is non-finite), ``limits.amplitude``, ``limits.rate``,
+          ``tracked`` (1 when the run completed and every channel's error stayed in
+          the tracking band, :func:`tracking_criterion`; else 0) and
+          ``tracked_reason`` (why not, or "");
           with a step also ``step.channel``, ``step.time``, ``step.amplitude``;
         * per channel ``X`` in alpha, beta, mu: ``X.iae``, ``X.ise``, ``X.itae``,
-          ``X.rms``, ``X.max_abs``, ``X.ss_error``;
+          ``X.rms``, ``X.max_abs``, ``X.ss_error``, ``X.final_max_abs`` (max |e| over
+          the last 10 %), ``X.time_off_band`` (time with |e| > :data:`TRACK_BAND`);
         * step channel: ``X.overshoot_pct``, ``X.peak_time``, ``X.rise_time``,
           ``X.settling_time`` (the angle against the final command value, Fig. 6) and
           ``X.err_overshoot_pct``, ``X.err_settling_time``, ``X.err_itae`` (the control
@@ -343,6 +389,9 @@ def compute_metrics(
         if reset is not None:
             mr = win & np.isfinite(reset)
             out[f"{ch}.pcr_resets"] = int(np.count_nonzero(reset[mr] > 0.5))
+
+    ok, why = _tracked(out, out["termination"] == "completed")
+    out["tracked"], out["tracked_reason"] = int(ok), why
 
     for s in SURFACES:
         d = _get(ds, s)

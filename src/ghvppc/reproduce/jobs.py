@@ -247,9 +247,9 @@ def execute(job: Job, root: str | Path) -> Outcome:
     result = run_spec(job.spec)
     folder = Path(root) / job.reldir
     folder.mkdir(parents=True, exist_ok=True)
-    ds = result.to_xarray()
-    save_dataset(ds, folder / "timeseries.nc")
+    ds = result.to_xarray()  # with the tracked status in its attributes
     metrics = job_metrics(ds, job.info)
+    save_dataset(ds, folder / "timeseries.nc")
     doc = {
         "scenario": job.scenario,
         "controller": job.controller,

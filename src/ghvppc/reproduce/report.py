@@ -111,10 +111,10 @@ def _runs_table(sc: Scenario, outcomes: Sequence[Outcome]) -> list[str]:
     steps = sc.commands.steps()
     ch = steps[0][0] if steps else "alpha"
     lines = [
-        "| Run | Termination | max abs e alpha / beta / mu (deg) | IAE alpha (deg s) | "
+        "| Run | Termination | Tracked | max abs e alpha / beta / mu (deg) | IAE alpha (deg s) | "
         f"overshoot {ch} (%) | settling {ch} (s) | PCR resets | time outside bounds (s) | "
         "max abs deflection (deg) | at amplitude limit (%) | outside aero fit (s) | wall (s) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for o in outcomes:
         if o.scenario != sc.name:
@@ -130,8 +130,11 @@ def _runs_table(sc: Scenario, outcomes: Sequence[Outcome]) -> list[str]:
         dmax = max((m.get(f"{s}.max_abs") or 0.0) for s in ("delta_e", "delta_a", "delta_r"))
         amp = max((m.get(f"{s}.frac_amp_limit") or 0.0) for s in ("delta_e", "delta_a", "delta_r"))
         iae = m.get("alpha.iae")
+        tracked = "yes" if m.get("tracked") else "no"
+        if not m.get("tracked") and o.termination == "completed" and m.get("tracked_reason"):
+            tracked += f" ({m['tracked_reason']})"
         lines.append(
-            f"| {run} | {term} | {errs} | {_deg(iae)} | "
+            f"| {run} | {term} | {_cell(tracked)} | {errs} | {_deg(iae)} | "
             f"{_num(m.get(f'{ch}.overshoot_pct'), '.2f')} | "
             f"{_num(m.get(f'{ch}.settling_time'), '.2f')} | "
             f"{'-' if all(r is None for r in resets) else sum(int(r or 0) for r in resets)} | "
@@ -152,6 +155,7 @@ def render_report(
 ) -> str:
     """The report as Markdown text."""
     from ghvppc import __version__
+    from ghvppc.metrics import tracking_criterion
 
     counts = claims_summary(claims)
     out: list[str] = [
@@ -212,6 +216,9 @@ def render_report(
         "before is kept and evaluated.  "
         "'outside aero fit' is the time the state spent outside the database's validity "
         "range (Mach 4-24, polynomial alpha 0-12).",
+        "",
+        f"'Completed' means the integrator reached the final time; 'Tracked': "
+        f"{tracking_criterion()} (`docs/metrics.md`).",
         "",
     ]
     out += ["## Runs", ""]

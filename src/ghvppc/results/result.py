@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ghvppc.control.diagnostics import DIAG_GROUPS
+from ghvppc.control.diagnostics import DIAG_GROUPS, N_DIAG
 from ghvppc.vehicle.layout import STATE_NAMES, STATE_UNITS
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -38,6 +38,15 @@ _LONG_NAMES: dict[str, str] = {
     "delta_r_dot": "rudder rate (second-order servo state)",
 }
 _CMD = ("alpha", "beta", "mu")
+#: decimals kept in a step time (the float error of ``t0 + k*dt`` is ~1e-14 s at 100 s)
+STEP_TIME_DECIMALS = 12
+
+
+def step_time(t0: float, dt: float, k: int) -> float:
+    """Time of step ``k``, ``t0 + k dt`` rounded to the step (16.51, not 16.509999999999998)."""
+    return round(float(t0) + int(k) * float(dt), STEP_TIME_DECIMALS)
+
+
 _SURF = ("delta_e", "delta_a", "delta_r")
 
 
@@ -65,9 +74,12 @@ class SimulationResult:
     termination : str
         ``completed`` or the failure reason.
     termination_time : float
-        Time of termination, s.
+        Time of termination, s: ``t0 + termination_step * dt`` rounded to the step
+        (:func:`step_time`).
     attrs : dict
         Metadata: scenario, controller, parameters (JSON), seed, version, ...
+    termination_step : int
+        Index of the integrator step at termination (``-1``: not recorded).
     """
 
     t: NDArray[np.float64]
@@ -84,6 +96,7 @@ class SimulationResult:
     dt: float
     is_ppc: bool = False
     attrs: dict[str, Any] = field(default_factory=dict)
+    termination_step: int = -1
 
     @property
     def completed(self) -> bool:
@@ -104,7 +117,7 @@ class SimulationResult:
         import xarray as xr
 
         data: dict[str, Any] = {}
-        for k, name in enumerate(STATE_NAMES[:15]):
+        for k, name in enumerate(STATE_NAMES):
             data[name] = (
                 "time",
                 self.x[:, k],
@@ -174,6 +187,7 @@ class SimulationResult:
         attrs.update(
             termination_reason=self.termination,
             termination_time=self.termination_time,
+            termination_step=int(self.termination_step),
             dt=self.dt,
             Conventions="CF-1.8",
         )
@@ -192,11 +206,72 @@ class SimulationResult:
         return write_atomic(path, lambda p: ds.to_netcdf(p, engine="h5netcdf"))
 
     @classmethod
-    def from_netcdf(cls, path: str | Path) -> xr.Dataset:
-        """Open a saved result as an :class:`xarray.Dataset` (data, never code)."""
+    def from_netcdf(cls, path: str | Path) -> SimulationResult:
+        """Read a saved run back as a :class:`SimulationResult` (data, never code).
+
+        The file is read fully and closed.  ``open_dataset(path)`` of xarray gives
+        the same data as a Dataset.  See :meth:`from_xarray` for what is restored.
+        """
         import xarray as xr
 
-        return xr.open_dataset(path, engine="h5netcdf")
+        with xr.open_dataset(path) as ds:
+            return cls.from_xarray(ds.load())
+
+    @classmethod
+    def from_xarray(cls, ds: xr.Dataset) -> SimulationResult:
+        """Rebuild a result from :meth:`to_xarray` output (or a file written from it).
+
+        Every stored series comes back as float64 (a ``--float32`` file is widened;
+        a file written with ``--decimate`` keeps its own sample times).  Series the file does
+        not hold are zero: the controller diagnostics a non-PPC run does not write,
+        the servo-rate states of files written before they were stored; the
+        diagnostic group ``e`` is restored from ``e_alpha/e_beta/e_mu``.  JSON-valued
+        attributes (dicts, lists) are decoded.
+        """
+        t = np.asarray(ds["time"].values, dtype=np.float64)
+        n = t.size
+
+        def col(name: str) -> NDArray[np.float64]:
+            if name in ds.variables:
+                return np.asarray(ds[name].values, dtype=np.float64)
+            return np.zeros(n)
+
+        x = np.stack([col(name) for name in STATE_NAMES], axis=1)
+        cmd = np.stack([col(f"{ch}_cmd") for ch in _CMD], axis=1)
+        cmd_dot = np.stack([col(f"{ch}_cmd_dot") for ch in _CMD], axis=1)
+        u = np.stack([col(f"{s}_cmd") for s in _SURF], axis=1)
+        diag = np.zeros((n, N_DIAG))
+        for group, off, chans, _unit in DIAG_GROUPS:
+            for k, ch in enumerate(chans):
+                name = f"e_{ch}" if group == "e" else f"{group}_{ch}"
+                diag[:, off + k] = col(name)
+        flags = np.asarray(
+            ds["aero_validity_flags"].values if "aero_validity_flags" in ds.variables
+            else np.zeros(n), dtype=np.int64,
+        )  # fmt: skip
+        reserved = {"termination_reason", "termination_time", "termination_step", "dt",
+                    "Conventions", "tracked", "tracked_reason", "tracking_criterion"}  # fmt: skip
+        attrs: dict[str, Any] = {}
+        for k, v in ds.attrs.items():
+            if k in reserved:
+                continue
+            if isinstance(v, str) and v[:1] in "{[":
+                try:
+                    v = json.loads(v)
+                except ValueError:
+                    pass
+            attrs[k] = v.item() if isinstance(v, np.generic) else v
+        a = ds.attrs
+        return cls(
+            t=t, x=x, cmd=cmd, cmd_dot=cmd_dot, u=u, diag=diag, flags=flags,
+            mach=col("mach"), qbar=col("qbar"),
+            termination=str(a.get("termination_reason", "unknown")),
+            termination_time=float(a.get("termination_time", t[-1] if n else math.nan)),
+            dt=float(a.get("dt", math.nan)),
+            is_ppc="rho_lower_alpha" in ds.variables,
+            attrs=attrs,
+            termination_step=int(a.get("termination_step", -1)),
+        )  # fmt: skip
 
     def summary(self) -> dict[str, float | str]:
         """A few headline numbers (final altitude drop, max |e| per channel in deg)."""

@@ -37,6 +37,7 @@ __all__ = [
     "resolve_scenario",
     "scenario_info",
     "simulate",
+    "tracking_attrs",
     "true_plant",
 ]
 
@@ -67,6 +68,36 @@ class ScenarioResult(SimulationResult):
     def metrics(self, **kwargs: Any) -> dict[str, Any]:
         """Performance metrics (:func:`ghvppc.metrics.compute_metrics`, see :func:`run_metrics`)."""
         return run_metrics(self, self.info, **kwargs)
+
+    @property
+    def tracked(self) -> bool:
+        """True when the run completed *and* tracked its command (:attr:`metrics` ``tracked``).
+
+        ``completed`` only says the integrator reached the final time; the tolerance
+        is :func:`ghvppc.metrics.tracking_criterion` (``docs/metrics.md``).
+        """
+        return bool(self.metrics().get("tracked", False))
+
+    def to_xarray(self) -> Any:
+        """As :meth:`SimulationResult.to_xarray`, plus the tracked status.
+
+        Extra attributes: ``tracked`` ("yes"/"no"), ``tracked_reason`` and
+        ``tracking_criterion``.
+        """
+        ds = super().to_xarray()
+        ds.attrs.update(tracking_attrs(run_metrics(ds, self.info)))
+        return ds
+
+
+def tracking_attrs(metrics: Mapping[str, Any]) -> dict[str, str]:
+    """netCDF attributes of the tracked status from a run's metrics."""
+    from ghvppc.metrics import tracking_criterion
+
+    return {
+        "tracked": "yes" if metrics.get("tracked") else "no",
+        "tracked_reason": str(metrics.get("tracked_reason") or ""),
+        "tracking_criterion": tracking_criterion(),
+    }
 
 
 def run_metrics(result_or_dataset: Any, info: Mapping[str, Any], **kwargs: Any) -> dict[str, Any]:

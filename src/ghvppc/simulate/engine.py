@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from ghvppc.atmosphere.us76 import atmosphere
 from ghvppc.control.diagnostics import N_DIAG
 from ghvppc.integrate.tableaus import get_tableau
-from ghvppc.results.result import SimulationResult
+from ghvppc.results.result import SimulationResult, step_time
 from ghvppc.simulate.loop import TERMINATION_REASONS, default_health, run_loop
 from ghvppc.vehicle.layout import N_STATE
 from ghvppc.vehicle.params import PlantParams
@@ -206,6 +206,7 @@ def run(spec: RunSpec) -> SimulationResult:
             out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag,
         )  # fmt: skip
     sl = slice(0, int(saved))
+    k_end = int(round((float(t_end) - spec.t0) / spec.dt))
     x = out_x[sl].copy()
     mach, qbar = _recompute_air_data(x)
     return SimulationResult(
@@ -219,7 +220,8 @@ def run(spec: RunSpec) -> SimulationResult:
         mach=mach,
         qbar=qbar,
         termination=TERMINATION_REASONS[int(code)],
-        termination_time=float(t_end),
+        termination_time=step_time(spec.t0, spec.dt, k_end),
+        termination_step=k_end,
         dt=spec.dt,
         is_ppc=spec.is_ppc,
         attrs=dict(spec.attrs),
