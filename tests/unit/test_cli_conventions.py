@@ -65,9 +65,14 @@ def test_controller_options_take_comma_lists_and_repeats() -> None:
     assert split_names([" , "]) == []
     for name, cmd in _commands().items():
         for param in cmd.params:  # type: ignore[attr-defined]
-            if "-c" in getattr(param, "opts", []):
-                assert param.multiple, name  # repeatable; each value may be a comma list
-                assert "--controllers" in param.opts, name
+            opts = getattr(param, "opts", [])
+            if "-c" not in opts:
+                continue
+            if "--controllers" in opts:  # several: repeatable, each value may be a comma list
+                assert param.multiple, name
+            else:  # a command about one controller (e.g. tune) takes exactly one name
+                assert opts == ["--controller", "-c"] or set(opts) == {"--controller", "-c"}, name
+                assert not param.multiple, name
 
 
 def test_run_with_a_comma_list(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

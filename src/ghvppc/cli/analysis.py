@@ -18,7 +18,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from ghvppc._clicompat import click_exceptions
+from ghvppc._clicompat import click_exceptions, split_names
 
 __all__ = ["feasibility_command", "loops_command", "modes_command", "register"]
 
@@ -153,8 +153,14 @@ def feasibility_command(
         Path, typer.Option("--out", help="folder for feasibility.{json,csv,md,png}")
     ] = Path("feasibility-paper-reentry"),
     controllers: Annotated[
-        str, typer.Option("-c", "--controllers", help="comma list of controllers")
-    ] = "nppc,ppc,dsmc,pid",
+        list[str] | None,
+        typer.Option(
+            "-c",
+            "--controllers",
+            "--controller",
+            help="controllers, comma-separated or repeated (default: nppc,ppc,dsmc,pid)",
+        ),
+    ] = None,  # fmt: skip
     limits_deg: Annotated[
         str, typer.Option("--limits-deg", help="surface limits of the rows, deg: a,b,c or a:b:step")
     ] = "20:35:1",
@@ -166,7 +172,9 @@ def feasibility_command(
     ] = "paper-reentry",
 ) -> None:
     """Feasibility map: largest eq. (28) amplitude per surface limit and controller (bisection)."""
-    names = [c.strip() for c in controllers.split(",") if c.strip()]
+    names = split_names(controllers) or (
+        [] if controllers is not None else ["nppc", "ppc", "dsmc", "pid"]
+    )
     lims = _limits(limits_deg)
     if not (math.isfinite(tol_percent) and 0.01 <= tol_percent <= 50.0):
         _fail(f"--tol-percent must be in [0.01, 50] %, got {tol_percent}")

@@ -183,8 +183,14 @@ def tune_command(
 def benchmark_command(
     scenario: Annotated[str, typer.Argument(help="Scenario name or TOML file.")],
     controllers: Annotated[
-        str, typer.Option("--controllers", "-c", help="Comma list of controllers.")
-    ] = "nppc,ppc,dsmc,pid",
+        list[str] | None,
+        typer.Option(
+            "--controllers",
+            "--controller",
+            "-c",
+            help="Controllers, comma-separated or repeated (default: nppc,ppc,dsmc,pid).",
+        ),
+    ] = None,  # fmt: skip
     trials: Annotated[int, typer.Option("--trials", "-n", help="Trials per controller.")] = 100,
     seed: Annotated[int, typer.Option("--seed", help="Sampler seed (the same for all).")] = 0,
     out: Annotated[
@@ -209,7 +215,7 @@ def benchmark_command(
         _fail(f"--trials must be in [1, 100000], got {trials}")
     if not 1 <= top <= 50:
         _fail(f"--top must be in [1, 50], got {top}")
-    names = _split(controllers, "--controllers")
+    names = _split(",".join(controllers or ["nppc,ppc,dsmc,pid"]), "--controllers")
     scs = _guard(lambda: _scenarios(scenario, set_))
     if len(scs) != 1:
         _fail("benchmark takes one SCENARIO")
