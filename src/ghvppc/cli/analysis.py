@@ -216,18 +216,25 @@ def loops_command(
         str, typer.Argument(help="scenario whose trim point and gains are used")
     ] = "paper-pitch-step",
     controllers: Annotated[
-        str, typer.Option("-c", "--controllers", help="comma list of linear built-ins: pid, lqr")
-    ] = "pid,lqr",
+        list[str] | None,
+        typer.Option(
+            "-c",
+            "--controllers",
+            "--controller",
+            help="linear built-ins pid, lqr: comma-separated or repeated (default: both)",
+        ),
+    ] = None,  # fmt: skip
     figure: Annotated[
         Path | None, typer.Option("--figure", help="write a Bode/Nichols figure (PNG/PDF/SVG)")
     ] = None,
     as_json: AsJson = False,
 ) -> None:
     """Loops of PID/LQR at the scenario's trim point: gain, phase, delay margins per surface."""
-    names = [c.strip() for c in controllers.split(",") if c.strip()]
-    bad = [c for c in names if c not in ("pid", "lqr")]
+    names = split_names(controllers) if controllers is not None else ["pid", "lqr"]
+    bad = [c for c in names or [] if c not in ("pid", "lqr")]
     if bad or not names:
-        _fail(f"--controllers: linear built-ins are pid and lqr, got {controllers!r}")
+        given = ",".join(controllers or [])
+        _fail(f"--controllers: linear built-ins are pid and lqr, got {given!r}")
     if figure is not None:
         if figure.suffix.lower() not in (".png", ".pdf", ".svg"):
             _fail(f"--figure must end in .png, .pdf or .svg, got {figure.name!r}")
