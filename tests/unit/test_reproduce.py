@@ -51,7 +51,7 @@ def test_reduced_reproduce_writes_expected_files(tmp_path: Path) -> None:
     assert {"alpha", "beta", "mu", "delta_e"} <= {r["channel"] for r in rows}
     report = (out / "report.md").read_text()
     assert "| Scenario | Claim | Reading | Figure | Measured | Rule | Verdict |" in report
-    assert "Fig 6: alpha (" in report and "Fig 7: error (" in report  # side by side
+    assert "Fig 6: alpha reading" in report and "Fig 7: error reading" in report  # both
     with (out / "claims.csv").open() as fh:
         claims = list(csv.DictReader(fh))
     both = {r["reading"] for r in claims if r["claim"] == "PID overshoots more than NPPC"}

@@ -66,15 +66,10 @@ SURFACES = ("delta_e", "delta_a", "delta_r")
 READING_ANGLE = "Fig 6: alpha"
 READING_ERROR = "Fig 7: error"
 READINGS: dict[str, tuple[str, str]] = {
-    READING_ANGLE: (
-        "Fig 6",
-        "alpha against its final command value, times from the raw step "
-        "(X.overshoot_pct, X.settling_time)",
-    ),
+    READING_ANGLE: ("Fig 6", "alpha vs its final command (X.overshoot_pct, X.settling_time)"),
     READING_ERROR: (
         "Fig 7",
-        "control error e = alpha - prefiltered command, times from the raw step "
-        "(X.err_overshoot_pct, X.err_settling_time)",
+        "e = alpha - prefiltered command (X.err_overshoot_pct, X.err_settling_time)",
     ),
 }
 

@@ -51,7 +51,7 @@ def _claims_table(claims: Sequence[Claim]) -> list[str]:
         "|---|---|---|---|---|---|---|",
     ]
     for c in claims:
-        reading = _cell(f"{c.reading}: {c.quantity}") if c.reading else "-"
+        reading = _cell(f"{c.reading}; {c.quantity}") if c.reading else "-"
         lines.append(
             f"| `{c.scenario}` | {_cell(c.claim)} | {reading} | {c.figure} | "
             f"{_cell(c.measured)} | {_cell(c.rule)} | {_bold(c.verdict)} |"
@@ -70,7 +70,7 @@ def _readings_table(claims: Sequence[Claim]) -> list[str]:
             rows.setdefault((c.scenario, c.claim), {})[c.reading] = c
     if not rows:
         return []
-    head = " | ".join(f"{r} ({READINGS[r][1]})" for r in names)
+    head = " | ".join(f"{r} reading: {READINGS[r][1]}" for r in names)
     lines = [
         f"| Scenario | Claim | {head} |",
         "|---|---|" + "---|" * len(names),
