@@ -84,3 +84,31 @@ def test_one_real_row_and_the_written_files(tmp_path):
     with (tmp_path / "feasibility.csv").open() as fh:
         assert len(list(csv.DictReader(fh))) == sum(len(r.evaluations) for r in fmap.rows)
     assert "| 20 |" in (tmp_path / "feasibility.md").read_text()
+
+
+def test_report_section_from_the_written_map(tmp_path, monkeypatch):
+    """reproduce's report includes a map found in OUT/feasibility (copied, figure linked)."""
+    from ghvppc.reproduce.report import feasibility_section
+    from ghvppc.reproduce.runner import _feasibility
+    from ghvppc.scenarios.loader import load_scenario
+
+    monkeypatch.setattr(F, "_Case", _Threshold)
+    monkeypatch.setattr(F, "validate_request", lambda *a: None)
+    fmap = F.feasibility_map(["pid", "nppc"], [20.0, 30.0], tol=0.05, static_points=2,
+                             limit_tol_deg=1.0)  # fmt: skip
+    out = tmp_path / "out"
+    F.write_map(fmap, out / "feasibility")
+    stage = tmp_path / "stage"
+    got = _feasibility(out, stage, [load_scenario("paper-reentry")])
+    assert got is not None
+    doc, fig = got
+    assert fig == "feasibility/feasibility.png"
+    assert sorted(p.name for p in (stage / "feasibility").iterdir()) == sorted(
+        ["feasibility.json", "feasibility.csv", "feasibility.md", "feasibility.png"]
+    )
+    text = "\n".join(feasibility_section(doc, fig))
+    r = fmap.row("pid", 20.0)
+    assert f"| 20 | {100 * r.boundary:.1f} / {100 * r.completes:.1f} |" in text
+    assert "![feasible region per controller](feasibility/feasibility.png)" in text
+    # a run without the map's scenario gets no section
+    assert _feasibility(out, stage, [load_scenario("paper-pitch-step")]) is None

@@ -16,7 +16,7 @@ from ghvppc.reproduce.claims import (
 from ghvppc.reproduce.jobs import Outcome
 from ghvppc.scenarios.config import Scenario, sweep_label
 
-__all__ = ["render_report", "write_report"]
+__all__ = ["feasibility_section", "render_report", "write_report"]
 
 _FAMILY_TITLE = {
     "paper": "Paper-compatible aero (alpha enters the polynomials as 5 alpha[rad])",
@@ -145,6 +145,53 @@ def _runs_table(sc: Scenario, outcomes: Sequence[Outcome]) -> list[str]:
     return lines
 
 
+def _pct(v: Any) -> str:
+    if v is None:
+        return "0"
+    if v == "inf":
+        return "inf"
+    return "100" if float(v) >= 1.0 else f"{100 * float(v):.1f}"
+
+
+def feasibility_section(doc: dict[str, Any], figure: str | None) -> list[str]:
+    """Markdown lines of a ``ghvppc feasibility`` result (its ``feasibility.json``)."""
+    ctrls = [str(c) for c in doc["controllers"]]
+    rows = {(str(r["controller"]), float(r["limit_deg"])): r for r in doc["rows"]}
+    out = [
+        f"## Feasibility map of `{_cell(str(doc['scenario']))}` (eq. 28 amplitude x surface limit)",
+        "",
+        "Largest eq. (28) amplitude, in % of the paper's 0.1 per sine, at which the run is "
+        "feasible, per surface amplitude limit; bisection per row with the tolerance machinery "
+        f"(`ghvppc feasibility`, stop at {100 * float(doc['tol']):g} % of the value).  Each cell: "
+        "**within bounds / completes**.  Within bounds = " + _cell(str(doc["criterion"])) + "  "
+        "Completes = completed and inside the aero fit range.  The paper's point is 20 deg, "
+        "100 %.",
+        "",
+        "| surface limit (deg) | " + " | ".join(ctrls) + " |",
+        "|" + "---|" * (1 + len(ctrls)),
+    ]
+    for lim in sorted(float(x) for x in doc["limits_deg"]):
+        cells = []
+        for c in ctrls:
+            r = rows.get((c, lim))
+            cells.append("-" if r is None else f"{_pct(r['boundary'])} / {_pct(r['completes'])}")
+        out.append(f"| {lim:g} | " + " | ".join(cells) + " |")
+    full = doc.get("full_amplitude_limit_deg") or {}
+    if full:
+        parts = []
+        for c in ctrls:
+            d = full.get(c, {})
+            b = (d.get("bounds") or {}).get("hi")
+            k = (d.get("completes") or {}).get("hi")
+            parts.append(f"{c} {_num(b, '.2f')} / {_num(k, '.2f')} deg")
+        out += ["", "Smallest surface limit that flies the paper's full amplitude "
+                "(within bounds / completes): " + ", ".join(parts) + "."]  # fmt: skip
+    if figure:
+        out += ["", f"![feasible region per controller]({figure})"]
+    out.append("")
+    return out
+
+
 def render_report(
     scenarios: Sequence[Scenario],
     outcomes: Sequence[Outcome],
@@ -152,6 +199,7 @@ def render_report(
     figures: Sequence[Path],
     *,
     elapsed: float | None = None,
+    feasibility: tuple[dict[str, Any], str | None] | None = None,
 ) -> str:
     """The report as Markdown text."""
     from ghvppc import __version__
@@ -201,6 +249,16 @@ def render_report(
         ]
         out += _trajectory_table(scenarios, outcomes)
         out.append("")
+    if feasibility is not None:
+        try:
+            out += feasibility_section(*feasibility)
+        except (KeyError, TypeError, ValueError) as exc:  # a foreign or damaged file
+            out += [
+                "## Feasibility map",
+                "",
+                f"Not shown: unreadable feasibility.json ({exc}).",
+                "",
+            ]
     stopped = [o for o in outcomes if o.termination != "completed"]
     out += ["## Runs that stopped early", ""]
     if stopped:
@@ -245,10 +303,14 @@ def write_report(
     figures: Sequence[Path],
     *,
     elapsed: float | None = None,
+    feasibility: tuple[dict[str, Any], str | None] | None = None,
 ) -> Path:
     """Write ``report.md`` atomically."""
     from ghvppc.results.io import write_text_atomic
 
     return write_text_atomic(
-        path, render_report(scenarios, outcomes, claims, figures, elapsed=elapsed)
+        path,
+        render_report(
+            scenarios, outcomes, claims, figures, elapsed=elapsed, feasibility=feasibility
+        ),  # fmt: skip
     )

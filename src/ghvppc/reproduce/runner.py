@@ -345,7 +345,9 @@ def reproduce(
         claims = evaluate_claims(scs, outcomes)
         write_claims_csv(claims, base / "claims.csv")
         elapsed = time.perf_counter() - t0
-        write_report(base / "report.md", scs, outcomes, claims, figs, elapsed=elapsed)
+        feas = _feasibility(Path(out) / (subdir or ""), base, scs)
+        write_report(base / "report.md", scs, outcomes, claims, figs, elapsed=elapsed,
+                     feasibility=feas)  # fmt: skip
         tuned_claims = _tuned_claims(base / "report.md", scs, tuned, tuned_outcomes, claims)
         _note_foreign_entries(base / "report.md", stage, Path(out), subdir)
         if reporter is not None:
@@ -354,6 +356,44 @@ def reproduce(
         out=Path(out), outcomes=outcomes, claims=claims, elapsed=elapsed, figures=figs,
         tuned_claims=tuned_claims, tuned_outcomes=tuned_outcomes,
     )  # fmt: skip
+
+
+def _feasibility(final: Path, base: Path, scs: Sequence[Scenario]) -> Any:
+    """A ``ghvppc feasibility`` result for the report, copied into ``base/feasibility``.
+
+    Looked up (first found) in ``final/feasibility/`` (the output folder, e.g. from
+    ``ghvppc feasibility --out OUT/feasibility``) and ``./docs/feasibility/`` (a checkout
+    of the repository, where the committed map lives); only for a run that includes
+    the map's scenario.  ``None`` when absent or unreadable (the report then has no
+    such section).
+    """
+    import json
+    import shutil
+
+    for folder in (final / "feasibility", Path("docs") / "feasibility"):
+        src = folder / "feasibility.json"
+        if not src.is_file():
+            continue
+        try:
+            doc = json.loads(src.read_text())
+            if not isinstance(doc, dict) or not any(s.name == doc.get("scenario") for s in scs):
+                return None
+            dest = base / "feasibility"
+            dest.mkdir(parents=True, exist_ok=True)
+            for name in (
+                "feasibility.json",
+                "feasibility.csv",
+                "feasibility.md",
+                "feasibility.png",
+            ):
+                if (folder / name).is_file():
+                    shutil.copyfile(folder / name, dest / name)
+            fig = "feasibility/feasibility.png" if (folder / "feasibility.png").is_file() else None
+            return doc, fig
+        except (OSError, ValueError) as exc:
+            log.warning("feasibility map %s not used: %s", src, exc)
+            return None
+    return None
 
 
 _TUNED_VARIANTS = {"": "tuned", "nominal": "tuned-nominal"}
