@@ -191,9 +191,36 @@ def _claims_table(claims: list[Any]) -> Table:
     return table
 
 
+DecimateOption = Annotated[
+    int,
+    typer.Option(
+        "--decimate", min=1, max=1_000_000, metavar="N",
+        help="Store every N-th sample in timeseries.nc (metrics use every sample).",
+    ),
+]  # fmt: skip
+Float32Option = Annotated[
+    bool, typer.Option("--float32", help="Store the series as float32 (lossy, ~half the size).")
+]
+NoCompressOption = Annotated[
+    bool, typer.Option("--no-compress", help="Write uncompressed netCDF (default: zlib+shuffle).")
+]
+
+
+def _output(decimate: int, float32: bool, no_compress: bool) -> Any:
+    from ghvppc.results.netcdf import NetcdfOptions
+
+    return NetcdfOptions(compress=not no_compress, decimate=decimate, float32=float32)
+
+
+def _command_line() -> str:
+    import shlex
+
+    return "ghvppc " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+
+
 def _run_with_progress(
     scenarios: list[Any], out: Path, jobs: int, figures: bool, label: str, subdir: str | None,
-    tuned: Any = None,
+    tuned: Any = None, output: Any = None, provenance: dict[str, Any] | None = None,
 ) -> Any:  # fmt: skip
     from ghvppc.reproduce.jobs import plan
     from ghvppc.reproduce.runner import reproduce
@@ -209,6 +236,8 @@ def _run_with_progress(
             subdir=subdir,
             reporter=reporter,
             tuned=tuned,
+            output=output,
+            provenance=provenance,
         )
     return summary
 
@@ -230,6 +259,9 @@ def reproduce_cmd(
         Path | None,
         typer.Option("--tuned", help="A 'ghvppc benchmark' folder: also run tuned baselines."),
     ] = None,
+    decimate: DecimateOption = 1,
+    float32: Float32Option = False,
+    no_compress: NoCompressOption = False,
     verbose: VerboseOption = False,
 ) -> None:
     """Run every scenario with its controllers; write results, metrics.csv, figures, report.md."""
@@ -238,7 +270,10 @@ def reproduce_cmd(
     _setup_logging(verbose)
     scs = resolve_scenarios(split_names(scenario) or None, set_ or None)
     doc = _read_tuned(tuned, scs) if tuned is not None else None
-    summary = _run_with_progress(scs, out, jobs, not no_figures, "reproduce", None, doc)
+    prov = {"command": "ghvppc reproduce", "command_line": _command_line(),
+            "overrides": list(set_ or [])}  # fmt: skip
+    summary = _run_with_progress(scs, out, jobs, not no_figures, "reproduce", None, doc,
+                                 _output(decimate, float32, no_compress), prov)  # fmt: skip
     _out.print(_summary_table(summary.outcomes, plural(len(summary.outcomes), "run")))
     _out.print(_tracking_note())
     _out.print(_claims_table(summary.claims))
@@ -285,6 +320,9 @@ def run_cmd(
     out: OutOption = DEFAULT_OUT,
     jobs: JobsOption = 2,
     no_figures: Annotated[bool, typer.Option("--no-figures", help="Skip the figures.")] = False,
+    decimate: DecimateOption = 1,
+    float32: Float32Option = False,
+    no_compress: NoCompressOption = False,
     verbose: VerboseOption = False,
 ) -> None:
     """Run one scenario into OUT/<scenario>/ (runs, metrics.csv, figures, report.md)."""
@@ -303,7 +341,17 @@ def run_cmd(
     if names:
         ov.append("controllers=" + json.dumps(names))
     sc = load_scenario(ref, ov or None)
-    summary = _run_with_progress([sc], out, jobs, not no_figures, sc.name, sc.name)
+    prov = {
+        "command": "ghvppc run",
+        "command_line": _command_line(),
+        "source": f"--config {config}" if config is not None else f"packaged scenario {scenario}",
+        "config": str(config) if config is not None else None,
+        "overrides": list(set_ or []),
+        "controllers": names,
+        "resolved": sc.model_dump(mode="json"),
+    }
+    summary = _run_with_progress([sc], out, jobs, not no_figures, sc.name, sc.name, None,
+                                 _output(decimate, float32, no_compress), prov)  # fmt: skip
     _out.print(_summary_table(summary.outcomes, sc.name))
     _out.print(_tracking_note())
     _out.print(f"Results in {out / sc.name}; report: {out / sc.name / 'report.md'}")

@@ -212,22 +212,17 @@ def job_metrics(ds: Any, info: Mapping[str, Any]) -> dict[str, Any]:
     return {k: _clean(v) for k, v in m.items()}
 
 
-def save_dataset(ds: Any, path: Path) -> Path:
+def save_dataset(ds: Any, path: Path, options: Any = None) -> Path:
     """Write ``ds`` atomically as netCDF: HDF5 (h5netcdf) if h5py is installed, else netCDF3.
 
-    ``h5netcdf`` needs ``h5py``; without it the file is written by scipy's
-    netCDF3 writer (same variables and attributes, readable by
-    ``xarray.open_dataset`` with either installed engine).
+    ``options`` is a :class:`ghvppc.results.netcdf.NetcdfOptions` (default:
+    compressed, every sample, float64).  ``h5netcdf`` needs ``h5py``; without it
+    the file is written by scipy's netCDF3 writer (same variables and attributes,
+    uncompressed, readable by ``xarray.open_dataset`` with either installed engine).
     """
-    from ghvppc.results.io import write_atomic
+    from ghvppc.results.netcdf import write_netcdf
 
-    try:
-        import h5py  # noqa: F401
-
-        engine = "h5netcdf"
-    except ImportError:
-        engine = "scipy"
-    return write_atomic(path, lambda p: ds.to_netcdf(p, engine=engine))
+    return write_netcdf(ds, path, options)
 
 
 def open_dataset(path: Path) -> Any:
@@ -238,8 +233,12 @@ def open_dataset(path: Path) -> Any:
         return ds.load()
 
 
-def execute(job: Job, root: str | Path) -> Outcome:
-    """Run one job; write ``timeseries.nc`` and ``metrics.json`` under ``root/job.reldir``."""
+def execute(job: Job, root: str | Path, output: Any = None) -> Outcome:
+    """Run one job; write ``timeseries.nc`` and ``metrics.json`` under ``root/job.reldir``.
+
+    ``output`` (:class:`ghvppc.results.netcdf.NetcdfOptions`) says how the series
+    is stored; the metrics are always computed from the full-resolution run.
+    """
     from ghvppc.results.io import write_text_atomic
     from ghvppc.simulate.api import run_spec
 
@@ -249,7 +248,7 @@ def execute(job: Job, root: str | Path) -> Outcome:
     folder.mkdir(parents=True, exist_ok=True)
     ds = result.to_xarray()  # with the tracked status in its attributes
     metrics = job_metrics(ds, job.info)
-    save_dataset(ds, folder / "timeseries.nc")
+    save_dataset(ds, folder / "timeseries.nc", output)
     doc = {
         "scenario": job.scenario,
         "controller": job.controller,

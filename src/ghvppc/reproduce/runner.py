@@ -19,6 +19,7 @@ independent, so the results do not depend on the pool.
 from __future__ import annotations
 
 import contextlib
+import json
 import logging
 import logging.handlers
 import multiprocessing
@@ -153,8 +154,11 @@ def run_jobs(
     root: Path,
     workers: int = 2,
     progress: ProgressCallback | None = None,
+    output: Any = None,
 ) -> list[Outcome]:
     """Execute ``jobs`` (longest first) writing under ``root``; outcomes in plan order.
+
+    ``output`` (:class:`ghvppc.results.netcdf.NetcdfOptions`) says how series are stored.
 
     ``progress(outcome, n_done, n_total)`` is called in this process after each
     job; log records of the pool's workers are handled by this process's handlers.
@@ -164,7 +168,7 @@ def run_jobs(
     total = len(jobs)
     if workers <= 1 or total <= 1:
         for job in order:
-            oc = execute(job, root)
+            oc = execute(job, root, output)
             outcomes[job.order] = oc
             if progress is not None:
                 progress(oc, len(outcomes), total)
@@ -174,7 +178,7 @@ def run_jobs(
             forwarded_logs(ctx) as logging_kw,
             ProcessPoolExecutor(max_workers=workers, mp_context=ctx, **logging_kw) as pool,
         ):
-            futures = [pool.submit(execute, job, root) for job in order]
+            futures = [pool.submit(execute, job, root, output) for job in order]
             for fut in as_completed(futures):
                 oc = fut.result()
                 outcomes[oc.job_order] = oc
@@ -259,6 +263,8 @@ def reproduce(
     subdir: str | None = None,
     reporter: StageReporter | None = None,
     tuned: Mapping[str, Any] | None = None,
+    output: Any = None,
+    provenance: Mapping[str, Any] | None = None,
 ) -> ReproduceSummary:
     """Run the paper's experiments and write everything into ``out``.
 
@@ -283,6 +289,14 @@ def reproduce(
     reporter : StageReporter, optional
         Told about each stage: ``runs`` (one step per run), ``figures`` (one step
         per scenario) and ``report``.
+    output : NetcdfOptions, optional
+        How each run's ``timeseries.nc`` is stored (default: zlib + shuffle
+        compressed, every sample, float64; :mod:`ghvppc.results.netcdf`).
+    provenance : mapping, optional
+        What produced the output (command line, scenario source, ``--set``
+        overrides, ``resolved`` scenario as JSON data), recorded in ``report.md``
+        (:func:`ghvppc.reproduce.report.render_report`); ``resolved`` is also
+        written to ``scenario.json``.
     tuned : mapping, optional
         A benchmark's ``benchmark.json`` (:func:`ghvppc.reproduce.tuned.read_tuned_file`):
         its scenario also runs with the tuned baselines (variant ``tuned``) and
@@ -323,7 +337,9 @@ def reproduce(
         )  # fmt: skip
         if reporter is not None:
             reporter.stage("runs", len(planned) + len(tuned_jobs), "run")
-        every = run_jobs([*planned, *tuned_jobs], stage, workers=workers, progress=on_run)
+        every = run_jobs(
+            [*planned, *tuned_jobs], stage, workers=workers, progress=on_run, output=output
+        )
         outcomes = every[: len(planned)]
         tuned_outcomes = every[len(planned) :]
         if reporter is not None:
@@ -346,8 +362,13 @@ def reproduce(
         write_claims_csv(claims, base / "claims.csv")
         elapsed = time.perf_counter() - t0
         feas = _feasibility(Path(out) / (subdir or ""), base, scs)
+        prov = _provenance(provenance, output)
+        if prov.get("resolved") is not None:
+            from ghvppc.results.io import write_text_atomic
+
+            write_text_atomic(base / "scenario.json", json.dumps(prov["resolved"], indent=2) + "\n")
         write_report(base / "report.md", scs, outcomes, claims, figs, elapsed=elapsed,
-                     feasibility=feas)  # fmt: skip
+                     feasibility=feas, provenance=prov)  # fmt: skip
         tuned_claims = _tuned_claims(base / "report.md", scs, tuned, tuned_outcomes, claims)
         _note_foreign_entries(base / "report.md", stage, Path(out), subdir)
         if reporter is not None:
@@ -394,6 +415,14 @@ def _feasibility(final: Path, base: Path, scs: Sequence[Scenario]) -> Any:
             log.warning("feasibility map %s not used: %s", src, exc)
             return None
     return None
+
+
+def _provenance(provenance: Mapping[str, Any] | None, output: Any) -> dict[str, Any]:
+    from ghvppc.results.netcdf import NetcdfOptions
+
+    prov = dict(provenance or {})
+    prov.setdefault("storage", (output or NetcdfOptions()).describe())
+    return prov
 
 
 _TUNED_VARIANTS = {"": "tuned", "nominal": "tuned-nominal"}

@@ -198,12 +198,23 @@ class SimulationResult:
             attrs=attrs,
         )  # noqa: E501
 
-    def save(self, path: str | Path) -> Path:
-        """Write the netCDF file atomically (h5netcdf engine)."""
-        from ghvppc.results.io import write_atomic
+    def save(
+        self,
+        path: str | Path,
+        *,
+        compress: bool = True,
+        decimate: int = 1,
+        float32: bool = False,
+    ) -> Path:
+        """Write the netCDF file atomically (h5netcdf; zlib + shuffle, lossless, by default).
 
-        ds = self.to_xarray()
-        return write_atomic(path, lambda p: ds.to_netcdf(p, engine="h5netcdf"))
+        ``decimate`` keeps every n-th sample (and the last); ``float32`` narrows the
+        series (lossy).  See :class:`ghvppc.results.netcdf.NetcdfOptions`.
+        """
+        from ghvppc.results.netcdf import NetcdfOptions, write_netcdf
+
+        opts = NetcdfOptions(compress=compress, decimate=decimate, float32=float32)
+        return write_netcdf(self.to_xarray(), path, opts)
 
     @classmethod
     def from_netcdf(cls, path: str | Path) -> SimulationResult:

@@ -1,0 +1,110 @@
+"""netCDF output of a run: compressed (lossless) by default, optionally decimated or float32."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ghvppc.results.io import write_atomic
+
+__all__ = [
+    "MIN_COMPRESS_SAMPLES",
+    "ZLIB_LEVEL",
+    "NetcdfOptions",
+    "netcdf_engine",
+    "prepare_dataset",
+    "write_netcdf",
+]
+
+#: zlib level of the compressed files (lossless; 4 is the usual size/speed balance)
+ZLIB_LEVEL = 4
+#: fewer samples than this are stored contiguous, unfiltered: HDF5's per-variable chunk
+#: index (~1.5 kB) outweighs what zlib saves (measured: 201 samples 143 kB plain, 239 kB
+#: compressed; 3001 samples 1.29 MB plain, 0.77 MB compressed)
+MIN_COMPRESS_SAMPLES = 1000
+
+
+@dataclass(frozen=True)
+class NetcdfOptions:
+    """How a run's time series is written.
+
+    Attributes
+    ----------
+    compress : bool
+        HDF5 zlib + shuffle filters (lossless; default on), one chunk per variable,
+        for series of at least :data:`MIN_COMPRESS_SAMPLES` samples.  The netCDF3
+        fallback writer (no h5py installed) cannot compress.
+    decimate : int
+        Keep every ``decimate``-th sample, and always the last one (the state at
+        termination); 1 keeps all.
+    float32 : bool
+        Store the float64 series as float32 (about 7 significant digits; the time
+        coordinate stays float64).  Lossy: metrics are computed before this.
+    """
+
+    compress: bool = True
+    decimate: int = 1
+    float32: bool = False
+
+    def __post_init__(self) -> None:
+        if isinstance(self.decimate, bool) or not isinstance(self.decimate, int):
+            raise ValueError(f"decimate must be an integer, got {self.decimate!r}")
+        if not 1 <= self.decimate <= 1_000_000:
+            raise ValueError(f"decimate must be in [1, 1000000], got {self.decimate}")
+
+    def describe(self) -> str:
+        """What the files hold, in words (for reports)."""
+        parts = ["zlib+shuffle compressed" if self.compress else "uncompressed"]
+        parts.append("every sample" if self.decimate == 1 else f"every {self.decimate}th sample")
+        parts.append("float32" if self.float32 else "float64")
+        return ", ".join(parts)
+
+
+def netcdf_engine() -> str:
+    """``h5netcdf`` when h5py is installed, else scipy's netCDF3 writer."""
+    try:
+        import h5py  # noqa: F401
+    except ImportError:
+        return "scipy"
+    return "h5netcdf"
+
+
+def prepare_dataset(ds: Any, options: NetcdfOptions) -> tuple[Any, dict[str, Any]]:
+    """The dataset to write (decimated, narrowed) and its per-variable encoding."""
+    import numpy as np
+
+    if options.decimate > 1 and ds.sizes.get("time", 0) > 1:
+        n = int(ds.sizes["time"])
+        keep = np.unique(np.r_[np.arange(0, n, options.decimate), n - 1])
+        ds = ds.isel(time=keep)
+        ds.attrs["stored_decimation"] = options.decimate
+    if options.float32:
+        ds = ds.copy()
+        for name in list(ds.data_vars):
+            if ds[name].dtype == np.float64:
+                ds[name] = ds[name].astype(np.float32)
+        ds.attrs["stored_dtype"] = "float32"
+    encoding: dict[str, Any] = {}
+    n = int(ds.sizes.get("time", 0))
+    if options.compress and n >= MIN_COMPRESS_SAMPLES and netcdf_engine() == "h5netcdf":
+        chunk = (min(n, 1 << 20),)
+        for name in [*ds.data_vars, *ds.coords]:
+            if ds[name].dims == ("time",):
+                encoding[name] = {"zlib": True, "complevel": ZLIB_LEVEL, "shuffle": True,
+                                  "chunksizes": chunk}  # fmt: skip
+    return ds, encoding
+
+
+def write_netcdf(
+    ds: Any, path: str | os.PathLike[str], options: NetcdfOptions | None = None
+) -> Path:
+    """Write ``ds`` atomically as netCDF-4/HDF5 (h5netcdf), compressed by default.
+
+    Without h5py the file is written by scipy's netCDF3 writer (same variables and
+    attributes, uncompressed).
+    """
+    out, encoding = prepare_dataset(ds, options or NetcdfOptions())
+    engine = netcdf_engine()
+    return write_atomic(path, lambda p: out.to_netcdf(p, engine=engine, encoding=encoding))
