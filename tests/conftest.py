@@ -11,11 +11,13 @@ from __future__ import annotations
 
 import hashlib
 import math
+import os
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import settings
 from numba import njit
 
 import ghvppc
@@ -25,6 +27,13 @@ from ghvppc.vehicle.eom import actuator_sample
 from ghvppc.vehicle.layout import N_DCOL, N_STATE
 from ghvppc.vehicle.params import PlantParams
 from ghvppc.vehicle.trim import trim
+
+# Hypothesis: the default profile is deterministic and keeps no example database, so a stale
+# local .hypothesis/ folder cannot turn a clean clone red and every run tries the same
+# examples.  HYPOTHESIS_PROFILE=explore searches randomly (with the database) when hunting bugs.
+settings.register_profile("ci", derandomize=True, database=None, print_blob=True)
+settings.register_profile("explore", derandomize=False, max_examples=500)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 #: The paper's initial flight condition (Sec. 4): V0 = 4590 m/s, h0 = 33 km.
 V0 = 4590.0

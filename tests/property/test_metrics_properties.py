@@ -69,7 +69,22 @@ def test_integrals_non_negative(actual: np.ndarray, command: np.ndarray) -> None
         assert m[f"{ch}.rms"] <= m[f"{ch}.max_abs"] * (1 + 1e-12) + 1e-15
 
 
-@given(error=angles, k=st.floats(-20.0, 20.0).filter(lambda v: abs(v) > 1e-3))
+#: errors for the scaling laws: zero or |e| >= 1e-100 rad.  Below ~1e-154 the squares in
+#: ISE/RMS are subnormal (or underflow to 0) and lose relative precision, so a scaling law
+#: checked to rel 1e-9 cannot hold there (hypothesis found 3.02e-158); an attitude error of
+#: 1e-100 rad is already 90 orders of magnitude below anything the plant resolves.
+scalable = arrays(
+    np.float64,
+    (3, N),
+    elements=st.one_of(
+        st.just(0.0),
+        st.floats(1e-100, 0.3, allow_nan=False, allow_infinity=False),
+        st.floats(-0.3, -1e-100, allow_nan=False, allow_infinity=False),
+    ),
+)
+
+
+@given(error=scalable, k=st.floats(-20.0, 20.0).filter(lambda v: abs(v) > 1e-3))
 @settings(max_examples=60, deadline=None)
 def test_error_scaling(error: np.ndarray, k: float) -> None:
     zero = np.zeros_like(error)

@@ -13,8 +13,10 @@ it to 3e-12 relative.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
+import os
 from importlib import resources
 from pathlib import Path
 
@@ -104,11 +106,33 @@ def test_point_b_roll_sign_right_wing_down():
     assert pb["Cl_de"] + pb["Cl_da"] > 0.0
 
 
+#: SHA-256 of the project's shared reference file shared/data/winged_cone_aero.json
+#: (/work/shared/data in the project tree); the packaged copy must be byte-identical.
+SHARED_AERO_SHA256 = "9a277ec16608e5706ee50889924dbff2d456b8e204ecc673584549410f6736b2"
+
+
+def _shared_reference() -> Path | None:
+    """The shared reference file, looked for relative to the repository and its parents."""
+    env = os.environ.get("GHVPPC_SHARED")
+    roots = [Path(env)] if env else []
+    here = Path(__file__).resolve()
+    roots += [p / "shared" for p in here.parents] + [Path("/work/shared")]
+    for root in roots:
+        f = root / "data" / "winged_cone_aero.json"
+        if f.is_file():
+            return f
+    return None
+
+
 def test_packaged_json_is_the_shared_reference_copy():
-    """The package carries its own copy; it must equal the project's shared reference file."""
-    shared = Path(__file__).resolve().parents[3] / "shared" / "data" / "winged_cone_aero.json"
-    if not shared.is_file():
-        pytest.skip(f"shared reference data not available at {shared}")
+    """The package carries its own copy; it must equal the project's shared reference file.
+
+    The test carries the reference's SHA-256, so it runs (never skips) in a clone
+    anywhere; when the shared file itself is reachable it is checked as well.
+    """
     packaged = resources.files("ghvppc").joinpath("data/winged_cone_aero.json").read_bytes()
-    assert packaged == shared.read_bytes()
+    assert hashlib.sha256(packaged).hexdigest() == SHARED_AERO_SHA256
+    shared = _shared_reference()
+    if shared is not None:
+        assert hashlib.sha256(shared.read_bytes()).hexdigest() == SHARED_AERO_SHA256
     assert json.loads(packaged)["check_values"] == CV
