@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import difflib
 import math
-import tomllib
 from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
@@ -411,9 +410,13 @@ def load_dispersions(ref: str | Path | Mapping[str, Any] | DispersionSet) -> Dis
                 f"unknown dispersions {s!r}{hint} (packaged: {', '.join(names)}; or give a .toml)"
             )
     if not path.is_file():
+        if path.exists():
+            raise DispersionError(f"dispersion file {str(path)!r} is not a regular file")
         raise DispersionError(f"dispersion file {str(path)!r} does not exist")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise DispersionError(f"invalid TOML in {str(path)!r}: {exc}") from None
+    from ghvppc.scenarios.loader import ScenarioError, read_toml
+
+    try:  # the scenario reader: size, encoding and nesting limits, one-line errors
+        data = read_toml(path)
+    except ScenarioError as exc:
+        raise DispersionError(str(exc).replace("scenario file", "dispersion file")) from None
     return dispersions_from_dict(data, repr(str(path)))

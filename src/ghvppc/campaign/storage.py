@@ -42,7 +42,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ghvppc.results.io import atomic_path, write_text_atomic
+from ghvppc.results.io import atomic_path, write_netcdf_atomic, write_text_atomic
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
@@ -569,8 +569,8 @@ class CampaignStore:
             ds.attrs.update(ghvppc_campaign=ident, ghvppc_batch=str(int(output.batch)),
                             ghvppc_runs=f"{rr.start}:{rr.stop}",
                             ghvppc_checksum=series_digest(ds))  # fmt: skip
-            with atomic_path(self.series_path(output.batch)) as tmp:
-                ds.to_netcdf(tmp, engine="scipy", format="NETCDF3_64BIT")
+            write_netcdf_atomic(ds, self.series_path(output.batch), engine="scipy",
+                                format="NETCDF3_64BIT")  # fmt: skip
         table = normalise_table(pd.DataFrame(output.rows), controllers)
         info = {"campaign": ident, "batch": int(output.batch), "runs": [rr.start, rr.stop],
                 "rows": len(table), "checksum": table_digest(table)}  # fmt: skip

@@ -414,10 +414,10 @@ def _report_failure(exc: Exception) -> int:
         _err.print(f"error: {_one_line(exc)}", markup=False)
         return EXIT_USAGE
     if isinstance(exc, OSError):
-        where = f" {exc.filename!r}" if getattr(exc, "filename", None) else ""
+        where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
         reason = exc.strerror or _one_line(exc)
-        _err.print(f"error: cannot write{where}: {reason}; the output folder was left as it "
-                   "was (a campaign keeps its finished batches: rerun with --resume)",
+        _err.print(f"error: cannot write the results{where}: {reason}; no partial file was "
+                   "left (a campaign keeps its finished batches for --resume)",
                    markup=False)  # fmt: skip
         return EXIT_FAILURE
     if isinstance(exc, MemoryError):

@@ -13,8 +13,9 @@ import os
 import secrets
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
-__all__ = ["atomic_path", "new_file", "write_atomic", "write_text_atomic"]
+__all__ = ["atomic_path", "new_file", "write_atomic", "write_netcdf_atomic", "write_text_atomic"]
 
 #: mode of new files before the umask (the usual ``0666 & ~umask``)
 FILE_MODE = 0o666
@@ -64,3 +65,31 @@ def write_atomic(path: str | os.PathLike[str], writer: Callable[[Path], object])
 def write_text_atomic(path: str | os.PathLike[str], text: str) -> Path:
     """Atomically write a UTF-8 text file."""
     return write_atomic(path, lambda p: p.write_text(text, encoding="utf-8"))
+
+
+def write_netcdf_atomic(ds: Any, path: str | os.PathLike[str], **kwargs: Any) -> Path:
+    """Write an xarray Dataset as netCDF atomically, rendering it in memory first.
+
+    HDF5 never writes to the disk itself: the file is built in memory and then
+    written with one ordinary ``write``, so a full disk is a plain
+    ``OSError(ENOSPC)`` instead of an HDF5 error cascade (and, in a worker
+    process, a crash).  ``kwargs`` go to :meth:`xarray.Dataset.to_netcdf`
+    (``engine``, ``encoding``, ``format``...).
+    """
+    import io
+
+    buf = io.BytesIO()
+    engine = kwargs.get("engine")
+    if engine == "scipy":
+        data = bytes(ds.to_netcdf(None, **kwargs))
+    else:
+        ds.to_netcdf(buf, **kwargs)
+        data = buf.getvalue()
+
+    def write(p: Path) -> None:
+        with open(p, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+
+    return write_atomic(path, write)

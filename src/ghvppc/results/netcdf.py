@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ghvppc.results.io import write_atomic
+from ghvppc.results.io import write_netcdf_atomic
 
 __all__ = [
     "MIN_COMPRESS_SAMPLES",
@@ -107,4 +107,6 @@ def write_netcdf(
     """
     out, encoding = prepare_dataset(ds, options or NetcdfOptions())
     engine = netcdf_engine()
-    return write_atomic(path, lambda p: out.to_netcdf(p, engine=engine, encoding=encoding))
+    # rendered in memory, then one ordinary write: a full disk is one OSError (ENOSPC),
+    # not an HDF5 error cascade (and, in a worker, a crash)
+    return write_netcdf_atomic(out, path, engine=engine, encoding=encoding)

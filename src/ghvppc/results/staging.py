@@ -191,7 +191,11 @@ def _make_stage(parent: Path, name: str) -> Path:
             continue
         from ghvppc.results.io import write_text_atomic
 
-        write_text_atomic(stage / MARKER, json.dumps(_identity()) + "\n")
+        try:
+            write_text_atomic(stage / MARKER, json.dumps(_identity()) + "\n")
+        except BaseException:
+            shutil.rmtree(stage, ignore_errors=True)
+            raise
         return stage
     raise OutputError(f"cannot create a staging folder in {str(parent)!r}")  # pragma: no cover
 
