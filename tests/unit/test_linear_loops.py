@@ -109,3 +109,49 @@ def test_cli_loops_json(capsys):
     doc = json.loads(capsys.readouterr().out)
     assert doc[0]["controller"] == "lqr" and len(doc[0]["loops"]) == 3
     assert main(["loops", "paper-pitch-step", "-c", "nppc"]) == 2
+
+
+def test_linear_pid_is_the_compiled_law_to_first_order():
+    """The linear PID's output for a small state perturbation vs one compiled pid_step.
+
+    Right after the reset (integrators 0, e_f = e) the linear model gives
+    du = Dc dx + Cc z0 with z0 = (0, 0, e); the compiled law evaluates g_s, g_f at
+    the perturbed state, so the two differ by O(|dx|^2): halving dx quarters it.
+    """
+    from ghvppc.control.diagnostics import N_DIAG
+    from ghvppc.control.pid import N_PID_STATE, pid_reset, pid_step
+    from ghvppc.scenarios.controllers import build_controller
+    from ghvppc.scenarios.loader import load_scenario
+    from ghvppc.vehicle.layout import STATE_NAMES
+
+    an = loop_analysis("paper-pitch-step", "pid")
+    plant, ctrl = an.plant, an.controller_ss
+    names = list(plant.state_labels)
+    x0 = np.array(plant.trim.state)
+    model = load_scenario("paper-pitch-step").plant.nominal()
+    MP = model.pack()
+    CP = build_controller("pid", model, x0).params
+    direction = np.zeros(len(names))
+    for s, v in (("alpha", 1.0), ("beta", -0.5), ("mu", 0.7), ("p", 0.3), ("q", -0.4), ("r", 0.2)):
+        direction[names.index(s)] = v
+    cmd = x0[6:9].copy()
+    where = [STATE_NAMES.index(s) for s in names]
+    iang = [names.index(s) for s in ("alpha", "beta", "mu")]
+
+    def mismatch(eps: float) -> tuple[float, float]:
+        dx = eps * direction
+        x = x0.copy()
+        x[where] += dx
+        CS = np.zeros(N_PID_STATE)
+        pid_reset(0.0, x, cmd, CP, CS, MP)
+        u = np.zeros(3)
+        pid_step(0.0, x, cmd, np.zeros(3), 1.0, CP, CS, MP, u, np.zeros(N_DIAG))
+        z0 = np.zeros(ctrl.nstates)
+        z0[6:9] = dx[iang]
+        lin = ctrl.D @ dx + ctrl.C @ z0
+        return float(np.max(np.abs((u - x0[12:15]) - lin))), float(np.max(np.abs(lin)))
+
+    e1, s1 = mismatch(1e-5)
+    e2, _ = mismatch(2e-5)
+    assert e1 / s1 < 1e-3
+    assert 3.5 < e2 / e1 < 4.5  # measured 4.00: purely quadratic
