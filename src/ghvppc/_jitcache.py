@@ -14,9 +14,12 @@ import hashlib
 import os
 import shutil
 import sys
+import time
 from pathlib import Path
 
 _KEEP = 3
+#: a cache folder unused for this long may be pruned, s
+_IDLE_S = 86400.0
 
 
 def _source_hash(root: Path) -> str:
@@ -36,14 +39,18 @@ def configure() -> Path | None:
         base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "ghvppc"
         target = base / f"numba-{_source_hash(root)}"
         target.mkdir(parents=True, exist_ok=True)
-        # prune old caches (keep the most recent few)
+        # prune old caches: beyond the most recent few, and only when unused for a day
+        # (another checkout or version of the package may be compiling into its own one
+        # right now; removing it under a running process makes that process fail)
         old = sorted(
             (p for p in base.glob("numba-*") if p != target),
             key=lambda p: p.stat().st_mtime,
             reverse=True,
         )
+        now = time.time()
         for p in old[_KEEP - 1 :]:
-            shutil.rmtree(p, ignore_errors=True)
+            if now - p.stat().st_mtime > _IDLE_S:
+                shutil.rmtree(p, ignore_errors=True)
     except (OSError, RuntimeError, KeyError):  # no writable home: numba keeps its default
         return None
     os.environ["NUMBA_CACHE_DIR"] = str(target)

@@ -121,3 +121,83 @@ def test_result_save_is_compressed_and_lossless(tmp_path: Path) -> None:
     assert a.stat().st_size < b.stat().st_size
     back = SimulationResult.from_netcdf(a)
     np.testing.assert_array_equal(back.x, res.x)  # zlib + shuffle is lossless
+
+
+def test_metrics_csv_names_every_metric_column_with_its_unit(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import pandas as pd
+
+    out = tmp_path / "o"
+    _run([*BASE, "--out", str(out)], capsys)
+    table = pd.read_csv(out / "paper-pitch-step" / "metrics.csv")
+    cols = list(table.columns)
+    names = ("max_abs [rad]", "iae [rad s]", "ise [rad^2 s]", "effort [rad^2 s]",
+             "termination_time [s]", "tracked [1 = yes]", "frac_amp_limit [fraction]")  # fmt: skip
+    for name in names:
+        assert name in cols, cols
+    numeric = [
+        c
+        for c in cols  # (all-empty text columns read back as NaN: not numbers)
+        if pd.api.types.is_numeric_dtype(table[c]) and table[c].notna().any()
+    ]
+    assert all(c.endswith("]") for c in numeric), [c for c in numeric if not c.endswith("]")]
+
+
+def test_display_units() -> None:
+    import math
+
+    from ghvppc.metrics import display_unit, metric_unit
+
+    assert metric_unit("alpha.iae") == "rad s"
+    assert metric_unit("post_shock.alpha.settling_time") == "s"
+    assert metric_unit("scenario") is None
+    scale, unit = display_unit("alpha.max_abs")
+    assert unit == "deg" and scale == pytest.approx(180.0 / math.pi)
+    assert display_unit("delta_e.effort") == (pytest.approx((180.0 / math.pi) ** 2), "deg^2 s")
+    assert display_unit("alpha.settling_time") == (1.0, "s")
+
+
+def test_figure_legend_fits_the_figure_and_flat_panels_get_a_span() -> None:
+    pytest.importorskip("matplotlib")
+    from ghvppc.plotting.style import figure_legend, min_span, new_figure
+
+    fig, ax = new_figure(figsize=(7.0, 4.2))
+    t = np.linspace(0.0, 1.0, 11)
+    for k in range(5):
+        ax[0, 0].plot(t, t * k, label=f"controller number {k} [diverged at 16.57 s]")
+    figure_legend(fig, ax)
+    (leg,) = fig.legends
+    assert leg.get_window_extent().width <= fig.bbox.width  # not clipped at the edges
+    fig2, ax2 = new_figure()
+    ax2[0, 0].plot(t, 1e-14 * np.sin(t))
+    min_span(ax2[0, 0])
+    assert ax2[0, 0].get_ylim() == (-1.0, 1.0)
+    ax2[0, 0].set_ylim(-20.0, 20.0)
+    min_span(ax2[0, 0])  # a wide range is left alone
+    assert ax2[0, 0].get_ylim() == (-20.0, 20.0)
+
+
+def test_jit_cache_pruning_spares_caches_in_use(tmp_path: Path, monkeypatch) -> None:
+    """Another checkout's cache (recently used) survives; only idle old ones are pruned."""
+    import os
+    import time
+
+    import numba
+
+    from ghvppc import _jitcache
+
+    monkeypatch.setattr(numba.config, "CACHE_DIR", numba.config.CACHE_DIR)
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    base = tmp_path / "ghvppc"
+    now = time.time()
+    ages = {"busy-a": 60.0, "busy-b": 120.0, "busy-c": 180.0, "idle-a": 3e5, "idle-b": 4e5}
+    for name, age in ages.items():
+        (base / f"numba-{name}").mkdir(parents=True)
+        os.utime(base / f"numba-{name}", (now - age, now - age))
+    target = _jitcache.configure()
+    assert target is not None and target.is_dir()
+    left = sorted(p.name for p in base.iterdir())
+    assert "numba-busy-c" in left  # beyond the newest few, but in use
+    assert "numba-idle-a" not in left and "numba-idle-b" not in left

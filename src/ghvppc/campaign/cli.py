@@ -551,8 +551,12 @@ def _write_tolerance_files(
         "evaluations": evaluations_table(results),
     }
     write_text_atomic(folder / "tolerance.json", json.dumps(doc, indent=2, default=str) + "\n")
-    write_text_atomic(folder / "evaluations.csv",
-                      pd.DataFrame(doc["evaluations"]).to_csv(index=False))  # fmt: skip
+    from ghvppc.metrics import with_units
+
+    evals = pd.DataFrame(doc["evaluations"]).rename(
+        columns={"amplitude": f"amplitude [{target.unit}]" if target.unit else "amplitude"}
+    )
+    write_text_atomic(folder / "evaluations.csv", with_units(evals).to_csv(index=False))
     lines = [
         f"# Disturbance tolerance: {scenario}, {target.name} ({target.key})",
         "",

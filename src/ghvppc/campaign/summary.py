@@ -124,8 +124,13 @@ def metric_percentiles(
     controllers: Sequence[str] | None = None,
     percentiles: Sequence[float] = PERCENTILES,
 ) -> pd.DataFrame:
-    """Percentiles of each metric per controller over the finished runs (finite values)."""
+    """Percentiles of each metric per controller over the finished runs (finite values).
+
+    One row per (controller, metric) with the metric's SI ``unit`` (angles in rad).
+    """
     import pandas as pd
+
+    from ghvppc.metrics import metric_unit
 
     rows = []
     cols = metric_columns(table)
@@ -134,7 +139,8 @@ def metric_percentiles(
         for c in cols:
             v = sub[c].to_numpy(dtype=np.float64)
             v = v[np.isfinite(v)]
-            row: dict[str, Any] = {"controller": ctrl, "metric": c, "n": int(v.size)}
+            row: dict[str, Any] = {"controller": ctrl, "metric": c,
+                                   "unit": metric_unit(c) or "", "n": int(v.size)}  # fmt: skip
             for p in percentiles:
                 row[f"p{p:g}"] = float(np.percentile(v, p)) if v.size else math.nan
             rows.append(row)
@@ -284,20 +290,25 @@ def plot_metric_distributions(
     if not controllers:
         return None
     fig, axes = plt.subplots(2, len(cols), figsize=(3.2 * len(cols), 6), squeeze=False)
+    from ghvppc.metrics import display_unit
+
     for k, m in enumerate(cols):
-        data = [fin.loc[fin["controller"] == c, m].to_numpy(dtype=np.float64) for c in controllers]
+        scale, unit = display_unit(m)  # angles in degrees on the plot
+        label = f"{m} [{unit}]" if unit else m
+        data = [scale * fin.loc[fin["controller"] == c, m].to_numpy(dtype=np.float64)
+                for c in controllers]  # fmt: skip
         data = [d[np.isfinite(d)] for d in data]
         ax = axes[0, k]
         ax.boxplot([d if d.size else np.array([np.nan]) for d in data], whis=(5, 95),
                    showfliers=False)  # fmt: skip
         ax.set_xticks(range(1, len(controllers) + 1), controllers, fontsize=8)
-        ax.set_title(m, fontsize=9)
+        ax.set_title(label, fontsize=9)
         ax.grid(True, alpha=0.3)
         ax = axes[1, k]
         for c, d in zip(controllers, data, strict=True):
             if d.size:
                 ax.hist(d, bins=30, histtype="step", label=c)
-        ax.set_xlabel(m, fontsize=8)
+        ax.set_xlabel(label, fontsize=8)
         ax.grid(True, alpha=0.3)
     axes[1, 0].legend(fontsize=8)
     axes[0, 0].set_ylabel("5/25/50/75/95 %")

@@ -427,14 +427,17 @@ def plot_tolerance(results: Sequence[SearchResult], metric: str, path: Any, unit
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from ghvppc.metrics import display_unit
     from ghvppc.results.io import write_atomic
 
+    scale, shown = display_unit(metric)  # angles in degrees on the plot
     fig, ax = plt.subplots(figsize=(7, 4.2))
     ys_all: list[float] = []
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for j, r in enumerate(results):
         col = colours[j % len(colours)]
-        pts = sorted((abs(e.amplitude), _metric(e, metric), e.survived) for e in r.evaluations)
+        pts = sorted((abs(e.amplitude), scale * _metric(e, metric), e.survived)
+                     for e in r.evaluations)  # fmt: skip
         if not pts:
             continue
         xs = [p[0] for p in pts]
@@ -448,7 +451,7 @@ def plot_tolerance(results: Sequence[SearchResult], metric: str, path: Any, unit
         if math.isfinite(r.tolerance):
             ax.axvline(r.tolerance, color=col, linestyle=":", linewidth=1)
     ax.set_xlabel(f"|disturbance amplitude| [{unit}]" if unit else "|disturbance amplitude|")
-    ax.set_ylabel(metric)
+    ax.set_ylabel(f"{metric} [{shown}]" if shown else metric)
     if ys_all and min(ys_all) > 0.0:
         ax.set_yscale("log")
     ax.grid(True, alpha=0.3)

@@ -27,6 +27,8 @@ from ghvppc.metrics.core import (
     StepSpec,
     as_dataset,
     compute_metrics,
+    display_unit,
+    metric_unit,
     tracking_criterion,
 )
 from ghvppc.metrics.step import (
@@ -38,7 +40,7 @@ from ghvppc.metrics.step import (
     trapezoid,
     zoh_duration,
 )
-from ghvppc.metrics.table import metrics_table
+from ghvppc.metrics.table import metrics_table, with_units
 
 __all__ = [
     "AMPLITUDE_LIMIT_FRACTION",
@@ -55,11 +57,14 @@ __all__ = [
     "as_dataset",
     "compute_metrics",
     "count_intervals",
+    "display_unit",
     "error_step_metrics",
     "first_crossing",
+    "metric_unit",
     "metrics_table",
     "step_metrics",
     "tracking_criterion",
     "trapezoid",
+    "with_units",
     "zoh_duration",
 ]

@@ -42,6 +42,8 @@ __all__ = [
     "StepSpec",
     "as_dataset",
     "compute_metrics",
+    "display_unit",
+    "metric_unit",
     "tracking_criterion",
 ]
 
@@ -65,6 +67,45 @@ SS_FRACTION = 0.1
 TRACK_BAND = math.radians(0.5)
 #: ... and outside it for at most this fraction of the evaluated span (docs/metrics.md)
 TRACK_MAX_OUTSIDE_FRACTION = 0.1
+
+
+#: SI unit of each metric, by the part of its key after the channel (``alpha.iae`` -> iae)
+METRIC_UNITS: dict[str, str] = {
+    "iae": "rad s", "ise": "rad^2 s", "itae": "rad s^2", "rms": "rad", "max_abs": "rad",
+    "ss_error": "rad", "final_max_abs": "rad", "time_off_band": "s",
+    "overshoot_pct": "%", "peak_time": "s", "rise_time": "s", "settling_time": "s",
+    "err_overshoot_pct": "%", "err_settling_time": "s", "err_itae": "s^2",
+    "time_outside": "s", "n_outside": "count", "pcr_resets": "count",
+    "effort": "rad^2 s", "total_variation": "rad", "frac_amp_limit": "fraction",
+    "frac_rate_limit": "fraction", "cmd_max_abs": "rad",
+    "eps_max_abs": "1", "eps_tail_mean_abs": "1", "eps_max_abs_after_step": "1",
+    "termination_time": "s", "t_start": "s", "t_end": "s", "n_samples": "count",
+    "n_nonfinite": "count", "tracked": "1 = yes", "amplitude": "rad", "rate": "rad/s",
+    "time": "s", "time_mach_out": "s", "time_alpha_out": "s", "time_any_out": "s",
+    "altitude_drop_m": "m", "lateral_m": "m", "downrange_m": "m",
+}  # fmt: skip
+
+
+def metric_unit(key: str) -> str | None:
+    """SI unit of a metric key or table column (``"alpha.iae"`` -> ``"rad s"``); None if none.
+
+    ``limits.amplitude`` is rad, ``limits.rate`` rad/s, ``step.time`` s, ``step.amplitude``
+    rad; keys with a prefix (``post_shock.alpha.iae``) take the unit of their last part.
+    """
+    tail = key.rsplit(".", 1)[-1]
+    return METRIC_UNITS.get(tail)
+
+
+def display_unit(key: str) -> tuple[float, str | None]:
+    """Scale and unit for showing a metric to people: angles in degrees, the rest SI.
+
+    ``rad`` -> deg, ``rad s`` -> deg s, ``rad^2 s`` -> deg^2 s, ``rad/s`` -> deg/s.
+    """
+    unit = metric_unit(key)
+    if unit is None or "rad" not in unit:
+        return 1.0, unit
+    power = 2 if "rad^2" in unit else 1
+    return math.degrees(1.0) ** power, unit.replace("rad^2", "deg^2").replace("rad", "deg")
 
 
 def tracking_criterion() -> str:

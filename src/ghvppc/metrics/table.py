@@ -6,12 +6,12 @@ import math
 from collections.abc import Iterable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
-from ghvppc.metrics.core import CHANNELS, SURFACES
+from ghvppc.metrics.core import CHANNELS, SURFACES, metric_unit
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
 
-__all__ = ["metrics_table"]
+__all__ = ["metrics_table", "with_units"]
 
 _ROW_CHANNELS: tuple[str, ...] = CHANNELS + SURFACES
 
@@ -76,3 +76,20 @@ def metrics_table(rows: Iterable[Mapping[str, Any] | Sequence[Any]]) -> pd.DataF
                 records.append({**ident, "channel": ch, **per[ch], **run_level})
     columns = id_cols + ["channel"] + metric_cols + [c for c in run_cols if c not in metric_cols]
     return pd.DataFrame.from_records(records, columns=columns)
+
+
+#: units of identifier columns that are numbers
+_ID_UNITS = {"sweep_value": "N m"}
+
+
+def with_units(table: pd.DataFrame) -> pd.DataFrame:
+    """``table`` with every metric column renamed ``name [SI unit]`` (``iae [rad s]``).
+
+    Columns without a unit (names, statuses) keep their name; see ``docs/metrics.md``.
+    """
+    names = {}
+    for col in table.columns:
+        unit = _ID_UNITS.get(str(col)) or metric_unit(str(col))
+        if unit:
+            names[col] = f"{col} [{unit}]"
+    return table.rename(columns=names)

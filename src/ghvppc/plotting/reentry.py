@@ -24,6 +24,7 @@ from ghvppc.plotting.style import (
     controller_style,
     figure_legend,
     figure_title,
+    min_span,
     new_figure,
     plot_line,
     rc_style,
@@ -85,7 +86,11 @@ def plot_reentry(
     ref_name = primary if primary in res else (keys[0] if keys else None)
     nom = as_dataset(nominal) if nominal is not None else None
     traj = nom if nom is not None else (res[ref_name] if ref_name is not None else None)
-    traj_note = "" if nom is not None else f" ({ref_name} run)" if ref_name else ""
+    if nom is not None:
+        nom_ctrl = str(nom.attrs.get("controller", "") or "")
+        traj_note = f" (nominal, unperturbed plant{', ' + nom_ctrl if nom_ctrl else ''})"
+    else:
+        traj_note = f" ({ref_name} run)" if ref_name else ""
     all_ds: list[Any] = list(res.values()) + ([nom] if nom is not None else [])
     paths: list[Path] = []
 
@@ -108,10 +113,16 @@ def plot_reentry(
                         a,
                         y[0],
                         RAD2DEG * y[1],
-                        {"color": "#d62728", "lw": 1.0, "ls": "--", "label": "response"},
+                        {
+                            "color": "#d62728",
+                            "lw": 1.0,
+                            "ls": "--",
+                            "label": "response (nominal plant)" if nom is not None else "response",
+                        },
                         termination=termination(traj),
                     )
                 a.set_ylabel(f"${sym}$ (deg)")
+                min_span(a)  # a channel held at 0 shows flat, not 1e-5 deg at full scale
             ax[2, 0].set_xlabel("time (s)")
             fig.suptitle(figure_title(f"Fig. 12(a)  Reentry commands{traj_note}", title, all_ds))
             figure_legend(fig, ax)
@@ -135,9 +146,7 @@ def plot_reentry(
             ax[0, 1].set_xlabel("north x (km)")
             ax[0, 1].set_ylabel("east y (km)")
             ax[0, 1].set_title("ground track")
-            fig.suptitle(
-                figure_title(f"Fig. 12(b)  Nominal reentry trajectory{traj_note}", title, all_ds)
-            )
+            fig.suptitle(figure_title(f"Fig. 12(b)  Reentry trajectory{traj_note}", title, all_ds))
             figure_legend(fig, ax)
             _save(fig, "fig12b_trajectory")
 
@@ -217,6 +226,7 @@ def plot_reentry(
                                   label="limit" if sgn > 0 else None)  # fmt: skip
                 a.set_ylabel(f"${sym}$ (deg)")
                 a.set_title(f"{_SURFACE_NAME[surf]} ${sym}$")
+                min_span(a)
             ax[2, 0].set_xlabel("time (s)")
             fig.suptitle(figure_title("Fig. 17  Actual control-surface deflections", title, all_ds))
             figure_legend(fig, ax)

@@ -34,6 +34,7 @@ __all__ = [
     "format_amplitude",
     "figure_legend",
     "figure_title",
+    "min_span",
     "new_figure",
     "plot_line",
     "rc_style",
@@ -218,9 +219,37 @@ def figure_legend(fig: Figure, axes: Any, *, max_cols: int = 4) -> None:
             if lab and not lab.startswith("_") and lab not in labels:
                 handles.append(h)
                 labels.append(lab)
-    if handles:
-        ncol = min(len(handles), max_cols)
-        fig.legend(handles, labels, loc="outside lower center", ncol=ncol, frameon=False)
+    if not handles:
+        return
+    # as many columns as fit the figure's width: a wider legend is clipped at both edges
+    width = fig.bbox.width * LEGEND_MAX_WIDTH
+    for ncol in range(min(len(handles), max_cols), 0, -1):
+        leg = fig.legend(handles, labels, loc="outside lower center", ncol=ncol, frameon=False)
+        if ncol == 1 or leg.get_window_extent().width <= width:
+            return
+        leg.remove()
+
+
+#: a figure legend may use this fraction of the figure's width
+LEGEND_MAX_WIDTH = 0.98
+#: smallest y half-span of a deflection panel, deg (a surface that does not move shows
+#: as flat at 0, not as 1e-14 deg of round-off at full scale)
+MIN_HALF_SPAN_DEG = 1.0
+
+
+def min_span(ax: Axes, half_span: float = MIN_HALF_SPAN_DEG) -> None:
+    """Widen the y range of ``ax`` to at least ``[-half_span, half_span]`` around its centre.
+
+    Data are never clipped: the range only grows.  Used where round-off-sized signals
+    (a surface or channel that the run does not excite) would otherwise fill the panel.
+    """
+    lo, hi = ax.get_ylim()
+    if hi - lo >= 2.0 * half_span:
+        return
+    mid = 0.5 * (lo + hi)
+    if abs(mid) < half_span:
+        mid = 0.0
+    ax.set_ylim(mid - half_span, mid + half_span)
 
 
 def format_amplitude(value: float) -> str:

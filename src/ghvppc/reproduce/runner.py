@@ -189,7 +189,7 @@ def run_jobs(
 
 def write_metrics_csv(outcomes: Sequence[Outcome], path: Path) -> None:
     """``metrics.csv``: one row per (scenario, controller, sweep point, variant, channel)."""
-    from ghvppc.metrics import metrics_table
+    from ghvppc.metrics import metrics_table, with_units
     from ghvppc.results.io import write_atomic
 
     rows = [
@@ -202,7 +202,7 @@ def write_metrics_csv(outcomes: Sequence[Outcome], path: Path) -> None:
         }
         for o in outcomes
     ]
-    table = metrics_table(rows)
+    table = with_units(metrics_table(rows))  # every column named with its unit
     write_atomic(path, lambda p: table.to_csv(p, index=False, float_format="%.10g"))
 
 
