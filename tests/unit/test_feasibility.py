@@ -112,3 +112,24 @@ def test_report_section_from_the_written_map(tmp_path, monkeypatch):
     assert "![feasible region per controller](feasibility/feasibility.png)" in text
     # a run without the map's scenario gets no section
     assert _feasibility(out, stage, [load_scenario("paper-pitch-step")]) is None
+
+
+def test_committed_map_is_current():
+    """docs/feasibility/ matches the code: at the paper's 20 deg row, every controller's
+    recorded boundary is feasible and the recorded first infeasible amplitude is not.
+
+    If this fails, controller defaults or the plant changed: regenerate with
+    ``ghvppc feasibility --out docs/feasibility`` and update the numbers quoted in
+    README.md and docs/linear.md.
+    """
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "docs" / "feasibility" / "feasibility.json"
+    doc = json.loads(path.read_text())
+    case = F._Case(doc["scenario"], 20.0)
+    for r in doc["rows"]:
+        if r["limit_deg"] != 20.0:
+            continue
+        stale = "docs/feasibility is stale: run `ghvppc feasibility --out docs/feasibility`"
+        assert case.evaluate(r["controller"], r["boundary"]).survived, stale
+        assert not case.evaluate(r["controller"], r["hi"]).survived, stale

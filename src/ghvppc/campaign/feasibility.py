@@ -103,6 +103,8 @@ class FeasibilityMap:
     #: largest limit found not to (``lo``)
     full_amplitude_limit: dict[str, dict[str, tuple[float, float]]] = field(default_factory=dict)
     limit_tol_deg: float = 0.05
+    #: package version and each controller's settings (at the paper's 20 deg), for provenance
+    provenance: dict[str, Any] = field(default_factory=dict)
 
     def row(self, controller: str, limit_deg: float) -> FeasibilityRow:
         """The row of ``controller`` at ``limit_deg``."""
@@ -175,6 +177,7 @@ class FeasibilityMap:
             "tol": self.tol,
             "limit_tol_deg": self.limit_tol_deg,
             "criterion": self.criterion,
+            "provenance": self.provenance,
             "paper_point": {"limit_deg": PAPER_POINT[0], "amplitude_fraction": PAPER_POINT[1]},
             "static_trim": {"scales": self.static_scales, "peak_deg": self.static_peak_deg},
             "full_amplitude_limit_deg": {
@@ -437,7 +440,23 @@ def feasibility_map(
         "(eq. 4 at the package defaults; PPC controllers also inside their own funnel)."
     )
     return FeasibilityMap(scenario, controllers, sorted(limits), tol, rows, scales, peaks, crit,
-                          full, limit_tol_deg)  # fmt: skip
+                          full, limit_tol_deg, _provenance(scenario, controllers))  # fmt: skip
+
+
+def _provenance(scenario: str, controllers: Sequence[str]) -> dict[str, Any]:
+    """Package version and the controllers' settings the map was computed with."""
+    from ghvppc import __version__
+    from ghvppc.simulate.api import build_run_spec
+
+    case = _Case(scenario, PAPER_POINT[0])
+    out: dict[str, Any] = {"package_version": __version__, "controllers": {}}
+    for c in controllers:
+        try:
+            spec = build_run_spec(case.scenario, c, overrides=case.overrides(1.0))
+            out["controllers"][c] = json.loads(spec.attrs["parameters"])["controller"]
+        except Exception as exc:  # provenance only; never fails the map
+            out["controllers"][c] = f"unavailable: {type(exc).__name__}"
+    return out
 
 
 def write_map(fmap: FeasibilityMap, folder: str | Path) -> list[Path]:
