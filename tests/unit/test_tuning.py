@@ -160,13 +160,21 @@ def test_failed_run_scores_a_graded_penalty() -> None:
 def test_objective_terms_are_the_metrics_the_claims_judge() -> None:
     """The tuner's error overshoot / settling are the metrics module's numbers for the run."""
     import ghvppc
-    from ghvppc.tuning.objectives import score_run
+    from ghvppc.tuning.objectives import OBJECTIVES, W_ACT, W_OS, W_SAT, score_run
 
     res = ghvppc.simulate("paper-pitch-step", "pid", duration=4.0)
     terms = score_run(res.to_xarray(), res.info).terms
     m = res.metrics()
     assert terms["err_overshoot_pct"] == m["alpha.err_overshoot_pct"]
     assert terms["err_settling_time"] == m["alpha.err_settling_time"]
+    ds = res.to_xarray()
+    values = {name: score_run(ds, res.info, name).value for name in OBJECTIVES}
+    assert all(math.isfinite(v) and 0.0 < v < 10.0 for v in values.values())
+    # step-error = ITAE + the documented penalty terms (weights in docs/tuning.md)
+    t = score_run(ds, res.info).terms
+    want = t["itae"] + W_OS * t["err_overshoot_pct"] / 100 + W_SAT * t["sat_time_s"]
+    assert values["step-error"] == pytest.approx(want + W_ACT * t["activity"], rel=1e-12)
+    assert values["itae"] == t["itae"]
 
 
 @pytest.mark.parametrize("name", scenario_names())

@@ -187,14 +187,16 @@ def _pack_ismc(
 
 
 #: tunable ISMC gains of the PPC-transformed controllers (NPPC, PPC): ``eps`` and ``sigma_o``
-#: are dimensionless, so k1 is in 1/s; bounds one decade or more around the defaults
+#: are dimensionless, so k1 is in 1/s; bounds one decade or more around the defaults, two
+#: or more below them for c_o, k3 and k4 (a first 300-trial benchmark put the optimum of
+#: several controllers on the lower bounds 0.2, 0.01 and 2 of a narrower box)
 _PPC_ISMC_SPACE: tuple[SearchDim, ...] = (
-    SearchDim("outer.c_o", 0.2, 20.0, unit="1/s"),
+    SearchDim("outer.c_o", 0.02, 20.0, unit="1/s"),
     SearchDim("outer.k1", 0.01, 1.0, unit="1/s"),
     SearchDim("outer.k2", 0.3, 30.0, unit="1/s"),
     SearchDim("inner.c_i", 1.0, 100.0, unit="1/s"),
-    SearchDim("inner.k3", 0.01, 1.0, unit="rad/s^2"),
-    SearchDim("inner.k4", 2.0, 200.0, unit="1/s"),
+    SearchDim("inner.k3", 0.001, 1.0, unit="rad/s^2"),
+    SearchDim("inner.k4", 0.5, 200.0, unit="1/s"),
 )
 
 
@@ -269,7 +271,7 @@ class DSMCParams(StrictModel):
     def search_space(cls) -> tuple[SearchDim, ...]:
         """Tunable parameters: NPPC's gains, with k1 in rad/s (sigma_o is in rad here)."""
         return (
-            SearchDim("outer.c_o", 0.2, 20.0, unit="1/s"),
+            SearchDim("outer.c_o", 0.02, 20.0, unit="1/s"),
             SearchDim("outer.k1", 0.01 * _DEG, 1.0 * _DEG, unit="rad/s"),
             SearchDim("outer.k2", 0.3, 30.0, unit="1/s"),
             *_PPC_ISMC_SPACE[3:],

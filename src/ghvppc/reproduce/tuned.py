@@ -116,11 +116,8 @@ def _key(c: Any) -> tuple[str, str, str, str]:
 
 
 def _reading(c: Any) -> str:
-    reading = str(getattr(c, "reading", "") or "")
-    quantity = str(getattr(c, "quantity", "") or "")
-    if reading and quantity:
-        return f"{reading} ({quantity})"
-    return reading or quantity or "-"
+    """The claim's reading (``Fig 7: error``), ``-`` for a claim with one reading."""
+    return str(getattr(c, "reading", "") or "") or "-"
 
 
 def side_by_side_markdown(
@@ -137,7 +134,7 @@ def side_by_side_markdown(
         f"defaults. Only `{doc['scenario']}` (the benchmarked scenario) is re-run; the rules "
         "are the same as above.",
         "",
-        "| scenario | claim | figure | reading (quantity) | shipped baselines | tuned baselines "
+        "| scenario | claim | figure | reading | shipped baselines | tuned baselines "
         "| measured (tuned) |",
         "|---|---|---|---|---|---|---|",
     ]

@@ -305,9 +305,11 @@ def _markdown(
         "",
         "## The paper's claims: shipped defaults vs equally tuned controllers",
         "",
-        "Rules: `ghvppc.reproduce.claims` (the same as `ghvppc reproduce`).",
+        "Rules: `ghvppc.reproduce.claims` (the same as `ghvppc reproduce`); a claim the text "
+        "leaves ambiguous is judged on both figures it cites (reading 'Fig 6: alpha': alpha "
+        "against its final value; 'Fig 7: error': the error against the prefiltered command).",
         "",
-        "| claim | figure | reading (quantity) | defaults | tuned | measured (tuned) | rule |",
+        "| claim | figure | reading | defaults | tuned | measured (tuned) | rule |",
         "|---|---|---|---|---|---|---|",
     ]
     dmap = {claim_key(c): c for c in claims_d}

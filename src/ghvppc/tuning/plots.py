@@ -71,6 +71,9 @@ def pareto_figure(
 ) -> Path:
     """Error overshoot vs error settling time, colour = surface total variation.
 
+    Left: every completed trial, the non-dominated front (overshoot, settling) per
+    controller as a line; right: overshoot against surface total variation.
+
     Parameters
     ----------
     trials : mapping
@@ -88,7 +91,10 @@ def pareto_figure(
     for frame in trials.values():
         if all(c in frame for c in cols):
             all_tv += [float(x) for x in frame[cols[2]].dropna()]
-    vmin, vmax = (min(all_tv), max(all_tv)) if all_tv else (0.0, 1.0)
+    from matplotlib.colors import LogNorm
+
+    pos = [v for v in all_tv if v > 0.0]
+    norm = LogNorm(min(pos), max(pos)) if len(pos) > 1 and min(pos) < max(pos) else None
     sc_obj = None
     for ctrl, frame in trials.items():
         if not all(c in frame for c in cols):
@@ -100,10 +106,10 @@ def pareto_figure(
         pts = f[list(cols)].to_numpy(dtype=float)
         mk = _MARKERS.get(ctrl, "o")
         sc_obj = ax1.scatter(
-            pts[:, 1], pts[:, 0], c=pts[:, 2], cmap="viridis", vmin=vmin, vmax=vmax,
+            pts[:, 1], pts[:, 0], c=pts[:, 2], cmap="viridis", norm=norm,
             marker=mk, s=14, alpha=0.55, linewidths=0,
         )  # fmt: skip
-        front = _pareto_mask(pts)
+        front = _pareto_mask(pts[:, :2])  # the front of the plotted pair
         order = np.argsort(pts[front, 1])
         ax1.plot(pts[front, 1][order], pts[front, 0][order], "-", lw=0.8, label=f"{ctrl} front")
         ax2.scatter(pts[:, 2], pts[:, 0], c="0.6", marker=mk, s=10, alpha=0.5, linewidths=0)
@@ -121,6 +127,10 @@ def pareto_figure(
     ax1.set_xlabel("error 2 % settling time after the step, s")
     ax1.set_ylabel("error overshoot, % of the step")
     ax1.set_xscale("log")
+    for ax in (ax1, ax2):
+        ax.set_yscale("symlog", linthresh=1.0)
+        ax.set_ylim(bottom=0.0)
+    ax2.set_xscale("log")
     ax1.grid(True, alpha=0.3)
     ax1.legend(fontsize=7)
     ax2.set_xlabel("surface total variation (sum of |delta change|), deg")

@@ -186,7 +186,8 @@ def evaluate_point(spec: TuneSpec, values: Mapping[str, float]) -> tuple[float, 
     terms : dict
         The terms of every scenario (prefixed ``<scenario>/`` when there are several).
     """
-    from ghvppc.simulate.api import build_run_spec, run_spec
+    from ghvppc.simulate.api import build_run_spec
+    from ghvppc.simulate.engine import run
     from ghvppc.tuning.overrides import tuned_scenario
 
     over = overrides_from(spec.space, values)
@@ -195,8 +196,9 @@ def evaluate_point(spec: TuneSpec, values: Mapping[str, float]) -> tuple[float, 
     for sc in spec.scenarios:
         tsc = tuned_scenario(sc, {spec.controller: over}, controllers=[spec.controller])
         rspec = build_run_spec(tsc, spec.controller)
-        result = run_spec(rspec)
-        score: RunScore = score_run(result.to_xarray(), result.info, spec.objective)
+        result = run(rspec)  # not run_spec: a diverging trial is expected, not a warning
+        info = json.loads(rspec.attrs["scenario_info"])
+        score: RunScore = score_run(result.to_xarray(), info, spec.objective)
         total += score.value
         prefix = f"{sc.name}/" if len(spec.scenarios) > 1 else ""
         terms.update({f"{prefix}{k}": v for k, v in score.terms.items()})
