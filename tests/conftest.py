@@ -1,7 +1,8 @@
 """Shared fixtures of the test suite: plants, trimmed states and a compiled RK driver.
 
 The driver :func:`rk_run` advances the full 18-component state with
-``ghvppc.integrate.rk.rk_step`` (the production step), holding the commanded
+``ghvppc.simulate.loop.rk_step`` (the production step: the integrator of
+``ghvppc.integrate.rk`` bound to the vehicle's derivative), holding the commanded
 deflections ``u`` constant (zero-order hold, no controller) and recording the
 state every ``every`` steps.  Tests get it through the :func:`integrate` fixture,
 which accepts a tableau name and a :class:`~ghvppc.vehicle.params.PlantParams`.
@@ -21,7 +22,7 @@ from hypothesis import settings
 from numba import njit
 
 import ghvppc
-from ghvppc.integrate.rk import rk_step
+from ghvppc.simulate.loop import rk_step
 from ghvppc.integrate.tableaus import get_tableau
 from ghvppc.vehicle.eom import actuator_sample
 from ghvppc.vehicle.layout import N_DCOL, N_STATE
@@ -51,7 +52,7 @@ def _drop_stale_rk_run_cache() -> None:
     """
     root = Path(ghvppc.__file__).resolve().parent
     digest = hashlib.sha256(str(root).encode())
-    for sub in ("integrate", "vehicle", "aero", "atmosphere"):
+    for sub in ("integrate", "vehicle", "aero", "atmosphere", "actuators", "simulate"):
         for src in sorted((root / sub).glob("*.py")):
             digest.update(src.name.encode() + src.read_bytes())
     cache = Path(__file__).resolve().parent / "__pycache__"

@@ -1,28 +1,78 @@
-"""One fixed step of an explicit Runge-Kutta method over the whole coupled state."""
+"""One fixed step of an explicit Runge-Kutta method for a right-hand side it is given.
+
+The integrator does not know the model (the SciPy habit): :func:`make_rk_step`
+takes a compiled right-hand side and returns a compiled step for it.  The
+right-hand side has the signature ::
+
+    rhs(t, x, u, p, data, work, dxdt) -> None
+
+with ``t`` the time, ``x`` the state (1-D float64), ``u`` the input held over the
+step (zero-order hold), ``p`` and ``data`` the model's parameter blocks (any
+arrays the model wants; passed through untouched), ``work`` a scratch array of
+the model's choosing, and ``dxdt`` the output.  It must be a pure function of
+``(t, x, u, p, data)``.  For the vehicle this is
+:func:`ghvppc.vehicle.eom.derivative` (``p`` the packed plant parameters,
+``data`` the disturbance table, ``work`` the aero pieces); it is bound to the
+integrator in :mod:`ghvppc.simulate.loop`, the layer that composes plant and
+controller.  This package imports no plant package.
+
+The step calls the right-hand side's dispatcher as a global of its own; numba
+compiles the call exactly as a direct call (an ``inline="always"`` right-hand
+side is inlined), so the generated code is the same as a step written for one
+model.  Steps are
+cached per right-hand side (one compiled step, one on-disk cache entry per model).
+"""
 
 from __future__ import annotations
 
+import types
+from collections.abc import Callable
+from typing import Any
+
 from numba import njit
 
-from ghvppc.vehicle.eom import derivative
+_STEPS: dict[Any, Any] = {}
 
 
-@njit(cache=True)
-def rk_step(t, x, u, P, D, dt, A, b, c, K, xs, pc, xout):
-    """Advance ``x`` by ``dt`` with the tableau ``(A, b, c)``; result in ``xout``.
-
-    The plant and actuator states are integrated together (never subsystem by
-    subsystem).  The input ``u`` is held over the step (zero-order hold).
+def make_rk_step(rhs: Any, *, cache: bool = False) -> Callable[..., None]:
+    """Compiled explicit Runge-Kutta step for the right-hand side ``rhs``.
 
     Parameters
     ----------
-    K : ndarray, shape (stages, n)
-        Scratch for the stage derivatives.
-    xs : ndarray, shape (n,)
-        Scratch for the stage state.
-    pc : ndarray, shape (28,)
-        Scratch for the aero pieces.
+    rhs : numba dispatcher
+        ``rhs(t, x, u, p, data, work, dxdt)``, compiled with ``numba.njit``
+        (``inline="always"`` lets numba inline it into the step).
+    cache : bool, default False
+        Keep the compiled step in numba's on-disk cache.  numba invalidates a
+        cached function only when *its own* file changes, not when the
+        right-hand side compiled into it does; ``True`` is therefore safe only for
+        a right-hand side whose source is covered by a cache folder keyed on it
+        (the package's own derivative: see :mod:`ghvppc._jitcache`).  Leave it
+        ``False`` for a model you are editing.
+
+    Returns
+    -------
+    rk_step : numba dispatcher
+        ``rk_step(t, x, u, p, data, dt, A, b, c, K, xs, work, xout)`` advances
+        ``x`` by ``dt`` with the tableau ``(A, b, c)`` and writes the result to
+        ``xout``.  ``K`` (shape ``(stages, n)``) and ``xs`` (shape ``(n,)``) are
+        scratch for the stage derivatives and the stage state; ``work`` is the
+        right-hand side's own scratch.  The same object is returned for the same
+        ``rhs`` and ``cache`` (one compilation per model and process).
     """
+    key = (rhs, bool(cache))
+    step = _STEPS.get(key)
+    if step is None:
+        step = _build(rhs, bool(cache))
+        _STEPS[key] = step
+    return step
+
+
+#: placeholder for the right-hand side; each step gets its own globals binding it
+_rhs: Any = None
+
+
+def _rk_step(t, x, u, p, data, dt, A, b, c, K, xs, work, xout):  # pragma: no cover - compiled
     n = x.shape[0]
     s = b.shape[0]
     for i in range(s):
@@ -33,7 +83,7 @@ def rk_step(t, x, u, P, D, dt, A, b, c, K, xs, pc, xout):
             if a != 0.0:
                 for k in range(n):
                     xs[k] += a * K[j, k]
-        derivative(t + c[i] * dt, xs, u, P, D, pc, K[i])
+        _rhs(t + c[i] * dt, xs, u, p, data, work, K[i])
     for k in range(n):
         xout[k] = 0.0
     for i in range(s):
@@ -42,3 +92,20 @@ def rk_step(t, x, u, P, D, dt, A, b, c, K, xs, pc, xout):
             xout[k] += w * K[i, k]
     for k in range(n):
         xout[k] = x[k] + dt * xout[k]
+
+
+def _build(rhs: Any, cache: bool) -> Callable[..., None]:
+    # The right-hand side is bound as a *global* of a copy of ``_rk_step`` (not as a
+    # closure variable): numba keys a closure's on-disk cache on a pickle of its cell
+    # contents, and a dispatcher does not pickle the same way in two processes, so a
+    # closure would recompile in every process.  A global is resolved at compile time
+    # like any other; the copy's qualified name carries the right-hand side's, so each
+    # model gets its own cache index.
+    py = getattr(rhs, "py_func", rhs)
+    tag = f"{py.__module__}.{py.__qualname__}".replace(".", "_").replace("<", "").replace(">", "")
+    env = dict(_rk_step.__globals__)
+    env["_rhs"] = rhs
+    fn = types.FunctionType(_rk_step.__code__, env, "rk_step")
+    fn.__qualname__ = f"rk_step__{tag}"
+    fn.__doc__ = f"Explicit Runge-Kutta step for ``{py.__module__}.{py.__qualname__}``."
+    return njit(cache=cache)(fn)  # type: ignore[no-any-return]

@@ -25,10 +25,14 @@ from ghvppc.aero.kernels import RAD2DEG
 from ghvppc.control.diagnostics import N_DIAG
 from ghvppc.control.dispatch import controller_reset, controller_step
 from ghvppc.control.prefilter import prefilter_step
-from ghvppc.integrate.rk import rk_step
+from ghvppc.integrate.rk import make_rk_step
 from ghvppc.scenarios.commands import command_at
-from ghvppc.vehicle.eom import air_data
+from ghvppc.vehicle.eom import air_data, derivative
 from ghvppc.vehicle.layout import P_ALPHA_SCALE
+
+#: the integrator step for the vehicle's right-hand side (plant and actuator states
+#: together); the one place where the plant's derivative is handed to the integrator
+rk_step = make_rk_step(derivative, cache=True)
 
 TERM_COMPLETED = 0
 TERM_NONFINITE_STATE = 1
