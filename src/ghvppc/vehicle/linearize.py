@@ -115,7 +115,7 @@ def _rebind(fn: Any) -> Callable[..., Any]:
     key = id(fn)
     if key in _REBOUND:
         return _REBOUND[key]
-    py = fn.py_func
+    py = getattr(fn, "py_func", fn)  # a plain function under NUMBA_DISABLE_JIT
     glb = dict(py.__globals__)
     new = types.FunctionType(py.__code__, glb, py.__name__, py.__defaults__, py.__closure__)
     _REBOUND[key] = new
