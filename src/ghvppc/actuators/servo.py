@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from ghvppc.vehicle.layout import (
+from ghvppc.actuators.layout import (
     P_ACT_LIMIT,
     P_ACT_ORDER,
     P_ACT_RATE,

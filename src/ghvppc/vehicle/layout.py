@@ -6,13 +6,25 @@ entries.  Everything is SI (rad, m, s, kg).
 
 from __future__ import annotations
 
+# the actuator entries are declared by the actuator package (its kernels index them)
+from ghvppc.actuators.layout import P_ACT_LIMIT as P_ACT_LIMIT
+from ghvppc.actuators.layout import P_ACT_ORDER as P_ACT_ORDER
+from ghvppc.actuators.layout import P_ACT_RATE as P_ACT_RATE
+from ghvppc.actuators.layout import P_ACT_TAU as P_ACT_TAU
+from ghvppc.actuators.layout import P_ACT_WN as P_ACT_WN
+from ghvppc.actuators.layout import P_ACT_ZETA as P_ACT_ZETA
+from ghvppc.actuators.layout import S_DA as S_DA
+from ghvppc.actuators.layout import S_DA_DOT as S_DA_DOT
+from ghvppc.actuators.layout import S_DE as S_DE
+from ghvppc.actuators.layout import S_DE_DOT as S_DE_DOT
+from ghvppc.actuators.layout import S_DR as S_DR
+from ghvppc.actuators.layout import S_DR_DOT as S_DR_DOT
+
 # --- state vector ---------------------------------------------------------------
 S_V, S_GAMMA, S_CHI, S_H, S_X, S_Y = 0, 1, 2, 3, 4, 5
 S_ALPHA, S_BETA, S_MU, S_P, S_Q, S_R = 6, 7, 8, 9, 10, 11
-#: actual deflections: left elevon, right elevon, rudder (rad)
-S_DE, S_DA, S_DR = 12, 13, 14
-#: deflection rates (rad/s), states of the second-order servo only
-S_DE_DOT, S_DA_DOT, S_DR_DOT = 15, 16, 17
+#: actual deflections S_DE, S_DA, S_DR (rad): see ghvppc.actuators.layout
+#: deflection rates S_DE_DOT, S_DA_DOT, S_DR_DOT (rad/s), second-order servo only
 N_STATE = 18
 N_PLANT = 12
 STATE_NAMES: tuple[str, ...] = (
@@ -32,8 +44,8 @@ P_ALPHA_SCALE = 8
 #: 0 flat non-rotating Earth, 1 spherical non-rotating Earth
 P_EARTH = 9
 P_RE, P_GM = 10, 11
-#: actuator model: order 0 ideal (rate/amplitude-limited ZOH), 1 first order, 2 second order
-P_ACT_ORDER, P_ACT_LIMIT, P_ACT_RATE, P_ACT_TAU, P_ACT_WN, P_ACT_ZETA = 12, 13, 14, 15, 16, 17
+#: actuator model P_ACT_ORDER, P_ACT_LIMIT, P_ACT_RATE, P_ACT_TAU, P_ACT_WN, P_ACT_ZETA
+#: (12-17): see ghvppc.actuators.layout
 #: multiplicative uncertainties Delta(t) = c + a * sum_k sin(w_k t + phi), w_k = k/2 rad/s:
 #: 3 numbers each, packed as (c, a cos(phi), a sin(phi))
 P_UNC = 18
