@@ -22,8 +22,8 @@ from hypothesis import settings
 from numba import njit
 
 import ghvppc
-from ghvppc.simulate.loop import rk_step
 from ghvppc.integrate.tableaus import get_tableau
+from ghvppc.simulate.loop import rk_step
 from ghvppc.vehicle.eom import actuator_sample
 from ghvppc.vehicle.layout import N_DCOL, N_STATE
 from ghvppc.vehicle.params import PlantParams

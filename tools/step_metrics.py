@@ -4,7 +4,7 @@ For each registry controller with its default parameters, on
 
 * the paper-compatible aero variant: a 5 deg alpha step at t = 2 s;
 * the faithful variant: the largest holdable step (1.5 deg, see
-  :func:`ghvppc.control.evaluation.holdable_step`);
+  :func:`ghvppc.simulate.evaluation.holdable_step`);
 
 from trim at V0 = 4590 m/s, h0 = 33 km through the 0.3 s prefilter (RK4, 0.005 s,
 12 s simulated), it prints overshoot (% of the step) and the 2 % settling time
@@ -22,8 +22,8 @@ import argparse
 import json
 
 from ghvppc.control.diagnostics import G_RESET
-from ghvppc.control.evaluation import StepScenario, holdable_step, run_step, step_response
 from ghvppc.control.registry import names
+from ghvppc.simulate.evaluation import StepScenario, holdable_step, run_step, step_response
 
 
 def measure() -> list[dict[str, object]]:

@@ -7,10 +7,10 @@ import pytest
 
 from ghvppc.control.diagnostics import N_DIAG
 from ghvppc.control.dispatch import KIND_FIXED
-from ghvppc.control.evaluation import StepScenario
 from ghvppc.control.fixed import pack_fixed
 from ghvppc.control.protocol import FixedGainController
 from ghvppc.integrate.tableaus import RK4
+from ghvppc.simulate.evaluation import StepScenario
 from ghvppc.simulate.loop import default_health, run_loop
 from ghvppc.simulate.python_loop import run_python_controller
 from ghvppc.vehicle.params import DisturbanceEvent

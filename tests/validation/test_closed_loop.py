@@ -27,14 +27,14 @@ import numpy as np
 import pytest
 
 from ghvppc.control.diagnostics import G_E, G_OUTSIDE, G_RESET, G_RHO_L, G_RHO_U
-from ghvppc.control.evaluation import (
+from ghvppc.control.registry import names
+from ghvppc.simulate.evaluation import (
     StepScenario,
     alpha_at_trim_deflection,
     holdable_step,
     run_step,
     step_response,
 )
-from ghvppc.control.registry import names
 from ghvppc.vehicle.params import DisturbanceEvent
 
 CONTROLLERS = names()

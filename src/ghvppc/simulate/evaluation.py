@@ -1,6 +1,7 @@
 """Closed-loop step scenarios for the controllers (tests, PID tuning, step metrics).
 
-A thin layer over :func:`ghvppc.simulate.loop.run_loop`: the paper's initial
+A thin layer over :func:`ghvppc.simulate.loop.run_loop` (in ``simulate``: it runs the loop
+and computes step metrics, which the ``control`` layer below may not): the paper's initial
 condition (V0 = 4590 m/s, h0 = 33 km, alpha0 = beta0 = mu0 = 0, zero rates,
 trimmed deflections), a raw step command at ``t_step`` through the 0.3 s
 prefilter, RK4 at 0.005 s, :func:`~ghvppc.simulate.loop.default_health`.
