@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import difflib
 import types
+from collections.abc import Iterable
 from typing import Any
 
 from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
@@ -158,3 +159,9 @@ def format_validation_error(exc: ValidationError, model: type[BaseModel] | None 
                 got = got[:57] + "..."
             lines.append(f"{where}: {msg} (got {got})")
     return "; ".join(lines)
+
+
+def closest(name: str, candidates: Iterable[str]) -> str:
+    """``"; did you mean 'x'?"`` for the closest candidate, or an empty string."""
+    match = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.5)
+    return f"; did you mean {match[0]!r}?" if match else ""

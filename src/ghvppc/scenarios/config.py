@@ -313,8 +313,8 @@ class Scenario(StrictModel):
     @field_validator("controllers")
     @classmethod
     def _known_controllers(cls, v: tuple[str, ...]) -> tuple[str, ...]:
+        from ghvppc._validation import closest
         from ghvppc.scenarios.controllers import known_controller_names
-        from ghvppc.scenarios.loader import closest
 
         if len(set(v)) != len(v):
             raise ValueError(f"controllers must be distinct, got {list(v)}")
@@ -331,8 +331,8 @@ class Scenario(StrictModel):
     def _consistent(self) -> Scenario:
         if self.dt * 10 > self.duration:
             raise ValueError(f"duration ({self.duration} s) must be at least 10 steps of dt")
+        from ghvppc._validation import closest
         from ghvppc.scenarios.controllers import known_controller_names
-        from ghvppc.scenarios.loader import closest
 
         known = known_controller_names()
         for name in self.controller_params:

@@ -198,7 +198,7 @@ def _build_lqr(
     allowed = {"q_angle", "q_rate", "r_input"}
     unknown = set(overrides) - allowed
     if unknown:
-        from ghvppc.scenarios.loader import closest
+        from ghvppc._validation import closest
 
         bad = sorted(unknown)[0]
         raise ControllerError(

@@ -11,7 +11,6 @@ not parse as TOML is kept as a bare string and left to the model's coercion.
 from __future__ import annotations
 
 import copy
-import difflib
 import tomllib
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -19,8 +18,10 @@ from typing import Any
 
 from pydantic import ValidationError
 
+from ghvppc._validation import closest as closest  # re-exported (callers import it here)
 from ghvppc._validation import format_validation_error
 from ghvppc.scenarios.config import Scenario
+from ghvppc.scenarios.errors import ScenarioError as ScenarioError
 
 __all__ = [
     "ScenarioError",
@@ -30,10 +31,6 @@ __all__ = [
     "parse_value",
     "scenario_from_dict",
 ]
-
-
-class ScenarioError(ValueError):
-    """A scenario could not be found, parsed or validated (the message is one line)."""
 
 
 #: largest scenario file read, bytes (a scenario is a few kB)
@@ -256,16 +253,10 @@ def load_scenario(
             data = read_toml(path)
             source = repr(str(path))
         else:
-            from ghvppc.scenarios.registry import packaged_path
+            from ghvppc.scenarios.packaged import packaged_path
 
             data = read_toml(packaged_path(str(ref)))
             source = repr(str(ref))
     if ov:
         data = apply_overrides(data, ov)
     return scenario_from_dict(data, source)
-
-
-def closest(name: str, candidates: Iterable[str]) -> str:
-    """``"; did you mean 'x'?"`` for the closest candidate, or an empty string."""
-    match = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.5)
-    return f"; did you mean {match[0]!r}?" if match else ""

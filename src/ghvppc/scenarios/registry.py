@@ -3,47 +3,13 @@
 from __future__ import annotations
 
 import functools
-from importlib import resources
-from pathlib import Path
 
 from ghvppc.scenarios.config import Scenario
+from ghvppc.scenarios.packaged import PAPER_ORDER as PAPER_ORDER
+from ghvppc.scenarios.packaged import packaged_path as packaged_path
+from ghvppc.scenarios.packaged import scenario_names as scenario_names
 
 __all__ = ["PAPER_ORDER", "load_all", "packaged_path", "scenario_names", "describe"]
-
-#: presentation order of the packaged scenarios (others follow alphabetically)
-PAPER_ORDER: tuple[str, ...] = (
-    "paper-pitch-step",
-    "paper-pitch-shock",
-    "paper-reentry",
-    "faithful-pitch-step",
-    "faithful-pitch-shock",
-    "faithful-reentry",
-    "faithful-pitch-step-5deg",
-)
-
-
-def _package_dir() -> Path:
-    return Path(str(resources.files("ghvppc.scenarios")))
-
-
-def scenario_names() -> list[str]:
-    """Names of the packaged scenarios, in presentation order."""
-    found = {p.stem for p in _package_dir().glob("*.toml")}
-    ordered = [n for n in PAPER_ORDER if n in found]
-    return ordered + sorted(found - set(ordered))
-
-
-def packaged_path(name: str) -> Path:
-    """Path of a packaged scenario file; unknown names raise with the closest one."""
-    from ghvppc.scenarios.loader import ScenarioError, closest
-
-    path = _package_dir() / f"{name}.toml"
-    if not path.is_file():
-        names = scenario_names()
-        raise ScenarioError(
-            f"unknown scenario {name!r}{closest(name, names)} (available: {', '.join(names)})"
-        )
-    return path
 
 
 @functools.cache
