@@ -24,11 +24,13 @@ pure function of (case, controller, run index, draw).
 from __future__ import annotations
 
 import os
-from abc import ABC, abstractmethod
 from collections.abc import Iterable, Iterator
 from typing import Any
 
-from ghvppc.campaign.worker import BatchOutput, BatchTask, run_batch
+from ghvppc.campaign.base import Executor as Executor
+from ghvppc.campaign.base import Outcome as Outcome
+from ghvppc.campaign.base import cpu_count as cpu_count
+from ghvppc.campaign.worker import BatchTask, run_batch
 
 __all__ = [
     "DaskExecutor",
@@ -38,47 +40,6 @@ __all__ = [
     "cpu_count",
     "make_executor",
 ]
-
-Outcome = tuple[BatchTask, BatchOutput | BaseException]
-
-
-def cpu_count() -> int:
-    """Cores available to this process."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except (AttributeError, OSError):  # pragma: no cover - non-Linux
-        return max(1, os.cpu_count() or 1)
-
-
-class Executor(ABC):
-    """Runs batch tasks somewhere; a context manager."""
-
-    #: number of parallel workers
-    n_workers: int = 1
-    #: short description for the progress line and the benchmark
-    name: str = "executor"
-
-    def __enter__(self) -> Executor:
-        self.start()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    def start(self) -> None:  # noqa: B027 - optional hook
-        """Acquire resources (pool, cluster)."""
-
-    def close(self) -> None:  # noqa: B027 - optional hook
-        """Release resources; cancel work not yet started."""
-
-    @abstractmethod
-    def imap_unordered(
-        self, tasks: Iterable[BatchTask], max_in_flight: int | None = None
-    ) -> Iterator[Outcome]:
-        """Run ``tasks``; yield ``(task, output or worker exception)`` as each finishes.
-
-        At most ``max_in_flight`` tasks (default ``2 x workers``) run or wait at once.
-        """
 
 
 class SerialExecutor(Executor):

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from numba import njit, prange
 
-from ghvppc.campaign.executors import Executor, Outcome, cpu_count
+from ghvppc.campaign.base import Executor, Outcome, cpu_count
 from ghvppc.campaign.worker import (
     BatchOutput,
     BatchTask,
