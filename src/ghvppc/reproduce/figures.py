@@ -101,7 +101,7 @@ def draw_figures(
         return [p for sc in scenarios for p in done[sc.name]]
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    from ghvppc.reproduce.runner import forwarded_logs, pool_context
+    from ghvppc.reproduce.pool import forwarded_logs, pool_context
 
     # the figure count grows with the runs of a scenario: biggest first
     order = sorted(scenarios, key=lambda sc: -sum(j.scenario == sc.name for j in jobs))

@@ -18,21 +18,19 @@ independent, so the results do not depend on the pool.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import logging
 import logging.handlers
-import multiprocessing
-import os
-import threading
 import time
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
 from ghvppc.reproduce.jobs import Job, Outcome, execute, plan
+from ghvppc.reproduce.pool import forwarded_logs as forwarded_logs
+from ghvppc.reproduce.pool import pool_context as pool_context
 from ghvppc.reproduce.staging import check_output_dir, staged_output
 from ghvppc.scenarios.config import Scenario
 
@@ -54,48 +52,6 @@ class StageReporter(Protocol):
 
     def end(self, summary: str = "") -> None:
         """The stage ended."""
-
-
-def _worker_logging(queue: Any, owner: int | None = None) -> None:
-    """Pool initializer: send every log record of the worker to the parent's ``queue``.
-
-    The worker also dies with its parent (:func:`ghvppc._procs.die_with_parent`).
-    """
-    from ghvppc._procs import die_with_parent
-
-    die_with_parent(owner)
-    root = logging.getLogger()
-    for h in list(root.handlers):
-        root.removeHandler(h)
-    root.addHandler(logging.handlers.QueueHandler(queue))
-
-
-@contextlib.contextmanager
-def forwarded_logs(ctx: Any) -> Iterator[dict[str, Any]]:
-    """Pool keyword arguments that route workers' log records through this process's handlers.
-
-    A worker's warning (e.g. a run that stopped early) is then printed by the
-    parent's handler (above a live progress bar, or as a plain line), never
-    written over the bar from another process.
-    """
-    queue = ctx.Queue()
-
-    def pump() -> None:
-        while True:
-            record = queue.get()
-            if record is None:
-                return
-            logging.getLogger(record.name).handle(record)
-
-    thread = threading.Thread(target=pump, name="ghvppc-log-forward", daemon=True)
-    thread.start()
-    try:
-        yield {"initializer": _worker_logging, "initargs": (queue, os.getpid())}
-    finally:
-        queue.put(None)
-        thread.join()
-        queue.close()
-        queue.join_thread()
 
 
 @dataclass(frozen=True)
@@ -140,13 +96,6 @@ def resolve_scenarios(
     refs: Sequence[str | Path] = list(names) if names else scenario_names()
     ov = overrides if isinstance(overrides, Mapping) else list(overrides or [])
     return [load_scenario(r, ov or None) for r in refs]
-
-
-def pool_context() -> Any:
-    """Process start method of the pools: fork where available, else spawn."""
-    methods = multiprocessing.get_all_start_methods()
-    # fork inherits the parent's compiled kernels (no re-import, no JIT cache load)
-    return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
 
 
 def run_jobs(

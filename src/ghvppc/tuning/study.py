@@ -357,7 +357,7 @@ def _worker_main(spec: TuneSpec, url: str, n: int, worker: int) -> None:
 
 def _parallel(spec: TuneSpec, url: str, remaining: int, workers: int, study: Any,
               progress: ProgressFn | None, total: int) -> None:  # fmt: skip
-    from ghvppc.reproduce.runner import pool_context
+    from ghvppc.reproduce.pool import pool_context
 
     ctx = pool_context()
     shares = [remaining // workers + (1 if i < remaining % workers else 0) for i in range(workers)]
