@@ -70,17 +70,18 @@ def _unary(real: Callable[[float], float], cplx: Callable[[complex], complex]):
     return f
 
 
-_MATH = types.SimpleNamespace(
-    sin=_unary(math.sin, cmath.sin),
-    cos=_unary(math.cos, cmath.cos),
-    tan=_unary(math.tan, cmath.tan),
-    sqrt=_unary(math.sqrt, cmath.sqrt),
-    exp=_unary(math.exp, cmath.exp),
-    log=_unary(math.log, cmath.log),
-    atan2=math.atan2,
-    pi=math.pi,
-    isfinite=math.isfinite,
-)
+class _ComplexMath:
+    """``math`` for the complex step: each function takes cmath's branch on a complex value."""
+
+    def __getattr__(self, name: str) -> Any:
+        real = getattr(math, name)
+        cplx = getattr(cmath, name, None)
+        if callable(real) and callable(cplx):
+            return _unary(real, cplx)
+        return real
+
+
+_MATH = _ComplexMath()
 
 
 def _density_and_sound_speed_c(h):
