@@ -59,6 +59,10 @@ COEFFICIENTS = ("CD", "CY", "CL", "Cl", "Cm", "Cn")
 #: eq. (4) defaults (rad, 1/s): the common error bound
 RHO0, RHO_INF, RHO_L = math.radians(5.0), math.radians(2.0), 1.0
 PAPER_POINT = (20.0, 1.0)  # (limit deg, amplitude fraction)
+#: rows of the map: every 0.5 deg where the boundary lies (20-24), then every 1 deg to 35
+DEFAULT_LIMITS_DEG: tuple[float, ...] = tuple(
+    [20.0 + 0.5 * k for k in range(9)] + [float(x) for x in range(25, 36)]
+)
 
 
 class FeasibilityError(ValueError):
@@ -379,7 +383,21 @@ def _full_amplitude_limit(
 
 def feasibility_map(
     controllers: Sequence[str] = ("nppc", "ppc", "dsmc", "pid"),
-    limits_deg: Sequence[float] = (20.0, 23.0, 26.0, 29.0, 32.0, 35.0),
+    limits_deg: Sequence[float] = (
+        20.0,
+        20.5,
+        21.0,
+        21.5,
+        22.0,
+        22.5,
+        23.0,
+        23.5,
+        24.0,
+        25.0,
+        27.0,
+        30.0,
+        35.0,
+    ),
     *,
     scenario: str = "paper-reentry",
     tol: float = 0.01,
@@ -394,7 +412,8 @@ def feasibility_map(
     controllers : sequence of str
         Built-in controllers (default the paper's four).
     limits_deg : sequence of float
-        Surface amplitude limits of the rows, deg (5-60).
+        Surface amplitude limits of the rows, deg (5-60); default
+        :data:`DEFAULT_LIMITS_DEG` (20-24 every 0.5 deg, 25-35 every 1 deg).
     scenario : str
         Scenario with eq. (28) perturbations (default ``paper-reentry``).
     tol : float
@@ -508,6 +527,10 @@ def plot_map(fmap: FeasibilityMap, path: str | Path) -> Path:
                              sharex=True, sharey=True)  # fmt: skip
     lims = np.array(fmap.limits_deg)
     st = np.array([static_boundary(fmap.static_scales, fmap.static_peak_deg, x) for x in lims])
+    # zoom on the boundary: everything below y_lo is feasible for every controller and limit
+    lowest = min([r.boundary for r in fmap.rows if not math.isnan(r.boundary)] or [0.0])
+    lowest = min(lowest, float(np.nanmin(st)) if np.any(np.isfinite(st)) else 0.0)
+    y_lo = max(0.0, 10.0 * math.floor((100.0 * lowest - 10.0) / 10.0))
     for k, c in enumerate(fmap.controllers):
         ax = axes[k // cols][k % cols]
         b = np.array([fmap.row(c, x).boundary for x in lims])
@@ -530,7 +553,7 @@ def plot_map(fmap: FeasibilityMap, path: str | Path) -> Path:
         ax.plot([PAPER_POINT[0]], [100 * PAPER_POINT[1]], "r*", markersize=12,
                 label="paper (20 deg, 100 %)")  # fmt: skip
         ax.set_title(c)
-        ax.set_ylim(0, 105)
+        ax.set_ylim(y_lo, 102)
         ax.grid(True, alpha=0.3)
         if k % cols == 0:
             ax.set_ylabel("eq. (28) amplitude [% of 0.1]")
@@ -539,8 +562,9 @@ def plot_map(fmap: FeasibilityMap, path: str | Path) -> Path:
     for k in range(n, nrows * cols):
         axes[k // cols][k % cols].axis("off")
     axes[0][0].legend(fontsize=7, loc="lower right")
-    fig.suptitle(f"{fmap.scenario}: feasible region (dots: runs within bounds; hollow: not)",
-                 fontsize=10)  # fmt: skip
+    below = f"; every boundary lies above {y_lo:g} %" if y_lo > 0 else ""
+    fig.suptitle(f"{fmap.scenario}: feasible region (dots: runs within bounds; hollow: not)"
+                 f"{below}", fontsize=10)  # fmt: skip
     fig.tight_layout()
     out = write_atomic(path, lambda p: fig.savefig(p, dpi=110, format="png"))
     plt.close(fig)

@@ -135,17 +135,23 @@ def modes_command(
 
 
 def _limits(text: str) -> list[float]:
-    """``20,25,30`` or ``20:35:1`` (start:stop:step, stop included)."""
+    """Comma list of numbers and ``start:stop:step`` ranges (stop included)."""
+    out: list[float] = []
     try:
-        if ":" in text:
-            a, b, st = (float(x) for x in text.split(":"))
-            if not (st > 0 and b >= a and (b - a) / st <= 200):
-                raise ValueError
-            n = int(math.floor((b - a) / st + 1e-9)) + 1
-            return [round(a + k * st, 10) for k in range(n)]
-        return [float(x) for x in text.split(",") if x.strip()]
+        for item in (x.strip() for x in text.split(",")):
+            if not item:
+                continue
+            if ":" in item:
+                a, b, st = (float(x) for x in item.split(":"))
+                if not (st > 0 and b >= a and (b - a) / st <= 200):
+                    raise ValueError
+                n = int(math.floor((b - a) / st + 1e-9)) + 1
+                out += [round(a + k * st, 10) for k in range(n)]
+            else:
+                out.append(float(item))
     except ValueError:
-        _fail(f"--limits-deg must be a comma list or start:stop:step of numbers, got {text!r}")
+        _fail(f"--limits-deg must be numbers and start:stop:step ranges, got {text!r}")
+    return sorted(set(out))
 
 
 def feasibility_command(
@@ -162,8 +168,12 @@ def feasibility_command(
         ),
     ] = None,  # fmt: skip
     limits_deg: Annotated[
-        str, typer.Option("--limits-deg", help="surface limits of the rows, deg: a,b,c or a:b:step")
-    ] = "20:35:1",
+        str,
+        typer.Option(
+            "--limits-deg",
+            help="surface limits of the rows, deg: numbers and a:b:step, comma-separated",
+        ),
+    ] = "20:24:0.5,25:35:1",
     tol_percent: Annotated[
         float, typer.Option("--tol-percent", help="bisection stop, % of the boundary value")
     ] = 1.0,
