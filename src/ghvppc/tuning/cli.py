@@ -191,7 +191,9 @@ def benchmark_command(
             help="Controllers, comma-separated or repeated (default: nppc,ppc,dsmc,pid).",
         ),
     ] = None,  # fmt: skip
-    trials: Annotated[int, typer.Option("--trials", "-n", help="Trials per controller.")] = 100,
+    trials: Annotated[
+        int, typer.Option("--trials", "-n", help="Trials per controller (docs/tuning.md: 300).")
+    ] = 300,
     seed: Annotated[int, typer.Option("--seed", help="Sampler seed (the same for all).")] = 0,
     out: Annotated[
         Path, typer.Option("--out", "-o", help="Output folder.", file_okay=False)
