@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import logging
 import os
+import threading
 import time
 from collections.abc import Callable
 from types import TracebackType
@@ -36,6 +37,8 @@ log = logging.getLogger("ghvppc.progress")
 
 #: minimum spacing of the plain (non-terminal) progress lines of one stage, s
 PLAIN_EVERY = 5.0
+#: with nothing finished for this long, a plain line says the stage is still running, s
+HEARTBEAT = 30.0
 #: console width used when the output is not a terminal (tables are never truncated)
 PLAIN_WIDTH = 10_000
 _PLAIN_FORMAT = "%(asctime)s %(levelname)s %(message)s"
@@ -134,6 +137,8 @@ class Reporter:
         Monotonic clock (tests pass a fake one).
     interactive : bool, optional
         Force the bar (True) or the plain lines (False); default: ``console.is_terminal``.
+    heartbeat : bool
+        In plain mode, a background thread calls :meth:`beat` every few seconds.
     """
 
     def __init__(
@@ -142,8 +147,10 @@ class Reporter:
         every: float | None = None,
         clock: Callable[[], float] = time.monotonic,
         interactive: bool | None = None,
+        heartbeat: bool = True,
     ) -> None:
         self.console = console
+        self._heartbeat = heartbeat
         self.interactive = console.is_terminal if interactive is None else interactive
         if every is None:
             env = os.environ.get("GHVPPC_PROGRESS_EVERY", "")
@@ -161,6 +168,10 @@ class Reporter:
         self._done = 0
         self._t_stage = 0.0
         self._t_line = -float("inf")
+        self._lock = threading.Lock()
+        self._first: tuple[float, int] | None = None  # (time, count) of the first progress
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
 
     # ------------------------------------------------------------------ context
     def __enter__(self) -> Reporter:
@@ -191,16 +202,63 @@ class Reporter:
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
+        self._stop_heartbeat()
         if self._bar is not None:
             self._bar.stop()
             self._bar = None
 
+    # ------------------------------------------------------------------ heartbeat
+    def beat(self) -> bool:
+        """Log a "still running" line if the stage logged nothing for :data:`HEARTBEAT` s.
+
+        Called every few seconds by a background thread in plain mode (a long first
+        step, e.g. the numba compilation of the first runs, is not silent); returns
+        whether a line was logged.
+        """
+        with self._lock:
+            if self._bar is not None or not self._stage:
+                return False
+            now = self._clock()
+            if now - self._t_line < HEARTBEAT:
+                return False
+            self._t_line = now
+            line = self._line(now, "")
+            if self._done == 0 and self._stage == "runs":
+                line += " (the first runs include compiling the numba kernels; cached after)"
+            log.info("%s: still running, %s", self._stage, line)
+            return True
+
+    def _start_heartbeat(self) -> None:
+        if self.interactive or not self._heartbeat or self._thread is not None:
+            return
+        self._stop.clear()
+
+        def loop() -> None:
+            while not self._stop.wait(min(self.every, HEARTBEAT) or HEARTBEAT):
+                self.beat()
+
+        self._thread = threading.Thread(target=loop, name="ghvppc-progress", daemon=True)
+        self._thread.start()
+
+    def close(self) -> None:
+        """Stop the live bar or the heartbeat thread (``with`` does it on exit)."""
+        self.__exit__(None, None, None)
+
+    def _stop_heartbeat(self) -> None:
+        if self._thread is not None:
+            self._stop.set()
+            self._thread.join()
+            self._thread = None
+
     # ------------------------------------------------------------------ stages
     def stage(self, name: str, total: int | None = None, unit: str = "", done: int = 0) -> None:
         """Begin a stage (``total`` steps of ``unit``, ``done`` of them already done)."""
-        self._stage, self._total, self._unit, self._done = name, total, unit, done
-        self._t_stage = self._clock()
-        self._t_line = self._t_stage
+        with self._lock:
+            self._stage, self._total, self._unit, self._done = name, total, unit, done
+            self._t_stage = self._clock()
+            self._t_line = self._t_stage
+            self._first = None
+        self._start_heartbeat()
         what = f" ({plural(total, unit)})" if total is not None and unit else ""
         if done and total is not None:
             what = f" ({done:,}/{plural(total, unit)} already done)"
@@ -217,12 +275,16 @@ class Reporter:
         if self._bar is not None:
             self._bar.update(self._task, completed=self._done, last=detail)
             return
-        now = self._clock()
-        last = self._total is not None and self._done >= self._total
-        if last or now - self._t_line < self.every:
-            return
-        self._t_line = now
-        log.info("%s: %s", self._stage, self._line(now, detail))
+        with self._lock:
+            now = self._clock()
+            if self._first is None and self._done > 0:
+                self._first = (now, self._done)
+            last = self._total is not None and self._done >= self._total
+            if last or now - self._t_line < self.every:
+                return
+            self._t_line = now
+            text = self._line(now, detail)
+        log.info("%s: %s", self._stage, text)
 
     def end(self, summary: str = "") -> None:
         """End the current stage (one line with its count and duration)."""
@@ -241,6 +303,8 @@ class Reporter:
         else:
             log.info("%s", text)
         self._task = None
+        with self._lock:
+            self._stage = ""  # no heartbeat between stages
 
     def _line(self, now: float, detail: str) -> str:
         elapsed = now - self._t_stage
@@ -250,9 +314,12 @@ class Reporter:
         else:
             parts = [plural(self._done, self._unit or "step")]
         parts.append(f"{_hms(elapsed)} elapsed")
-        if self._total and 0 < self._done < self._total:
-            left = elapsed * (self._total - self._done) / self._done
-            parts.append(f"about {_hms(left)} left")
+        if self._total and self._first is not None and 0 < self._done < self._total:
+            # rate since the first step finished: the first one carries start-up costs
+            t1, n1 = self._first
+            if self._done > n1 and now > t1:
+                left = (now - t1) / (self._done - n1) * (self._total - self._done)
+                parts.append(f"about {_hms(left)} left")
         if detail:
             parts.append(f"last {detail}")
         return ", ".join(parts)

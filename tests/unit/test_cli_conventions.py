@@ -173,3 +173,28 @@ def test_verbose_adds_detail(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     loud = capsys.readouterr().err
     assert "run paper-pitch-step/pid: completed" not in quiet
     assert "run paper-pitch-step/pid: completed" in loud
+
+
+def test_plain_progress_heartbeat_when_nothing_finishes(caplog: pytest.LogCaptureFixture) -> None:
+    """A long first step (cold JIT) is not silent: a line after HEARTBEAT s without one."""
+    from rich.console import Console
+
+    from ghvppc._progress import HEARTBEAT
+
+    clock = _Clock()
+    caplog.set_level("INFO", logger="ghvppc.progress")
+    rep = Reporter(Console(file=open(os.devnull, "w")), clock=clock, heartbeat=False)
+    rep.stage("runs", 41, "run")
+    clock.t = HEARTBEAT - 1.0
+    assert not rep.beat()
+    clock.t = HEARTBEAT + 1.0
+    assert rep.beat()
+    assert not rep.beat()  # not again before another HEARTBEAT s
+    rep.end()
+    clock.t = 10 * HEARTBEAT
+    assert not rep.beat()  # between stages: nothing to report
+    msgs = [r.getMessage() for r in caplog.records if "still running" in r.getMessage()]
+    assert msgs == [
+        "runs: still running, 0/41 runs (0 %), 0:00:31 elapsed"
+        " (the first runs include compiling the numba kernels; cached after)"
+    ]

@@ -201,3 +201,21 @@ def test_jit_cache_pruning_spares_caches_in_use(tmp_path: Path, monkeypatch) -> 
     left = sorted(p.name for p in base.iterdir())
     assert "numba-busy-c" in left  # beyond the newest few, but in use
     assert "numba-idle-a" not in left and "numba-idle-b" not in left
+
+
+def test_rewriting_a_read_back_file_follows_the_options(tmp_path: Path) -> None:
+    """A dataset opened from a compressed file carries its encoding: it must not leak."""
+    h5py = pytest.importorskip("h5py")
+    import xarray as xr
+
+    from ghvppc.results.netcdf import write_netcdf
+    from ghvppc.simulate.api import simulate
+
+    src = simulate("paper-pitch-step", "pid", duration=10.0).save(tmp_path / "a.nc")
+    with xr.open_dataset(src) as ds:
+        ds = ds.load()
+    before = dict(ds.attrs)
+    out = write_netcdf(ds, tmp_path / "b.nc", NetcdfOptions(compress=False, float32=True))
+    with h5py.File(out, "r") as f:
+        assert f["alpha"].compression is None and f["alpha"].dtype == np.float32
+    assert dict(ds.attrs) == before and ds["alpha"].dtype == np.float64  # input untouched

@@ -142,6 +142,7 @@ class PlainProgress:
     def stop(self) -> None:
         """Log the end of the runs."""
         self._r.end(f"{plural(self._failed, 'failed simulation')}; writing table and summary")
+        self._r.close()
 
 
 def _progress_for(label: str) -> RichProgress | PlainProgress:

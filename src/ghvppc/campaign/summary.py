@@ -209,17 +209,20 @@ def _markdown(summ: Mapping[str, Any], manifest: Mapping[str, Any], plots: list[
     if pct:
         lines += [
             "",
-            "## Metrics (finished runs; SI units, angles in rad)",
+            "## Metrics (finished runs; angles in degrees, `percentiles.csv` has SI)",
             "",
-            "| metric | controller | n | p5 | p50 | p95 |",
-            "|---|---|---|---|---|---|",
+            "| metric | unit | controller | n | p5 | p50 | p95 |",
+            "|---|---|---|---|---|---|---|",
         ]
+        from ghvppc.metrics import display_unit
+
         order = {m: i for i, m in enumerate(HEADLINE_METRICS)}
         for p in sorted(pct, key=lambda r: (order[r["metric"]], summ["controllers"].index(
                 r["controller"]) if r["controller"] in summ["controllers"] else 0)):  # fmt: skip
+            k, unit = display_unit(p["metric"])
             lines.append(
-                f"| {p['metric']} | {p['controller']} | {p['n']} | {_fmt(_f(p['p5']))} | "
-                f"{_fmt(_f(p['p50']))} | {_fmt(_f(p['p95']))} |"
+                f"| {p['metric']} | {unit or ''} | {p['controller']} | {p['n']} | "
+                f"{_fmt(k * _f(p['p5']))} | {_fmt(k * _f(p['p50']))} | {_fmt(k * _f(p['p95']))} |"
             )
         lines += ["", "All metrics: `percentiles.csv`, `summary.json`."]
     if plots:

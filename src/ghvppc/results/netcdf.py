@@ -75,13 +75,15 @@ def prepare_dataset(ds: Any, options: NetcdfOptions) -> tuple[Any, dict[str, Any
     """The dataset to write (decimated, narrowed) and its per-variable encoding."""
     import numpy as np
 
+    ds = ds.copy()  # the caller's dataset (attributes, encodings) is left as it is
+    for name in ds.variables:  # an encoding kept from a file read back must not apply
+        ds.variables[name].encoding = {}
     if options.decimate > 1 and ds.sizes.get("time", 0) > 1:
         n = int(ds.sizes["time"])
         keep = np.unique(np.r_[np.arange(0, n, options.decimate), n - 1])
         ds = ds.isel(time=keep)
         ds.attrs["stored_decimation"] = options.decimate
     if options.float32:
-        ds = ds.copy()
         for name in list(ds.data_vars):
             if ds[name].dtype == np.float64:
                 ds[name] = ds[name].astype(np.float32)
