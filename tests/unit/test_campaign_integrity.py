@@ -198,3 +198,58 @@ def test_draws_are_lazy_and_huge_run_counts_are_refused_up_front(tmp_path):
         check_folder(_spec(runs=10**9, batch_size=64), tmp_path / "huge", False)
     assert "1000000000 runs" in str(err.value) and "\n" not in str(err.value)
     assert not (tmp_path / "huge").exists()
+
+
+def test_draws_are_built_only_as_batches_are_dispatched(tmp_path, monkeypatch):
+    """A campaign of 50,000 runs, interrupted after two batches, drew only what it dispatched."""
+    import ghvppc.campaign.runner as runner
+
+    calls = [0]
+    real = runner.draw_run
+
+    def counting(*args):
+        calls[0] += 1
+        return real(*args)
+
+    monkeypatch.setattr(runner, "draw_run", counting)
+
+    class TwoBatches(SerialExecutor):
+        def imap_unordered(self, tasks, max_in_flight=None):
+            assert not isinstance(tasks, list | tuple)  # a lazy iterable
+            for i, item in enumerate(super().imap_unordered(tasks, max_in_flight)):
+                yield item
+                if i == 1:
+                    raise KeyboardInterrupt
+
+    spec = _spec(runs=50_000, batch_size=4)
+    with pytest.raises(KeyboardInterrupt):
+        run_campaign(spec, tmp_path / "big", TwoBatches(), plots=False)
+    assert calls[0] <= 3 * 4  # the two finished batches and at most one more
+    assert CampaignStore(tmp_path / "big").done_batches() == {0, 1}
+
+
+@pytest.mark.parametrize("damage", ["copy-over", "stray", "truncate-series", "delete-series"])
+def test_cli_resume_of_a_damaged_folder_gives_the_clean_table(tmp_path, capsys, damage):
+    from ghvppc.cli.main import main
+
+    argv = ["campaign", "paper-pitch-step", "--runs", "4", "-c", "pid", "--workers", "1",
+            "--batch-size", "2", "--seed", "3", "--set", "duration=1", "--no-plots",
+            "-q"]  # fmt: skip
+    assert main([*argv, "--out", str(tmp_path / "clean")]) == 0
+    assert main([*argv, "--out", str(tmp_path / "d")]) == 0
+    store = CampaignStore(tmp_path / "d")
+    if damage == "copy-over":
+        shutil.copyfile(store.part_path(0), store.part_path(1))
+    elif damage == "stray":
+        shutil.copyfile(store.part_path(0), store.part_path(5))
+    elif damage == "truncate-series":
+        data = store.series_path(1).read_bytes()
+        store.series_path(1).write_bytes(data[:100])
+    else:
+        store.series_path(0).unlink()
+    capsys.readouterr()
+    assert main([*argv, "--out", str(tmp_path / "d"), "--resume"]) == 0
+    err = capsys.readouterr().err
+    assert "did not belong to this campaign" in err
+    pd.testing.assert_frame_equal(read_runs(tmp_path / "clean"), read_runs(tmp_path / "d"),
+                                  check_exact=True)  # fmt: skip

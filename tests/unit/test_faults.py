@@ -324,3 +324,16 @@ def test_trim_converges_only_after_a_step():
     tr = ghvppc.trim(4590.0, 33000.0, 0.01, max_iter=1)
     assert tr.iterations == 1 and not tr.converged  # one evaluation, no step taken yet
     assert ghvppc.trim(4590.0, 33000.0, 0.01).converged
+
+
+def test_reproduce_report_names_stale_folders_it_does_not_cover(tmp_path, capsys):
+    out = tmp_path / "r"
+    (out / "paper-reentry" / "nppc").mkdir(parents=True)
+    (out / "paper-reentry" / "nppc" / "timeseries.nc").write_bytes(b"an earlier run")
+    argv = ["reproduce", "--scenario", STEP, "--set", "duration=1", "--jobs", "1",
+            "--no-figures", "--out", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    capsys.readouterr()
+    report = (out / "report.md").read_text()
+    assert "## Not from this run" in report and "`paper-reentry/`" in report
+    assert (out / "paper-reentry" / "nppc" / "timeseries.nc").read_bytes() == b"an earlier run"
