@@ -233,15 +233,19 @@ def test_killing_a_campaign_driver_leaves_no_process_alive(tmp_path):
 
 
 # ----------------------------------------------------------------------------- permissions
-def test_files_and_folders_honour_the_umask(tmp_path):
-    code = (
-        "import os, sys; os.umask(0o027); from ghvppc.cli.main import main; "
-        "sys.exit(main(sys.argv[1:]))"
-    )
-    args = ["run", STEP, "-c", "pid", "--set", "duration=1", "--jobs", "1", "--out", "o"]
-    r = subprocess.run([sys.executable, "-c", code, *args], cwd=tmp_path, capture_output=True,
-                       text=True, timeout=600)  # fmt: skip
-    assert r.returncode == 0, r.stderr[-2000:]
+def test_files_and_folders_honour_the_umask(tmp_path, capsys):
+    """Under umask 027 every file is 0640 and every folder 0750 (figures included).
+
+    The test sets the umask of its own process for the duration of one
+    in-process run (the library itself never touches it) and restores it.
+    """
+    args = ["run", STEP, "-c", "pid", "--set", "duration=1", "--jobs", "1"]
+    old = os.umask(0o027)
+    try:
+        rc = main([*args, "--out", str(tmp_path / "o")])
+    finally:
+        os.umask(old)
+    assert rc == 0, capsys.readouterr().err
     root = tmp_path / "o"
     modes = {p.relative_to(tmp_path): p.stat().st_mode & 0o777 for p in [root, *root.rglob("*")]}
     assert any(str(p).endswith(".png") for p in modes)
