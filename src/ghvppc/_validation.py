@@ -74,6 +74,20 @@ def _bool_where_number(ann: Any, value: Any, depth: int = 0) -> bool:
     return False
 
 
+def reject_bools_for_numbers(cls: type[BaseModel], data: Any) -> Any:
+    """``model_validator(mode="before")`` body: a boolean is not a number.
+
+    ``true`` given for an ``int``/``float`` field (or inside a tuple of numbers)
+    is an error instead of 1; ``bool`` fields are untouched.
+    """
+    if isinstance(data, dict):
+        for name, field in cls.model_fields.items():
+            key = name if name in data else field.alias
+            if key in data and _bool_where_number(field.annotation, data[key]):
+                raise ValueError(f"{name}: a boolean is not a number (got {data[key]!r})")
+    return data
+
+
 class StrictModel(BaseModel):
     """Base for frozen parameter objects.
 
@@ -88,12 +102,7 @@ class StrictModel(BaseModel):
     @model_validator(mode="before")
     @classmethod
     def _no_bools_for_numbers(cls, data: Any) -> Any:
-        if isinstance(data, dict):
-            for name, field in cls.model_fields.items():
-                key = name if name in data else field.alias
-                if key in data and _bool_where_number(field.annotation, data[key]):
-                    raise ValueError(f"{name}: a boolean is not a number (got {data[key]!r})")
-        return data
+        return reject_bools_for_numbers(cls, data)
 
     @classmethod
     def field_names(cls) -> list[str]:

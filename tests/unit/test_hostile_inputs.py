@@ -356,4 +356,19 @@ def test_reproduce_and_run_reject_bad_options(work, capsys, argv):
 def test_the_suite_has_at_least_100_hostile_cases() -> None:
     n = len(BAD_VALUES) * len(NUMERIC_KEYS) + 14 + 1 + 11 + len(CONFIG_KINDS) + 3
     n += len(OUT_KINDS) * len(COMMANDS) + 3 * len(COMMANDS) + len(COMMANDS) + 25 + 1 + 3 + 16 + 5
+    n += 5
     assert n >= 100
+
+
+@pytest.mark.parametrize(
+    ("controller", "override"),
+    [
+        ("nppc", "controller_params.nppc.funnel_alpha.lam=true"),
+        ("nppc", "controller_params.nppc.funnel_alpha.lam=nan"),
+        ("nppc", "controller_params.nppc.outer.k1=[inf, 1, 1]"),
+        ("pid", "controller_params.pid.kp_angle=[true, 1, 1]"),
+        ("ppc", "controller_params.ppc.funnel_alpha=" + "[" * 50 + "]" * 50),
+    ],
+)
+def test_controller_parameters_reject_non_numbers(work, capsys, controller, override):
+    _check(["run", STEP, "-c", controller, "--set", override, "--out", "o"], work, capsys)

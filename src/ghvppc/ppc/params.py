@@ -61,7 +61,9 @@ from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from ghvppc._validation import reject_bools_for_numbers
 
 __all__ = [
     "BOUND_CAP",
@@ -241,6 +243,11 @@ class NovelPPCParams(BaseModel):
 
     model_config = _MODEL_CONFIG
 
+    @model_validator(mode="before")
+    @classmethod
+    def _no_bools_for_numbers(cls, data: Any) -> Any:
+        return reject_bools_for_numbers(cls, data)
+
     lam: float = Field(gt=0.0, description="lambda: decay rate of g1 [1/s]")
     eta: float = Field(gt=0.0, description="eta: decay rate of g2 [1/s]")
     zeta: float = Field(gt=0.0, description="zeta: g1(inf) = zeta/lambda")
@@ -316,6 +323,11 @@ class ConventionalPPCParams(BaseModel):
     """
 
     model_config = _MODEL_CONFIG
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_bools_for_numbers(cls, data: Any) -> Any:
+        return reject_bools_for_numbers(cls, data)
 
     rho0: float = Field(gt=0.0, description="rho(0)")
     rho_inf: float = Field(gt=0.0, description="rho(inf)")
