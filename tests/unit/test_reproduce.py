@@ -16,6 +16,7 @@ from ghvppc.reproduce.claims import (
     READING_ANGLE,
     READING_ERROR,
     READINGS,
+    SLOWER_FACTOR,
     evaluate_claims,
 )
 from ghvppc.reproduce.jobs import Outcome, open_dataset, plan
@@ -134,6 +135,14 @@ def test_step_claim_rules_on_synthetic_metrics() -> None:
     # the two readings of a claim are adjacent
     idx = [i for i, c in enumerate(claims) if c.claim == "PID overshoots more than NPPC"]
     assert idx == [idx[0], idx[0] + 1]
+    # "more slowly" needs a margin: within SLOWER_FACTOR (10 %) the two are not told apart
+    near = dict(outs[2].metrics, **{"alpha.settling_time": 1.05})
+    v = _verdicts(sc, [outs[0], outs[1], _outcome("dsmc", **near)])
+    assert v[("DSMC converges more slowly than NPPC", A)] == FAILS  # 1.05 s vs 1.0 s
+    assert v[("NPPC converges faster than PID and DSMC", A)] == FAILS
+    near["alpha.settling_time"] = 1.0 * SLOWER_FACTOR * (1 + 1e-9)
+    v = _verdicts(sc, [outs[0], outs[1], _outcome("dsmc", **near)])
+    assert v[("DSMC converges more slowly than NPPC", A)] == HOLDS
     outs[0] = _outcome("nppc", **{"alpha.overshoot_pct": 3.0})
     v = _verdicts(sc, outs)
     assert v[("NPPC does not overshoot", A)] == FAILS

@@ -38,6 +38,11 @@ NO_OVERSHOOT_PCT = 1.0
 MORE_OVERSHOOT_PP = 0.5
 #: "similar speed": NPPC's 10-90 % rise time at most this factor times the fastest baseline's
 SIMILAR_RISE_FACTOR = 1.5
+#: "converges more slowly / faster": the slower 2 % settling time exceeds the faster one by
+#: more than this factor. Without a margin a 0.2 ms difference (1/25 of a sample) decided a
+#: verdict; 10 % is the settling-time analogue of MORE_OVERSHOOT_PP, a difference a reader
+#: of Fig 6/7 can see (0.1 s on a 1 s settling time, 20 samples at dt = 5 ms)
+SLOWER_FACTOR = 1.1
 #: "similar accuracy": |steady-state error| at most this fraction of the step (or the baselines')
 SIMILAR_SS_FRACTION = 0.01
 #: "bounded" virtual error: |eps| below this (kappa within 4.5e-5 of 0 and 1)
@@ -204,23 +209,27 @@ def _step_claims(sc: Scenario, runs: _Runs) -> list[Claim]:
         add2(
             "DSMC converges more slowly than NPPC",
             reading,
-            f"2 % settling time of {band} (from the raw step) of DSMC > NPPC's; NPPC must "
+            f"2 % settling time of {band} (from the raw step) of DSMC > {SLOWER_FACTOR:g} x "
+            "NPPC's; NPPC must "
             "complete and settle (a run that never settles counts as infinitely slow)",
             f"DSMC {_f(ts_d, '.2f', ' s')}, NPPC {_f(ts_n, '.2f', ' s')}{itae_txt}",
-            None if n is None or d is None else (ts_n is not None and _inf(ts_d) > ts_n and _ok(n)),
+            None
+            if n is None or d is None
+            else (ts_n is not None and _inf(ts_d) > SLOWER_FACTOR * ts_n and _ok(n)),
         )
         base = [c for c in ("pid", "dsmc") if runs.get(sc.name, c) is not None]
         add2(
             "NPPC converges faster than PID and DSMC",
             reading,
-            f"2 % settling time of {band} (from the raw step) of NPPC < every baseline's; NPPC "
+            f"2 % settling time of {band} (from the raw step) of every baseline > "
+            f"{SLOWER_FACTOR:g} x NPPC's; NPPC "
             "must complete and settle (a baseline that never settles counts as infinitely slow)",
             ", ".join(f"{c.upper()} {_f(ts[c], '.2f', ' s')}" for c in ("nppc", "pid", "dsmc")),
             None
             if n is None or not base
             else (
                 _ok(n) and ts_n is not None
-                and all(_inf(ts[c]) > ts_n for c in base)
+                and all(_inf(ts[c]) > SLOWER_FACTOR * ts_n for c in base)
             ),
         )  # fmt: skip
     # the two readings of each claim side by side (claim order, then Fig 6, Fig 7)
