@@ -53,3 +53,31 @@ def test_integrate_imports_no_plant_package():
     )
     assert res["plant"] == []
     assert res["compiled"] == []
+
+
+def test_library_never_switches_the_matplotlib_backend():
+    """No module calls ``matplotlib.use`` or imports pyplot (figures are plain ``Figure``s)."""
+    import ast
+    from pathlib import Path
+
+    import ghvppc
+
+    bad = []
+    for path in sorted(Path(ghvppc.__file__).parent.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute):
+                if node.func.attr == "use" and getattr(node.func.value, "id", "") in (
+                    "matplotlib",
+                    "mpl",
+                ):
+                    bad.append(f"{path.name}:{node.lineno} matplotlib.use")
+            elif isinstance(node, ast.Import | ast.ImportFrom):
+                names = [a.name for a in node.names]
+                mod = getattr(node, "module", None) or ""
+                if (
+                    "matplotlib.pyplot" in names
+                    or mod == "matplotlib.pyplot"
+                    or (mod == "matplotlib" and "pyplot" in names)
+                ):
+                    bad.append(f"{path.name}:{node.lineno} imports pyplot")
+    assert bad == []

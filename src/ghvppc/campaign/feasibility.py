@@ -513,18 +513,15 @@ def write_map(fmap: FeasibilityMap, folder: str | Path) -> list[Path]:
 
 def plot_map(fmap: FeasibilityMap, path: str | Path) -> Path:
     """Feasible region per controller (amplitude % vs limit), static-trim limit, paper's point."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # pyplot-free: no backend switched, nothing registered
 
     from ghvppc.results.io import write_atomic
 
     n = len(fmap.controllers)
     cols = 2 if n > 1 else 1
     nrows = math.ceil(n / cols)
-    fig, axes = plt.subplots(nrows, cols, figsize=(4.6 * cols, 3.6 * nrows), squeeze=False,
-                             sharex=True, sharey=True)  # fmt: skip
+    fig = Figure(figsize=(4.6 * cols, 3.6 * nrows))
+    axes = fig.subplots(nrows, cols, squeeze=False, sharex=True, sharey=True)
     lims = np.array(fmap.limits_deg)
     st = np.array([static_boundary(fmap.static_scales, fmap.static_peak_deg, x) for x in lims])
     # zoom on the boundary: everything below y_lo is feasible for every controller and limit
@@ -567,5 +564,4 @@ def plot_map(fmap: FeasibilityMap, path: str | Path) -> Path:
                  f"{below}", fontsize=10)  # fmt: skip
     fig.tight_layout()
     out = write_atomic(path, lambda p: fig.savefig(p, dpi=110, format="png"))
-    plt.close(fig)
     return out

@@ -239,19 +239,17 @@ def plot_envelopes(
     ds: Any, path: str | Path, variables: Sequence[str] = ("e_alpha", "e_beta", "e_mu")
 ) -> Path | None:
     """5/50/95 % envelopes over runs of each variable against time, per controller (deg)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib as mpl
+    from matplotlib.figure import Figure  # pyplot-free: no backend switched, nothing registered
 
     variables = [v for v in variables if v in ds.data_vars]
     if not variables:
         return None
     controllers = [str(c) for c in ds["controller"].values]
     t = np.asarray(ds["time"].values)
-    fig, axes = plt.subplots(len(variables), 1, figsize=(8, 2.6 * len(variables)), sharex=True,
-                             squeeze=False)  # fmt: skip
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    fig = Figure(figsize=(8, 2.6 * len(variables)))
+    axes = fig.subplots(len(variables), 1, sharex=True, squeeze=False)
+    colours = mpl.rcParams["axes.prop_cycle"].by_key()["color"]
     for ax, var in zip(axes[:, 0], variables, strict=True):
         for j, ctrl in enumerate(controllers):
             data = np.degrees(np.asarray(ds[var].isel(controller=j).values, dtype=np.float64))
@@ -272,7 +270,6 @@ def plot_envelopes(
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     _save(fig, out)
-    plt.close(fig)
     return out
 
 
@@ -280,10 +277,7 @@ def plot_metric_distributions(
     table: pd.DataFrame, path: str | Path, metrics: Sequence[str] | None = None
 ) -> Path | None:
     """Box plots (top) and histograms (bottom) of headline metrics per controller."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # pyplot-free: no backend switched, nothing registered
 
     cols = [m for m in (metrics or HEADLINE_METRICS) if m in metric_columns(table)][:6]
     if not cols:
@@ -292,7 +286,8 @@ def plot_metric_distributions(
     controllers = _controllers(fin, None) if len(fin) else []
     if not controllers:
         return None
-    fig, axes = plt.subplots(2, len(cols), figsize=(3.2 * len(cols), 6), squeeze=False)
+    fig = Figure(figsize=(3.2 * len(cols), 6))
+    axes = fig.subplots(2, len(cols), squeeze=False)
     from ghvppc.metrics import display_unit
 
     for k, m in enumerate(cols):
@@ -320,7 +315,6 @@ def plot_metric_distributions(
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     _save(fig, out)
-    plt.close(fig)
     return out
 
 

@@ -422,18 +422,17 @@ def evaluations_table(results: Sequence[SearchResult]) -> list[dict[str, Any]]:
 
 def plot_tolerance(results: Sequence[SearchResult], metric: str, path: Any, unit: str = "") -> Any:
     """A metric against |amplitude| per controller; survived filled, failed hollow."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib as mpl
+    from matplotlib.figure import Figure  # pyplot-free: no backend switched, nothing registered
 
     from ghvppc.metrics import display_unit
     from ghvppc.results.io import write_atomic
 
     scale, shown = display_unit(metric)  # angles in degrees on the plot
-    fig, ax = plt.subplots(figsize=(7, 4.2))
+    fig = Figure(figsize=(7, 4.2))
+    ax = fig.subplots()
     ys_all: list[float] = []
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    colours = mpl.rcParams["axes.prop_cycle"].by_key()["color"]
     for j, r in enumerate(results):
         col = colours[j % len(colours)]
         pts = sorted((abs(e.amplitude), scale * _metric(e, metric), e.survived)
@@ -459,7 +458,6 @@ def plot_tolerance(results: Sequence[SearchResult], metric: str, path: Any, unit
     ax.set_title("Disturbance tolerance (filled: survived, hollow: failed)")
     fig.tight_layout()
     out = write_atomic(path, lambda p: fig.savefig(p, dpi=110, format="png"))
-    plt.close(fig)
     return out
 
 

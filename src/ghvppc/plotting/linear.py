@@ -25,21 +25,19 @@ def loop_figure(analyses: Sequence[Any], path: str | Path, w_min: float = 1e-2,
     w_min, w_max : float
         Frequency range, rad/s.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib as mpl
+    from matplotlib.figure import Figure  # pyplot-free: no backend switched, nothing registered
 
     from ghvppc.results.io import write_atomic
 
     w = np.logspace(math.log10(w_min), math.log10(w_max), 800)
-    fig = plt.figure(figsize=(11, 6.5))
+    fig = Figure(figsize=(11, 6.5))
     gs = fig.add_gridspec(2, 2, width_ratios=(1.25, 1.0))
     ax_m = fig.add_subplot(gs[0, 0])
     ax_p = fig.add_subplot(gs[1, 0], sharex=ax_m)
     ax_n = fig.add_subplot(gs[:, 1])
     styles = ("-", "--", ":")
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    colours = mpl.rcParams["axes.prop_cycle"].by_key()["color"]
     for j, an in enumerate(analyses):
         col = colours[j % len(colours)]
         for i, (L, lp) in enumerate(zip(an.loop_tfs, an.loops, strict=True)):
@@ -78,5 +76,4 @@ def loop_figure(analyses: Sequence[Any], path: str | Path, w_min: float = 1e-2,
     fig.tight_layout()
     fmt = Path(path).suffix.lstrip(".").lower() or "png"
     out = write_atomic(path, lambda p: fig.savefig(p, dpi=110, format=fmt))
-    plt.close(fig)
     return out
