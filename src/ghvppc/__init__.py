@@ -1,16 +1,14 @@
 """ghvppc: prescribed-performance attitude control of the winged-cone hypersonic vehicle.
 
 Importing the package is cheap: heavy sub-packages (numba kernels, matplotlib,
-dask) load only when first used.
+dask) load only when first used.  It has no side effects on your process: no
+environment variable is set and no folder is created or deleted (where compiled
+kernels are cached: :mod:`ghvppc._jitcache`).
 """
 
 from __future__ import annotations
 
 from typing import Any
-
-from ghvppc import _jitcache
-
-_jitcache.configure()
 
 __version__ = "0.1.0"
 

@@ -81,3 +81,57 @@ def test_library_never_switches_the_matplotlib_backend():
                 ):
                     bad.append(f"{path.name}:{node.lineno} imports pyplot")
     assert bad == []
+
+
+def test_import_ghvppc_changes_nothing_in_the_process(tmp_path):
+    """No environment variable set, numba not imported, no folder created or deleted."""
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "GHVPPC_CACHE_DIR")}
+    env["XDG_CACHE_HOME"] = str(tmp_path)
+    (tmp_path / "ghvppc" / "numba-old").mkdir(parents=True)
+    os.utime(tmp_path / "ghvppc" / "numba-old", (0, 0))  # idle for decades
+    code = (
+        "import json, os, sys\n"
+        "before = dict(os.environ)\n"
+        "import ghvppc\n"
+        "print(json.dumps({'env_same': dict(os.environ) == before,\n"
+        "                  'numba': 'numba' in sys.modules}))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env
+    ).stdout
+    res = json.loads(out.strip().splitlines()[-1])
+    assert res == {"env_same": True, "numba": False}
+    assert [p.name for p in (tmp_path / "ghvppc").iterdir()] == ["numba-old"]
+
+
+def test_kernel_cache_is_scoped_to_the_package(tmp_path):
+    """ghvppc's kernels cache under GHVPPC_CACHE_DIR; a user's own function where numba puts it."""
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["GHVPPC_CACHE_DIR"] = str(tmp_path / "ghv")
+    user = tmp_path / "user"
+    user.mkdir()
+    (user / "mine.py").write_text(
+        "from numba import njit\n\n@njit(cache=True)\ndef twice(x):\n    return 2.0 * x\n"
+    )
+    env["PYTHONPATH"] = str(user) + os.pathsep + env.get("PYTHONPATH", "")
+    code = (
+        "import json, os, numba\n"
+        "from ghvppc.actuators.servo import clip\n"
+        "import mine\n"
+        "clip(3.0, 0.0, 1.0); mine.twice(1.0)\n"
+        "print(json.dumps({'numba_dir': numba.config.CACHE_DIR,\n"
+        "                  'env': 'NUMBA_CACHE_DIR' in os.environ}))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env
+    ).stdout
+    res = json.loads(out.strip().splitlines()[-1])
+    assert res == {"numba_dir": "", "env": False}
+    ours = sorted(p.name for p in (tmp_path / "ghv").glob("numba-*/actuators/*.nbi"))
+    assert ours and all(n.startswith("servo.") for n in ours)
+    assert not list((tmp_path / "ghv").rglob("mine.*"))
+    assert list((user / "__pycache__").glob("mine.twice-*.nbi"))

@@ -179,16 +179,17 @@ def test_figure_legend_fits_the_figure_and_flat_panels_get_a_span() -> None:
 
 
 def test_jit_cache_pruning_spares_caches_in_use(tmp_path: Path, monkeypatch) -> None:
-    """Another checkout's cache (recently used) survives; only idle old ones are pruned."""
+    """Another checkout's cache (recently used) survives; only idle old ones are pruned.
+
+    Pruning happens only when asked (``import ghvppc`` deletes nothing:
+    tests/unit/test_layers.py).
+    """
     import os
     import time
 
-    import numba
-
     from ghvppc import _jitcache
 
-    monkeypatch.setattr(numba.config, "CACHE_DIR", numba.config.CACHE_DIR)
-    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    monkeypatch.delenv("GHVPPC_CACHE_DIR", raising=False)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     base = tmp_path / "ghvppc"
     now = time.time()
@@ -196,11 +197,17 @@ def test_jit_cache_pruning_spares_caches_in_use(tmp_path: Path, monkeypatch) -> 
     for name, age in ages.items():
         (base / f"numba-{name}").mkdir(parents=True)
         os.utime(base / f"numba-{name}", (now - age, now - age))
-    target = _jitcache.configure()
-    assert target is not None and target.is_dir()
+    (base / "not-a-cache").mkdir()
+    os.utime(base / "not-a-cache", (now - 1e6, now - 1e6))
+    current = _jitcache.cache_dir()
+    current.mkdir()
+    os.utime(current, (now - 1e6, now - 1e6))
+    removed = _jitcache.prune()
     left = sorted(p.name for p in base.iterdir())
     assert "numba-busy-c" in left  # beyond the newest few, but in use
     assert "numba-idle-a" not in left and "numba-idle-b" not in left
+    assert sorted(p.name for p in removed) == ["numba-idle-a", "numba-idle-b"]
+    assert current.name in left and "not-a-cache" in left  # never the current one or others
 
 
 def test_rewriting_a_read_back_file_follows_the_options(tmp_path: Path) -> None:

@@ -17,8 +17,7 @@ integrates plant and actuators together.
 
 from __future__ import annotations
 
-from numba import njit
-
+from ghvppc._jit import njit
 from ghvppc.actuators.layout import (
     P_ACT_LIMIT,
     P_ACT_ORDER,

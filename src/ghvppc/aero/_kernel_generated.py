@@ -6,7 +6,7 @@ what the generator produces from the packaged database.
 
 # ruff: noqa: E501
 # fmt: off
-from numba import njit
+from ghvppc._jit import njit
 
 N_TERMS = 298
 

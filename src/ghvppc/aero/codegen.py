@@ -61,7 +61,7 @@ def generate_source(table: AeroTable) -> str:
         "",
         "# ruff: noqa: E501",
         "# fmt: off",
-        "from numba import njit",
+        "from ghvppc._jit import njit",
         "",
         f"N_TERMS = {table.n_terms}",
         "",

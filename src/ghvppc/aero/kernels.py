@@ -13,8 +13,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from ghvppc._jit import njit
 from ghvppc.aero._kernel_generated import pieces as eval_pieces
 from ghvppc.aero._kernel_generated import pieces_grad as eval_pieces_grad  # noqa: F401  (re-export)
 

@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
-from numba import njit
+
+from ghvppc._jit import njit
 
 __all__ = ["GM_EARTH", "R_EARTH_M", "gravity", "gravity_array"]
 

@@ -30,7 +30,8 @@ from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
-from numba import njit
+
+from ghvppc._jit import njit
 
 __all__ = [
     "A0_MPS",

@@ -20,8 +20,8 @@ from collections.abc import Iterable, Iterator
 from typing import Any
 
 import numpy as np
-from numba import njit, prange
 
+from ghvppc._jit import njit, prange
 from ghvppc.campaign.base import Executor, Outcome, cpu_count
 from ghvppc.campaign.worker import (
     BatchOutput,

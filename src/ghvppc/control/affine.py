@@ -45,9 +45,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 
+from ghvppc._jit import njit
 from ghvppc.vehicle.eom import air_data
 from ghvppc.vehicle.layout import (
     P_ALPHA_SCALE,

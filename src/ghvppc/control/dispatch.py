@@ -17,8 +17,7 @@ the modes novel PPC / conventional PPC / raw errors) and ``KIND_PID``
 
 from __future__ import annotations
 
-from numba import njit
-
+from ghvppc._jit import njit
 from ghvppc.control.fixed import fixed_step
 from ghvppc.control.ismc import (
     MODE_CONVENTIONAL,

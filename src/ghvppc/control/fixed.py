@@ -7,9 +7,9 @@ layout: ``CP[0:3] = u0`` (rad), ``CP[3:21] = G`` row-major (3 x 6).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 
+from ghvppc._jit import njit
 from ghvppc.control.diagnostics import G_E
 from ghvppc.vehicle.layout import S_ALPHA, S_P
 

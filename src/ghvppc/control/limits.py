@@ -10,8 +10,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
+from ghvppc._jit import njit
 from ghvppc.actuators.servo import clip
 from ghvppc.control.diagnostics import G_SAT
 from ghvppc.vehicle.layout import P_ACT_ORDER, S_DE

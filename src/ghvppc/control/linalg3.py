@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from ghvppc._jit import njit
 
 __all__ = ["det3", "rcond3", "solve3", "solve3_regularised"]
 

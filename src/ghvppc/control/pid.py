@@ -30,8 +30,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
+from ghvppc._jit import njit
 from ghvppc.actuators.servo import clip
 from ghvppc.control.affine import AFFINE_TRIG, N_AFFINE_SCRATCH, affine_model, gs_solve_trig
 from ghvppc.control.diagnostics import G_E, G_OMEGA_V, G_SIGMA_I, G_SIGMA_O

@@ -22,9 +22,9 @@ the quantities Assumption 1 bounds (``|Delta_s,i| <= Delta_sE,i``,
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 
+from ghvppc._jit import njit
 from ghvppc.vehicle.eom import derivative
 from ghvppc.vehicle.layout import N_STATE, S_ALPHA, S_BETA, S_MU, S_P, S_Q, S_R
 

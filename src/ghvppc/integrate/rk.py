@@ -29,7 +29,7 @@ import types
 from collections.abc import Callable
 from typing import Any
 
-from numba import njit
+from ghvppc._jit import njit
 
 _STEPS: dict[Any, Any] = {}
 

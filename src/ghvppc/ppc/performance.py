@@ -25,6 +25,7 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+import ghvppc._jit  # noqa: F401  (kernel disk-cache placement, before the decorators below)
 from ghvppc.ppc.params import (
     BOUND_CAP,
     NP_A,

@@ -42,6 +42,7 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+import ghvppc._jit  # noqa: F401  (kernel disk-cache placement, before the decorators below)
 from ghvppc.ppc.params import (
     CP_KAPPA_MIN,
     CP_L,

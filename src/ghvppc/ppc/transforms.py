@@ -34,6 +34,8 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+import ghvppc._jit  # noqa: F401  (kernel disk-cache placement, before the decorators below)
+
 __all__ = [
     "conventional_gains",
     "evaluate_t1",

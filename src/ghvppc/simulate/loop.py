@@ -18,8 +18,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from ghvppc._jit import njit
 from ghvppc.actuators.servo import actuator_sample
 from ghvppc.aero.kernels import RAD2DEG
 from ghvppc.control.diagnostics import N_DIAG

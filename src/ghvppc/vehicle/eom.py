@@ -23,8 +23,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
+from ghvppc._jit import njit
 from ghvppc.actuators.servo import actuator_rates, actuator_sample
 from ghvppc.aero._kernel_generated import pieces as _pieces
 from ghvppc.aero.kernels import RAD2DEG, assemble_totals

@@ -7,8 +7,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
+from ghvppc._jit import njit
 from ghvppc.aero._kernel_generated import pieces_grad
 from ghvppc.aero.kernels import (
     CD_DA,
