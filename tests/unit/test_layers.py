@@ -135,3 +135,33 @@ def test_kernel_cache_is_scoped_to_the_package(tmp_path):
     assert ours and all(n.startswith("servo.") for n in ours)
     assert not list((tmp_path / "ghv").rglob("mine.*"))
     assert list((user / "__pycache__").glob("mine.twice-*.nbi"))
+
+
+def test_every_kernel_module_places_its_cache_through_ghvppc_jit():
+    """A module that decorates with numba imports ``ghvppc._jit`` first (else its cached
+    kernels would go next to the source and could run stale inlined callees)."""
+    import ast
+    from pathlib import Path
+
+    import ghvppc
+
+    bad = []
+    for path in sorted(Path(ghvppc.__file__).parent.rglob("*.py")):
+        if path.name in ("_jit.py", "_jitcache.py"):
+            continue
+        tree = ast.parse(path.read_text(), str(path))
+        imports_jit = False
+        decorates = False
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.module == "ghvppc._jit":
+                imports_jit = True
+            elif isinstance(node, ast.Import) and any(a.name == "ghvppc._jit" for a in node.names):
+                imports_jit = True
+            elif isinstance(node, ast.ImportFrom) and node.module == "numba":
+                if any(a.name in ("njit", "jit", "vectorize", "prange") for a in node.names):
+                    bad.append(f"{path.name}: from numba import {node.names[0].name}")
+            elif isinstance(node, ast.Attribute) and node.attr in ("njit", "jit"):
+                decorates = decorates or getattr(node.value, "id", "") == "numba"
+        if decorates and not imports_jit:
+            bad.append(f"{path.name}: numba.njit without ghvppc._jit")
+    assert bad == []
