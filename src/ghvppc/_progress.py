@@ -101,6 +101,10 @@ def configure_logging(console: Console, verbose: bool = False) -> logging.Handle
     root.addHandler(handler)
     root.setLevel(logging.WARNING)
     logging.getLogger("ghvppc").setLevel(logging.DEBUG if verbose else logging.INFO)
+    # a library's logging.config.dictConfig (dask's, on import) disables existing loggers
+    for name, lg in list(logging.root.manager.loggerDict.items()):
+        if name.startswith("ghvppc") and isinstance(lg, logging.Logger):
+            lg.disabled = False
     for noisy in _NOISY:
         logging.getLogger(noisy).setLevel(logging.WARNING)
     logging.captureWarnings(True)

@@ -198,3 +198,46 @@ def test_plain_progress_heartbeat_when_nothing_finishes(caplog: pytest.LogCaptur
         "runs: still running, 0/41 runs (0 %), 0:00:31 elapsed"
         " (the first runs include compiling the numba kernels; cached after)"
     ]
+
+
+def test_piped_campaign_logs_its_progress(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Not a terminal: the campaign's runs as plain timestamped lines, honest end counts."""
+    out = tmp_path / "c"
+    args = ["campaign", "paper-pitch-step", "--runs", "2", "-c", "lqr", "-c", "pid", "--set",
+            "duration=0.5", "-j", "1", "--seed", "3", "--out", str(out), "--no-plots"]  # fmt: skip
+    assert main(args) == 0
+    cap = capsys.readouterr()
+    lines = [ln for ln in cap.err.splitlines() if ln.strip()]
+    plain = [ln for ln in lines if PLAIN_LINE.match(ln)]
+    assert any("runs: started (2 runs)" in ln for ln in plain), cap.err
+    assert any("runs: 2/2 runs done in" in ln for ln in plain), cap.err
+    assert "(1 worker)" in cap.err and "1 workers" not in cap.err
+    assert "4 simulations (2 runs x 2 controllers) in" in cap.out
+
+
+def test_terminal_logging_goes_through_the_bar_console() -> None:
+    """On a terminal, records are printed by rich on the bar's console (above the bar)."""
+    import io
+    import logging
+
+    from rich.console import Console
+    from rich.logging import RichHandler
+
+    from ghvppc._progress import configure_logging, reset_logging
+
+    buf = io.StringIO()
+    con = Console(file=buf, force_terminal=True, width=100)
+    try:
+        handler = configure_logging(con)
+        assert isinstance(handler, RichHandler) and handler.console is con
+        with Reporter(con) as rep:
+            assert rep.interactive
+            rep.stage("runs", 2, "run")
+            logging.getLogger("ghvppc.simulate.api").warning("a run stopped early")
+            rep.advance(detail="a")
+        assert "a run stopped early" in buf.getvalue()
+    finally:
+        reset_logging()
+    assert handler not in logging.getLogger().handlers
