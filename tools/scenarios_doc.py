@@ -8,16 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ghvppc.scenarios.loader import load_scenario
-
-NAMES = (
-    "paper-pitch-step",
-    "paper-pitch-shock",
-    "paper-reentry",
-    "faithful-pitch-step",
-    "faithful-pitch-shock",
-    "faithful-reentry",
-    "faithful-pitch-step-5deg",
-)
+from ghvppc.scenarios.packaged import PAPER_ORDER
 
 
 def main() -> None:
@@ -32,7 +23,7 @@ def main() -> None:
         "commands through the 0.3 s first-order prefilter.",
         "",
     ]
-    for name in NAMES:
+    for name in PAPER_ORDER:
         sc = load_scenario(name)
         out += [
             f"## `{name}`",
