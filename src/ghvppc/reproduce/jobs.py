@@ -136,13 +136,15 @@ def plan(
             for value in sc.sweep_values():
                 spec = build_run_spec(sc, name, value)
                 info = json.loads(spec.attrs["scenario_info"])
-                jobs.append(Job(sc.name, name, value, "", spec, info, len(jobs)))
+                label = str(spec.attrs["controller"])  # a plugin's display name, not its spec
+                jobs.append(Job(sc.name, label, value, "", spec, info, len(jobs)))
         if sc.kind == "reentry" and names:
             nom = _nominal(sc)
             spec = build_run_spec(nom, names[0], None)
             spec.attrs["variant"] = NOMINAL
             info = json.loads(spec.attrs["scenario_info"])
-            jobs.append(Job(sc.name, names[0], None, NOMINAL, spec, info, len(jobs)))
+            label = str(spec.attrs["controller"])
+            jobs.append(Job(sc.name, label, None, NOMINAL, spec, info, len(jobs)))
     return jobs
 
 

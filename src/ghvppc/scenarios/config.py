@@ -314,16 +314,21 @@ class Scenario(StrictModel):
     @classmethod
     def _known_controllers(cls, v: tuple[str, ...]) -> tuple[str, ...]:
         from ghvppc._validation import closest
-        from ghvppc.scenarios.controllers import known_controller_names
+        from ghvppc.scenarios.controllers import check_controller_ref, known_controller_names
 
         if len(set(v)) != len(v):
             raise ValueError(f"controllers must be distinct, got {list(v)}")
         known = known_controller_names()
         for name in v:
             if name not in known:
+                why = check_controller_ref(name) if ":" in name else "unknown"
+                if why is None:
+                    continue
+                if ":" in name:
+                    raise ValueError(why)
                 raise ValueError(
                     f"unknown controller {name!r}{closest(name, known)} "
-                    f"(available: {', '.join(known)})"
+                    f"(available: {', '.join(known)}, or a spec file.py:Name / module:Name)"
                 )
         return v
 

@@ -21,6 +21,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ghvppc.scenarios.errors import ControllerError
+from ghvppc.scenarios.plugins import (
+    ENTRY_POINT_GROUP,
+    Plugin,
+    entry_point_names,
+    is_spec,
+    load_plugin,
+    plugin_from_object,
+)
 from ghvppc.vehicle.params import PlantParams
 
 __all__ = [
@@ -28,13 +37,10 @@ __all__ = [
     "ControllerError",
     "available_controllers",
     "build_controller",
+    "check_controller_ref",
     "known_controller_names",
     "search_space",
 ]
-
-
-class ControllerError(ValueError):
-    """Unknown controller or invalid controller parameters (one line)."""
 
 
 @dataclass(frozen=True)
@@ -53,6 +59,8 @@ class BuiltController:
         Length of the controller state ``CS``.
     is_ppc : bool
         Whether the controller produces performance bounds and virtual errors.
+    plugin : Plugin or None
+        The third-party controller (``kind`` is then -1; its own kernels run).
     settings : dict
         The controller parameters as plain JSON-compatible data (for the
         result's ``parameters`` attribute).
@@ -64,6 +72,8 @@ class BuiltController:
     state_size: int
     is_ppc: bool
     settings: dict[str, Any] = field(default_factory=dict)
+    #: a third-party controller (:class:`ghvppc.scenarios.plugins.Plugin`), else None
+    plugin: Any = None
 
 
 _LQR_DESC = "fixed-gain LQR on the linearisation at the initial trim (not in the paper)"
@@ -79,12 +89,39 @@ def available_controllers() -> dict[str, str]:
     """``{name: one-line description}`` of the registered controllers and ``lqr``."""
     out = {str(k): str(v) for k, v in _registry().describe().items()}
     out["lqr"] = _LQR_DESC
+    for name in entry_point_names():
+        out.setdefault(name, f"entry point ({ENTRY_POINT_GROUP})")
     return out
 
 
 def known_controller_names() -> list[str]:
-    """Names a scenario may list."""
-    return [*_registry().names(), "lqr"]
+    """Registry names a scenario may list (plus installed entry points; specs are checked apart)."""
+    return [*_registry().names(), "lqr", *entry_point_names()]
+
+
+def check_controller_ref(name: str) -> str | None:
+    """None when ``name`` is a usable controller (name, entry point, loadable spec), else why."""
+    if name in _registry().names() or name == "lqr":
+        return None
+    if is_spec(name) or name in entry_point_names():
+        try:
+            load_plugin(name)
+        except ControllerError as exc:
+            return str(exc)
+        return None
+    return f"unknown controller {name!r}"
+
+
+def _build_plugin(plugin: Plugin) -> BuiltController:
+    return BuiltController(
+        name=plugin.name,
+        kind=-1,
+        params=plugin.params(),
+        state_size=plugin.state_size,
+        is_ppc=False,
+        settings=json.loads(json.dumps(plugin.settings(), default=str)),
+        plugin=plugin,
+    )
 
 
 def _merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
@@ -109,7 +146,7 @@ def _actuator_defaults(params_cls: Any, plant: PlantParams) -> dict[str, Any]:
 
 
 def build_controller(
-    name: str,
+    name: str | Any,
     model_plant: PlantParams,
     x0: NDArray[np.float64],
     overrides: Mapping[str, Any] | None = None,
@@ -118,8 +155,10 @@ def build_controller(
 
     Parameters
     ----------
-    name : str
-        Controller name (``nppc``, ``ppc``, ``dsmc``, ``pid``, ``lqr``).
+    name : str or object
+        Controller name (``nppc``, ``ppc``, ``dsmc``, ``pid``, ``lqr``), an entry-point
+        name, a spec ``file.py:Name`` / ``module:Name``, or a controller object
+        (:mod:`ghvppc.scenarios.plugins`; parameter overrides do not apply to those).
     model_plant : PlantParams
         The controller's nominal model (its actuator limits become the
         controller's ``limit``/``rate_limit`` unless ``overrides`` set them).
@@ -134,8 +173,14 @@ def build_controller(
     ControllerError
         Unknown name (with the closest one) or invalid parameters.
     """
+    if isinstance(name, Plugin):
+        return _build_plugin(name)
+    if not isinstance(name, str):
+        return _build_plugin(plugin_from_object(name))
     if name == "lqr":
         return _build_lqr(model_plant, x0, dict(overrides or {}))
+    if is_spec(name) or (name not in _registry().names() and name in entry_point_names()):
+        return _build_plugin(load_plugin(name))
     try:
         spec = _registry().get_controller(name)
         merged = _merge(_actuator_defaults(spec.params_cls, model_plant), overrides or {})

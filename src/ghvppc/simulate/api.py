@@ -260,9 +260,15 @@ def _health(scenario: Scenario) -> NDArray[np.float64]:
     return default_health(**scenario.health.model_dump())
 
 
+def _spec_of(built: BuiltController) -> dict[str, str]:
+    """``{"spec": ...}`` of a third-party controller loaded from a spec (provenance)."""
+    ref = getattr(built.plugin, "ref", None)
+    return {"spec": ref} if ref else {}
+
+
 def build_run_spec(
     scenario: ScenarioRef,
-    controller: str | None = None,
+    controller: str | Any = None,
     sweep_value: float | None = None,
     overrides: Mapping[str, Any] | None = None,
 ) -> RunSpec:
@@ -272,8 +278,9 @@ def build_run_spec(
     ----------
     scenario : str, Path, Scenario or mapping
         Packaged name, TOML file, raw data or validated scenario.
-    controller : str, optional
-        Controller name (default: the scenario's first controller).
+    controller : str or object, optional
+        Controller name, entry-point name, spec (``file.py:Name``, ``module:Name``) or a
+        controller object (``docs/extending.md``); default the scenario's first.
     sweep_value : float, optional
         Shock amplitude of a sweep scenario (required for those).
     overrides : mapping, optional
@@ -288,18 +295,18 @@ def build_run_spec(
     from ghvppc import __version__
 
     sc = resolve_scenario(scenario, overrides)
-    name = controller or sc.controllers[0]
+    ref = sc.controllers[0] if controller is None else controller
     plant = true_plant(sc, sweep_value)
     model = sc.plant.nominal()
     x0 = initial_state(sc)
-    built: BuiltController = build_controller(
-        name, model, x0, overrides=sc.controller_params.get(name)
-    )
+    over = sc.controller_params.get(ref) if isinstance(ref, str) else None
+    built: BuiltController = build_controller(ref, model, x0, overrides=over)
+    name = built.name
     cmd_times, cmd_values = sc.commands.table()
     info = scenario_info(sc, name, sweep_value, built.is_ppc)
     parameters = {
         "scenario": sc.model_dump(mode="json"),
-        "controller": {"name": name, **built.settings},
+        "controller": {"name": name, **_spec_of(built), **built.settings},
         "sweep_value": sweep_value,
         "structural_draws": structural_draws(sc),
     }
@@ -331,6 +338,7 @@ def build_run_spec(
         health=_health(sc),
         decimation=sc.output_decimation,
         is_ppc=built.is_ppc,
+        plugin=built.plugin,
         attrs=attrs,
     )
 
@@ -354,7 +362,7 @@ def run_spec(spec: RunSpec) -> ScenarioResult:
 
 def simulate(
     scenario: ScenarioRef,
-    controller: str | None = None,
+    controller: str | Any = None,
     *,
     sweep_value: float | None = None,
     overrides: Mapping[str, Any] | None = None,
@@ -367,9 +375,10 @@ def simulate(
     scenario : str, Path, Scenario or mapping
         Packaged name (``"paper-pitch-step"``), TOML path, raw dict or
         :class:`Scenario`.
-    controller : str, optional
-        ``nppc``, ``ppc``, ``dsmc``, ``pid`` (or ``lqr``); default the
-        scenario's first.
+    controller : str or object, optional
+        ``nppc``, ``ppc``, ``dsmc``, ``pid`` (or ``lqr``), an entry-point name, a spec
+        ``path/to/file.py:Name`` / ``package.module:Name``, or a controller instance
+        (compiled or Python, ``docs/extending.md``); default the scenario's first.
     sweep_value : float, optional
         Shock amplitude (N m) for a sweep scenario.
     overrides : mapping, optional

@@ -19,7 +19,7 @@ from ghvppc.atmosphere.us76 import atmosphere
 from ghvppc.control.diagnostics import N_DIAG
 from ghvppc.integrate.tableaus import get_tableau
 from ghvppc.results.result import SimulationResult, step_time
-from ghvppc.simulate.loop import TERMINATION_REASONS, default_health, run_loop
+from ghvppc.simulate.loop import TERMINATION_REASONS, controller_loop, default_health, run_loop
 from ghvppc.vehicle.layout import N_STATE
 from ghvppc.vehicle.params import PlantParams
 
@@ -106,6 +106,11 @@ class RunSpec:
         Keep every ``decimation``-th sample.
     python_controller : object, optional
         A user controller following :class:`ghvppc.control.protocol.Controller`.
+    plugin : Plugin, optional
+        A third-party controller (:class:`ghvppc.scenarios.plugins.Plugin`): a compiled
+        one runs in :func:`~ghvppc.simulate.loop.controller_loop` with
+        ``controller_params``/``controller_state_size``, a Python one as
+        ``python_controller``.
     attrs : dict
         Metadata copied into the result.
     """
@@ -127,6 +132,7 @@ class RunSpec:
     decimation: int = 1
     is_ppc: bool = False
     python_controller: Any = None
+    plugin: Any = None
     attrs: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -189,18 +195,23 @@ def run(spec: RunSpec) -> SimulationResult:
     x0 = np.ascontiguousarray(spec.x0, dtype=np.float64)
     ct = np.ascontiguousarray(spec.cmd_times, dtype=np.float64)
     cv = np.ascontiguousarray(spec.cmd_values, dtype=np.float64)
-    if spec.python_controller is not None:
+    plugin = spec.plugin
+    python_controller = spec.python_controller
+    if plugin is not None and not plugin.compiled:
+        python_controller = plugin.obj
+    if python_controller is not None:
         from ghvppc.simulate.python_loop import run_python_controller
 
         saved, code, t_end = run_python_controller(
             x0, spec.t0, spec.dt, n, P, D, tab, ct, cv, spec.tau_prefilter,
-            spec.python_controller, H, spec.decimation,
+            python_controller, H, spec.decimation,
             out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag,
         )  # fmt: skip
     else:
         CS = np.zeros(max(int(spec.controller_state_size), 1))
         CP = np.ascontiguousarray(spec.controller_params, dtype=np.float64)
-        saved, code, t_end = run_loop(
+        loop = run_loop if plugin is None else controller_loop(plugin.obj.reset, plugin.obj.step)
+        saved, code, t_end = loop(
             x0, spec.t0, spec.dt, n, P, D, tab.A, tab.b, tab.c, ct, cv, spec.tau_prefilter,
             int(spec.controller_kind), CP, CS, MP, H, spec.decimation,
             out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag,

@@ -16,6 +16,8 @@ A numerical failure stops the loop with a named termination code (see
 from __future__ import annotations
 
 import math
+import types
+from typing import Any
 
 import numpy as np
 
@@ -186,6 +188,45 @@ def run_loop(
             saved += 1
             break
     return saved, code, t
+
+
+#: specialised loops, one per (reset, step) pair of a third-party controller
+_PLUGIN_LOOPS: dict[tuple[Any, Any], Any] = {}
+
+
+def controller_loop(reset: Any, step: Any) -> Any:
+    """``run_loop`` specialised to a compiled third-party controller's ``reset``/``step``.
+
+    The loop is the same code as :func:`run_loop` (same step sequence, same kernels);
+    only its two controller calls are bound to ``reset(t, x, cmd, dt, CP, CS, MP)``
+    and ``step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag)`` (the ``kind``
+    argument is ignored), so numba compiles and inlines the user's kernels into the
+    loop.  One compilation per pair per process (not disk-cached: numba would not
+    notice an edited plugin file).
+    """
+    key = (reset, step)
+    loop = _PLUGIN_LOOPS.get(key)
+    if loop is not None:
+        return loop
+
+    @njit(inline="always")
+    def plugin_reset(kind, t, x, cmd, dt, CP, CS, MP):  # noqa: ARG001 - loop's signature
+        reset(t, x, cmd, dt, CP, CS, MP)
+
+    @njit(inline="always")
+    def plugin_step(kind, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):  # noqa: ARG001
+        step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag)
+
+    py = run_loop.py_func
+    scope = dict(py.__globals__)
+    scope["controller_reset"] = plugin_reset
+    scope["controller_step"] = plugin_step
+    fn = types.FunctionType(py.__code__, scope, py.__name__, py.__defaults__)
+    fn.__qualname__ = f"run_loop[{getattr(step, '__qualname__', 'step')}]"
+    fn.__doc__ = py.__doc__
+    loop = njit(fn)
+    _PLUGIN_LOOPS[key] = loop
+    return loop
 
 
 def default_health(

@@ -1,0 +1,238 @@
+"""Third-party controllers: load them by spec, by entry point, or take an instance.
+
+A controller *spec* names an object the uvicorn/pytest way:
+
+* ``path/to/file.py:Name`` -- ``Name`` in a Python file (loaded once per process);
+* ``package.module:Name`` -- ``Name`` in an importable module;
+* ``name`` -- an installed package's entry point in the group ``ghvppc.controllers``
+  (``[project.entry-points."ghvppc.controllers"] name = "package.module:Name"``).
+
+``Name`` may be a class (called without arguments) or an instance.  What it must
+provide (``docs/extending.md``):
+
+* **compiled**: ``reset`` and ``step`` numba-compiled (``@njit`` functions, e.g.
+  static methods) with the signatures of the built-ins'
+  (``reset(t, x, cmd, dt, CP, CS, MP)``, ``step(t, x, cmd, cmd_dot, dt, CP, CS, MP,
+  u_out, diag)``), ``pack()`` returning the float64 parameter array ``CP`` and
+  ``state_size`` (length of its state ``CS``); it runs inside the compiled loop;
+* **Python**: ``reset(t, x, cmd)`` and ``step(t, x, cmd, cmd_dot) -> (u, diag)``
+  (:class:`ghvppc.control.protocol.Controller`); it runs through the per-step Python
+  loop (:mod:`ghvppc.simulate.python_loop`).
+
+Optional: ``name`` (display name: result folders, legends; default the class name in
+lower case), ``description`` (one line), ``settings()`` (JSON-compatible parameters for
+the result's ``parameters`` attribute).
+
+Loading a spec runs the module's code, as ``pytest -p`` or ``uvicorn`` do: a spec is an
+explicit request to use that code.  Nothing is compiled until the first run.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import re
+import sys
+import zlib
+from dataclasses import dataclass
+from importlib.metadata import entry_points
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ghvppc.scenarios.errors import ControllerError
+
+__all__ = [
+    "ENTRY_POINT_GROUP",
+    "Plugin",
+    "entry_point_names",
+    "is_spec",
+    "load_plugin",
+    "plugin_from_object",
+]
+
+ENTRY_POINT_GROUP = "ghvppc.controllers"
+_NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
+_FILE_MODULES: dict[Path, Any] = {}
+
+
+def is_spec(ref: str) -> bool:
+    """Whether ``ref`` is a ``file.py:Name`` / ``module:Name`` spec (not a registry name)."""
+    return ":" in ref
+
+
+def entry_point_names() -> list[str]:
+    """Names of the installed ``ghvppc.controllers`` entry points."""
+    return sorted({ep.name for ep in entry_points(group=ENTRY_POINT_GROUP)})
+
+
+def _is_jitted(fn: Any) -> bool:
+    from numba.extending import is_jitted
+
+    return bool(is_jitted(fn))
+
+
+@dataclass(frozen=True, eq=False)
+class Plugin:
+    """A loaded third-party controller.
+
+    Attributes
+    ----------
+    name : str
+        Display name (result folders, legends, ``attrs["controller"]``).
+    obj : object
+        The controller instance.
+    compiled : bool
+        True when ``reset``/``step`` are numba-compiled (runs in the compiled loop).
+    ref : str or None
+        The spec it was loaded from (a worker process re-loads it from this);
+        None for an instance given in Python.
+    """
+
+    name: str
+    obj: Any
+    compiled: bool
+    ref: str | None = None
+
+    def __reduce__(self) -> Any:
+        if self.ref is not None:
+            return (load_plugin, (self.ref,))
+        return (Plugin, (self.name, self.obj, self.compiled, None))
+
+    @property
+    def description(self) -> str:
+        """One line (the object's ``description``, else the first docstring line)."""
+        desc = getattr(self.obj, "description", None) or (type(self.obj).__doc__ or "")
+        return str(desc).strip().splitlines()[0] if str(desc).strip() else "third-party controller"
+
+    def params(self) -> NDArray[np.float64]:
+        """The packed parameters ``CP`` (compiled) or a placeholder (Python)."""
+        if not self.compiled:
+            return np.zeros(1)
+        cp = np.ascontiguousarray(self.obj.pack(), dtype=np.float64)
+        if cp.ndim != 1 or cp.size < 1 or not np.all(np.isfinite(cp)):
+            raise ControllerError(
+                f"controller {self.name!r}: pack() must return a non-empty finite 1-D array"
+            )
+        return cp
+
+    @property
+    def state_size(self) -> int:
+        """Length of the controller state ``CS`` (at least 1)."""
+        return max(1, int(getattr(self.obj, "state_size", 1))) if self.compiled else 1
+
+    def settings(self) -> dict[str, Any]:
+        """JSON-compatible parameters for the result (``settings()`` if the object has it)."""
+        fn = getattr(self.obj, "settings", None)
+        return dict(fn()) if callable(fn) else {}
+
+
+def plugin_from_object(obj: Any, ref: str | None = None) -> Plugin:
+    """Check that ``obj`` (class or instance) is a controller and wrap it.
+
+    Raises
+    ------
+    ControllerError
+        One line: what is missing.
+    """
+    what = ref or repr(obj)
+    if isinstance(obj, type):
+        try:
+            obj = obj()
+        except Exception as exc:  # the user's constructor: report, do not crash
+            raise ControllerError(f"controller {what}: constructing it failed: {exc}") from None
+    reset = getattr(obj, "reset", None)
+    step = getattr(obj, "step", None)
+    if not (callable(reset) and callable(step)):
+        raise ControllerError(
+            f"{what} is not a controller: it needs reset() and step() (see docs/extending.md)"
+        )
+    compiled = _is_jitted(step)
+    if compiled != _is_jitted(reset):
+        raise ControllerError(f"controller {what}: reset and step must both be compiled or neither")
+    if compiled:
+        if not callable(getattr(obj, "pack", None)):
+            raise ControllerError(f"controller {what}: a compiled controller needs pack() -> CP")
+        size = getattr(obj, "state_size", None)
+        if isinstance(size, bool) or not isinstance(size, int) or not 0 <= size <= 10**6:
+            raise ControllerError(
+                f"controller {what}: state_size must be an int in [0, 1e6], got {size!r}"
+            )
+    name = str(getattr(obj, "name", None) or type(obj).__name__.lower())
+    if not _NAME_RE.match(name):
+        raise ControllerError(
+            f"controller {what}: name {name!r} must be letters, digits and _ . + - "
+            "(it names result folders)"
+        )
+    return Plugin(name=name, obj=obj, compiled=compiled, ref=ref)
+
+
+def _load_file(path_text: str) -> Any:
+    path = Path(path_text).expanduser()
+    if not path.is_file():
+        raise ControllerError(f"controller file {path_text!r} not found")
+    key = path.resolve()
+    if key in _FILE_MODULES:
+        return _FILE_MODULES[key]
+    stem = re.sub(r"[^A-Za-z0-9_]", "_", key.stem)
+    mod_name = f"ghvppc_plugin_{zlib.crc32(str(key).encode()):08x}_{stem}"
+    spec = importlib.util.spec_from_file_location(mod_name, key)
+    if spec is None or spec.loader is None:
+        raise ControllerError(f"controller file {path_text!r} cannot be loaded as Python")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[mod_name] = module
+    try:
+        spec.loader.exec_module(module)
+    except Exception as exc:
+        del sys.modules[mod_name]
+        raise ControllerError(
+            f"controller file {path_text!r} failed to load: {type(exc).__name__}: {exc}"
+        ) from None
+    _FILE_MODULES[key] = module
+    return module
+
+
+def _load_module(name: str) -> Any:
+    try:
+        return importlib.import_module(name)
+    except ImportError as exc:
+        raise ControllerError(f"controller module {name!r} cannot be imported: {exc}") from None
+    except Exception as exc:
+        raise ControllerError(
+            f"controller module {name!r} failed to load: {type(exc).__name__}: {exc}"
+        ) from None
+
+
+def load_plugin(ref: str) -> Plugin:
+    """Load the controller a spec or entry-point name refers to.
+
+    Parameters
+    ----------
+    ref : str
+        ``path/to/file.py:Name``, ``package.module:Name`` or an entry-point name.
+
+    Raises
+    ------
+    ControllerError
+        Missing file or module, missing attribute, or not a controller (one line).
+    """
+    if not is_spec(ref):
+        eps = [ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name == ref]
+        if not eps:
+            raise ControllerError(f"unknown controller {ref!r}")
+        return load_plugin(eps[0].value)
+    where, _, attr = ref.rpartition(":")
+    if not where or not attr:
+        raise ControllerError(f"controller spec {ref!r} must be 'file.py:Name' or 'module:Name'")
+    if where.endswith(".py") or "/" in where or "\\" in where:
+        module = _load_file(where)
+    else:
+        module = _load_module(where)
+    obj: Any = module
+    for part in attr.split("."):
+        if not hasattr(obj, part):
+            raise ControllerError(f"controller spec {ref!r}: {where!r} has no attribute {part!r}")
+        obj = getattr(obj, part)
+    return plugin_from_object(obj, ref)
