@@ -210,3 +210,15 @@ class _BadName:
 def test_display_name_must_name_a_folder() -> None:
     with pytest.raises(ControllerError, match="names result folders"):
         plugin_from_object(_BadName())
+
+
+def test_prange_campaign_refuses_a_plugin_up_front(
+    copied_example: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "camp"
+    spec = f"{copied_example}:AttitudePD"
+    code = main(["campaign", "faithful-pitch-step", "-n", "2", "-c", spec, "--seed", "1",
+                 "--executor", "prange", "-o", str(out)])  # fmt: skip
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and "executor processes" in err, err
+    assert not out.exists()

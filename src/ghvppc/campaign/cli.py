@@ -158,12 +158,19 @@ def _split_controllers(values: list[str] | None) -> tuple[str, ...] | None:
     return tuple(names)
 
 
-def _check_controllers(case: Any, controllers: tuple[str, ...]) -> None:
+def _check_controllers(
+    case: Any, controllers: tuple[str, ...], executor_kind: str | None = None
+) -> None:
     """Build each controller on the base scenario, so that a bad name fails before any run."""
     from ghvppc.simulate.api import build_run_spec
 
     for c in controllers:
-        build_run_spec(case.scenario, c, case.sweep_value)
+        spec = build_run_spec(case.scenario, c, case.sweep_value)
+        if executor_kind == "prange" and spec.plugin is not None:
+            _fail(
+                f"--executor prange runs built-in controllers only; {c!r} is a third-party "
+                "controller (use --executor processes)"
+            )
 
 
 #: metrics ``--metric`` accepts (a ``*.max_abs`` of a channel or surface, or the check window's)
@@ -326,7 +333,7 @@ def campaign_command(
         disp = load_dispersions(dispersions)
         case = ScenarioCase(sc, disp, sweep_value)
         ctrls = _split_controllers(controllers) or tuple(case.controllers_default)
-        _check_controllers(case, ctrls)
+        _check_controllers(case, ctrls, executor_kind)
         folder = out or Path(f"campaign-{sc.name}")
         stored = CampaignStore(folder).read_manifest() if resume else None
         if seed is None:

@@ -83,8 +83,13 @@ def run_specs_parallel(specs: list[Any]) -> list[Any]:
     if not specs:
         return []
     integrators = {s.integrator for s in specs}
-    if len(integrators) != 1 or any(s.python_controller is not None for s in specs):
-        raise ValueError("run_specs_parallel needs one integrator and compiled controllers only")
+    if len(integrators) != 1 or any(
+        s.python_controller is not None or getattr(s, "plugin", None) is not None for s in specs
+    ):
+        raise ValueError(
+            "the prange executor needs one integrator and built-in controllers only "
+            "(third-party controllers: use --executor processes)"
+        )
     tab = get_tableau(specs[0].integrator)
     k = len(specs)
     x0s = np.stack([np.ascontiguousarray(s.x0, dtype=np.float64) for s in specs])
