@@ -222,3 +222,35 @@ def test_prange_campaign_refuses_a_plugin_up_front(
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1 and "executor processes" in err, err
     assert not out.exists()
+
+
+WRONG_SIGNATURE = textwrap.dedent(
+    """
+    import numpy as np
+    from numba import njit
+
+    @njit
+    def _reset(t, x, cmd):  # the Python protocol's signature: wrong for a compiled one
+        pass
+
+    @njit
+    def _step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
+        u_out[0] = 0.0
+
+    class Wrong:
+        state_size = 1
+        reset = staticmethod(_reset)
+        step = staticmethod(_step)
+
+        def pack(self):
+            return np.zeros(1)
+    """
+)
+
+
+def test_kernel_that_does_not_compile_is_one_line(tmp_path: Path) -> None:
+    path = tmp_path / "wrong.py"
+    path.write_text(WRONG_SIGNATURE)
+    with pytest.raises(ControllerError, match="do not compile in the loop") as info:
+        ghvppc.simulate("faithful-pitch-step", controller=f"{path}:Wrong", duration=1.0)
+    assert "\n" not in str(info.value)

@@ -176,6 +176,24 @@ def _recompute_air_data(x: NDArray[np.float64]) -> tuple[NDArray[np.float64], ND
     return np.asarray(mach), np.asarray(qbar)
 
 
+def _run_plugin_loop(plugin: Any, args: tuple[Any, ...]) -> Any:
+    """The loop specialised to a compiled plugin; a kernel numba cannot type is one line."""
+    from numba.core.errors import TypingError
+
+    from ghvppc.scenarios.errors import ControllerError
+
+    loop = controller_loop(plugin.obj.reset, plugin.obj.step)
+    try:
+        return loop(*args)
+    except TypingError as exc:
+        lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+        why = next((ln for ln in lines if not ln.startswith("Failed in")), "typing error")
+        raise ControllerError(
+            f"controller {plugin.name!r}: its reset/step do not compile in the loop "
+            f"(signatures in docs/extending.md): {why[:200]}"
+        ) from None
+
+
 def run(spec: RunSpec) -> SimulationResult:
     """Execute a :class:`RunSpec` and return its :class:`SimulationResult`."""
     tab = get_tableau(spec.integrator)
@@ -210,12 +228,15 @@ def run(spec: RunSpec) -> SimulationResult:
     else:
         CS = np.zeros(max(int(spec.controller_state_size), 1))
         CP = np.ascontiguousarray(spec.controller_params, dtype=np.float64)
-        loop = run_loop if plugin is None else controller_loop(plugin.obj.reset, plugin.obj.step)
-        saved, code, t_end = loop(
+        args = (
             x0, spec.t0, spec.dt, n, P, D, tab.A, tab.b, tab.c, ct, cv, spec.tau_prefilter,
             int(spec.controller_kind), CP, CS, MP, H, spec.decimation,
             out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag,
         )  # fmt: skip
+        if plugin is None:
+            saved, code, t_end = run_loop(*args)
+        else:
+            saved, code, t_end = _run_plugin_loop(plugin, args)
     sl = slice(0, int(saved))
     k_end = int(round((float(t_end) - spec.t0) / spec.dt))
     x = out_x[sl].copy()
