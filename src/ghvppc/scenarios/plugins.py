@@ -63,9 +63,23 @@ def is_spec(ref: str) -> bool:
     return ":" in ref
 
 
+_EP_CACHE: dict[tuple[str, ...], tuple[Any, ...]] = {}
+
+
+def _entry_points() -> tuple[Any, ...]:
+    """The group's entry points (scanning the installed distributions costs ~5 ms, so it
+    is done once per ``sys.path``; a path added later is scanned again)."""
+    key = tuple(sys.path)
+    found = _EP_CACHE.get(key)
+    if found is None:
+        found = tuple(entry_points(group=ENTRY_POINT_GROUP))
+        _EP_CACHE[key] = found
+    return found
+
+
 def entry_point_names() -> list[str]:
     """Names of the installed ``ghvppc.controllers`` entry points."""
-    return sorted({ep.name for ep in entry_points(group=ENTRY_POINT_GROUP)})
+    return sorted({ep.name for ep in _entry_points()})
 
 
 def _is_jitted(fn: Any) -> bool:
@@ -219,7 +233,7 @@ def load_plugin(ref: str) -> Plugin:
         Missing file or module, missing attribute, or not a controller (one line).
     """
     if not is_spec(ref):
-        eps = [ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name == ref]
+        eps = [ep for ep in _entry_points() if ep.name == ref]
         if not eps:
             raise ControllerError(f"unknown controller {ref!r}")
         return load_plugin(eps[0].value)
