@@ -254,3 +254,21 @@ def test_kernel_that_does_not_compile_is_one_line(tmp_path: Path) -> None:
     with pytest.raises(ControllerError, match="do not compile in the loop") as info:
         ghvppc.simulate("faithful-pitch-step", controller=f"{path}:Wrong", duration=1.0)
     assert "\n" not in str(info.value)
+
+
+def test_scenario_controller_params_reach_a_plugin_class(copied_example: Path) -> None:
+    spec = f"{copied_example}:AttitudePD"
+    sc = load_scenario(
+        "faithful-pitch-step",
+        {"controllers": [spec], "controller_params": {spec: {"kp_alpha": 50.0}}},
+    )
+    run = build_run_spec(sc, spec)
+    assert run.plugin.obj.gains["kp_alpha"] == 50.0
+    assert json.loads(run.attrs["parameters"])["controller"]["kp_alpha"] == 50.0
+    back = pickle.loads(pickle.dumps(run.plugin))  # a worker rebuilds it with the options
+    assert back.obj.gains["kp_alpha"] == 50.0
+    with pytest.raises(ScenarioError, match="kp_alhpa") as info:
+        load_scenario("faithful-pitch-step", {"controller_params": {spec: {"kp_alhpa": 1.0}}})
+    assert "\n" not in str(info.value)
+    with pytest.raises(ScenarioError, match="must be finite and >= 0"):
+        load_scenario("faithful-pitch-step", {"controller_params": {spec: {"kp_alpha": -1.0}}})

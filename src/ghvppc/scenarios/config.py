@@ -337,14 +337,22 @@ class Scenario(StrictModel):
         if self.dt * 10 > self.duration:
             raise ValueError(f"duration ({self.duration} s) must be at least 10 steps of dt")
         from ghvppc._validation import closest
-        from ghvppc.scenarios.controllers import known_controller_names
+        from ghvppc.scenarios.controllers import check_controller_ref, known_controller_names
+        from ghvppc.scenarios.plugins import entry_point_names
 
         known = known_controller_names()
-        for name in self.controller_params:
-            if name not in known:
-                raise ValueError(
-                    f"controller_params has unknown controller {name!r}{closest(name, known)}"
-                )
+        builtin = set(known) - set(entry_point_names())
+        for name, options in self.controller_params.items():
+            if name in builtin:
+                continue
+            if name in known or ":" in name:  # a plugin: its class is called with options
+                why = check_controller_ref(name, options)
+                if why is not None:
+                    raise ValueError(f"controller_params: {why}")
+                continue
+            raise ValueError(
+                f"controller_params has unknown controller {name!r}{closest(name, known)}"
+            )
         if self.shock is not None and self.shock.t0 >= self.duration:
             raise ValueError(
                 f"shock.t0 ({self.shock.t0} s) must be before duration ({self.duration} s)"

@@ -99,13 +99,16 @@ def known_controller_names() -> list[str]:
     return [*_registry().names(), "lqr", *entry_point_names()]
 
 
-def check_controller_ref(name: str) -> str | None:
-    """None when ``name`` is a usable controller (name, entry point, loadable spec), else why."""
+def check_controller_ref(name: str, options: Mapping[str, Any] | None = None) -> str | None:
+    """None when ``name`` is a usable controller (name, entry point, loadable spec), else why.
+
+    ``options``: a plugin's constructor arguments (checked by constructing it).
+    """
     if name in _registry().names() or name == "lqr":
         return None
     if is_spec(name) or name in entry_point_names():
         try:
-            load_plugin(name)
+            load_plugin(name, options)
         except ControllerError as exc:
             return str(exc)
         return None
@@ -180,7 +183,7 @@ def build_controller(
     if name == "lqr":
         return _build_lqr(model_plant, x0, dict(overrides or {}))
     if is_spec(name) or (name not in _registry().names() and name in entry_point_names()):
-        return _build_plugin(load_plugin(name))
+        return _build_plugin(load_plugin(name, overrides))
     try:
         spec = _registry().get_controller(name)
         merged = _merge(_actuator_defaults(spec.params_cls, model_plant), overrides or {})

@@ -34,7 +34,8 @@ import importlib.util
 import re
 import sys
 import zlib
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
 from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Any
@@ -103,17 +104,21 @@ class Plugin:
     ref : str or None
         The spec it was loaded from (a worker process re-loads it from this);
         None for an instance given in Python.
+    options : dict
+        Keyword arguments its class was called with.
     """
 
     name: str
     obj: Any
     compiled: bool
     ref: str | None = None
+    #: constructor keyword arguments it was built with (a scenario's ``controller_params``)
+    options: dict[str, Any] = field(default_factory=dict)
 
     def __reduce__(self) -> Any:
         if self.ref is not None:
-            return (load_plugin, (self.ref,))
-        return (Plugin, (self.name, self.obj, self.compiled, None))
+            return (load_plugin, (self.ref, dict(self.options)))
+        return (Plugin, (self.name, self.obj, self.compiled, None, dict(self.options)))
 
     @property
     def description(self) -> str:
@@ -143,8 +148,12 @@ class Plugin:
         return dict(fn()) if callable(fn) else {}
 
 
-def plugin_from_object(obj: Any, ref: str | None = None) -> Plugin:
+def plugin_from_object(
+    obj: Any, ref: str | None = None, options: Mapping[str, Any] | None = None
+) -> Plugin:
     """Check that ``obj`` (class or instance) is a controller and wrap it.
+
+    ``options`` are keyword arguments for the class (a scenario's ``controller_params``).
 
     Raises
     ------
@@ -152,11 +161,16 @@ def plugin_from_object(obj: Any, ref: str | None = None) -> Plugin:
         One line: what is missing.
     """
     what = ref or repr(obj)
+    opts = dict(options or {})
     if isinstance(obj, type):
         try:
-            obj = obj()
+            obj = obj(**opts)
         except Exception as exc:  # the user's constructor: report, do not crash
             raise ControllerError(f"controller {what}: constructing it failed: {exc}") from None
+    elif opts:
+        raise ControllerError(
+            f"controller {what} is an instance: parameters ({', '.join(opts)}) need a class"
+        )
     reset = getattr(obj, "reset", None)
     step = getattr(obj, "step", None)
     if not (callable(reset) and callable(step)):
@@ -180,7 +194,7 @@ def plugin_from_object(obj: Any, ref: str | None = None) -> Plugin:
             f"controller {what}: name {name!r} must be letters, digits and _ . + - "
             "(it names result folders)"
         )
-    return Plugin(name=name, obj=obj, compiled=compiled, ref=ref)
+    return Plugin(name=name, obj=obj, compiled=compiled, ref=ref, options=opts)
 
 
 def _load_file(path_text: str) -> Any:
@@ -219,13 +233,15 @@ def _load_module(name: str) -> Any:
         ) from None
 
 
-def load_plugin(ref: str) -> Plugin:
+def load_plugin(ref: str, options: Mapping[str, Any] | None = None) -> Plugin:
     """Load the controller a spec or entry-point name refers to.
 
     Parameters
     ----------
     ref : str
         ``path/to/file.py:Name``, ``package.module:Name`` or an entry-point name.
+    options : mapping, optional
+        Keyword arguments for the class (a scenario's ``controller_params[ref]``).
 
     Raises
     ------
@@ -236,7 +252,8 @@ def load_plugin(ref: str) -> Plugin:
         eps = [ep for ep in _entry_points() if ep.name == ref]
         if not eps:
             raise ControllerError(f"unknown controller {ref!r}")
-        return load_plugin(eps[0].value)
+        plugin = load_plugin(eps[0].value, options)
+        return replace(plugin, ref=ref)
     where, _, attr = ref.rpartition(":")
     if not where or not attr:
         raise ControllerError(f"controller spec {ref!r} must be 'file.py:Name' or 'module:Name'")
@@ -249,4 +266,4 @@ def load_plugin(ref: str) -> Plugin:
         if not hasattr(obj, part):
             raise ControllerError(f"controller spec {ref!r}: {where!r} has no attribute {part!r}")
         obj = getattr(obj, part)
-    return plugin_from_object(obj, ref)
+    return plugin_from_object(obj, ref, options)
