@@ -22,7 +22,12 @@ import sys
 import tempfile
 import time
 
-import numpy as np
+# One BLAS thread: the LQR setup below calls LAPACK, and OpenBLAS's idle worker
+# threads otherwise spin on this 2-core VM during the timed runs (perf showed
+# blas_thread_server at 5-8 % of the samples).  Set before numpy is imported.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
 
 
 def _setup(variant: str = "faithful"):
@@ -158,7 +163,10 @@ def main() -> None:
     print(f"  first call in this process (cache load): {warm * 1e3:.1f} ms")
     print(f"  compiled run, best of {args.repeat}: {plant_s * 1e3:.2f} ms  "
           f"({spec.t_final / plant_s:,.0f} x real time; goal < 15 ms)")  # fmt: skip
-    print(f"  compiled derivative: {d_s * 1e9:.0f} ns/call")
+    share = 4 * steps * d_s / plant_s
+    print(f"  compiled derivative: {d_s * 1e9:.0f} ns/call; 4 x {steps} calls = "
+          f"{4 * steps * d_s * 1e3:.1f} ms = {share:.0%} of the plant run "
+          f"(the rest: loop, RK stages, controller, records)")  # fmt: skip
     print(f"  pure-Python/NumPy derivative (same source, NUMBA_DISABLE_JIT): "
           f"{py['python_derivative_s'] * 1e6:.0f} us/call")  # fmt: skip
     implied = py["python_derivative_s"] * 4 * steps

@@ -12,8 +12,13 @@ N_TERMS = 298
 
 
 @njit(cache=True, fastmath={'reassoc', 'contract', 'nsz', 'arcp'})
-def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
-    """Values of the 28 pieces (order of ghvppc.aero.database.PIECE_NAMES)."""
+def pieces_tuple(mach, alpha_poly, de, da, dr):  # pragma: no cover - compiled
+    """Values of the 28 pieces as a tuple (order of ghvppc.aero.database.PIECE_NAMES).
+
+    Returns a tuple, not an array: the plant derivative calls this four times per
+    RK4 step, and an array argument costs two atomic reference-count operations
+    per call (benchmarks/bench_floor.py).
+    """
     m1 = mach
     m2 = m1 * m1
     m3 = m2 * m1
@@ -50,7 +55,7 @@ def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
     dr6 = dr3 * dr3
     dr7 = dr4 * dr3
     # CL_alpha
-    out[0] = (
+    p0 = (
         -0.0819
         + 0.047 * m1
         + 0.0186 * a1
@@ -66,7 +71,7 @@ def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
         + 1.3e-08 * a5
     )
     # CL_de
-    out[1] = (
+    p1 = (
         -1.45e-05
         + 0.000101 * a1
         + 7.1e-06 * m1
@@ -77,7 +82,7 @@ def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
         + -1.7e-07 * m1 * a1 * de1
     )
     # CL_da
-    out[2] = (
+    p2 = (
         -1.45e-05
         + 0.000101 * a1
         + 7.1e-06 * m1
@@ -88,7 +93,7 @@ def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
         + -1.7e-07 * m1 * a1 * da1
     )
     # CD_alpha
-    out[3] = (
+    p3 = (
         0.08717
         + -0.03307 * m1
         + 0.003179 * a1
@@ -104,7 +109,7 @@ def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
         + 9.766e-07 * a5
     )
     # CD_de
-    out[4] = (
+    p4 = (
         0.00045548
         + 2.5411e-05 * a1
         + -0.00011436 * m1
@@ -116,7 +121,7 @@ def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
         + 2.1026e-12 * m2 * a2 * de2
     )
     # CD_da
-    out[5] = (
+    p5 = (
         0.00045548
         + 2.5411e-05 * a1
         + -0.00011436 * m1
@@ -128,7 +133,7 @@ def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
         + 2.1026e-12 * m2 * a2 * da2
     )
     # CD_dr
-    out[6] = (
+    p6 = (
         0.00075
         + -2.29e-05 * a1
         + -9.69e-05 * m1
@@ -140,7 +145,7 @@ def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
         + -1.7702e-11 * m2 * a2 * dr2
     )
     # CY_beta
-    out[7] = (
+    p7 = (
         -0.29253 * m1
         + 0.0028803 * a1
         + -0.00028943 * m1 * a1
@@ -158,7 +163,7 @@ def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
         + -5.2083e-07 * a5
     )
     # CY_de
-    out[8] = (
+    p8 = (
         1.02e-06
         + 1.12e-07 * a1
         + -4.48e-07 * m1
@@ -170,7 +175,7 @@ def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
         + -4.5e-14 * m2 * a2 * de2
     )
     # CY_da
-    out[9] = (
+    p9 = (
         -1.02e-06
         + -1.12e-07 * a1
         + 4.48e-07 * m1
@@ -182,7 +187,7 @@ def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
         + 4.5e-14 * m2 * a2 * da2
     )
     # CY_dr
-    out[10] = (
+    p10 = (
         -1.43e-18
         + 4.86e-20 * a1
         + 1.86e-19 * m1
@@ -192,7 +197,7 @@ def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
         + 2.6e-07 * m1 * a1 * dr1
     )
     # Cl_beta
-    out[11] = (
+    p11 = (
         -0.1402
         + 0.03326 * m1
         + -0.000759 * a1
@@ -208,7 +213,7 @@ def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
         + -3.353e-21 * a5
     )
     # Cl_de
-    out[12] = (
+    p12 = (
         -0.000357
         + 9.569e-05 * a1
         + 3.598e-05 * m1
@@ -220,7 +225,7 @@ def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
         + 4.641e-11 * m2 * a2 * de2
     )
     # Cl_da
-    out[13] = (
+    p13 = (
         0.000357
         + -9.569e-05 * a1
         + -3.598e-05 * m1
@@ -232,7 +237,7 @@ def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
         + -4.641e-11 * m2 * a2 * da2
     )
     # Cl_dr
-    out[14] = (
+    p14 = (
         -5.0103e-19
         + 6.2723e-20 * a1
         + 2.3418e-20 * m1
@@ -243,7 +248,7 @@ def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
         + 5.5547e-08 * m1 * a1 * dr1
     )
     # Cl_p
-    out[15] = (
+    p15 = (
         -0.299
         + 0.0747 * m1
         + 0.00138 * a1
@@ -259,7 +264,7 @@ def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
         + -1.15e-07 * a5
     )
     # Cl_r
-    out[16] = (
+    p16 = (
         0.382
         + -0.106 * m1
         + 0.00194 * a1
@@ -275,7 +280,7 @@ def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
         + -1.06e-09 * a5
     )
     # Cm_alpha
-    out[17] = (
+    p17 = (
         -0.02192
         + 0.007739 * m1
         + -0.00226 * a1
@@ -291,7 +296,7 @@ def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
         + -2.789e-07 * a5
     )
     # Cm_de
-    out[18] = (
+    p18 = (
         -5.67e-05
         + -6.59e-05 * a1
         + -1.51e-06 * m1
@@ -302,7 +307,7 @@ def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
         + 9.72e-08 * m1 * a1 * de1
     )
     # Cm_da
-    out[19] = (
+    p19 = (
         -5.67e-05
         + -6.59e-05 * a1
         + -1.51e-06 * m1
@@ -313,7 +318,7 @@ def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
         + 9.72e-08 * m1 * a1 * da1
     )
     # Cm_dr
-    out[20] = (
+    p20 = (
         -2.79e-05 * a1
         + -5.89e-08 * a2
         + 0.00158 * m2
@@ -333,7 +338,7 @@ def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
         + 2.63e-24 * dr7
     )
     # Cm_q
-    out[21] = (
+    p21 = (
         -1.36
         + 0.386 * m1
         + 0.000785 * a1
@@ -349,7 +354,7 @@ def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
         + -5.93e-06 * a5
     )
     # Cn_beta
-    out[22] = (
+    p22 = (
         0.0006998 * a1
         + 0.059115 * m1
         + -7.525e-05 * m1 * a1
@@ -367,7 +372,7 @@ def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
         + 8.5863e-14 * m5 * a5
     )
     # Cn_de
-    out[23] = (
+    p23 = (
         -0.00021
         + -1.83e-05 * a1
         + 3.56e-05 * m1
@@ -379,7 +384,7 @@ def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
         + -1.41e-11 * m2 * a2 * de2
     )
     # Cn_da
-    out[24] = (
+    p24 = (
         0.00021
         + 1.83e-05 * a1
         + -3.56e-05 * m1
@@ -391,7 +396,7 @@ def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
         + 1.41e-11 * m2 * a2 * da2
     )
     # Cn_dr
-    out[25] = (
+    p25 = (
         2.85e-18
         + -3.59e-19 * a1
         + -1.26e-19 * m1
@@ -402,7 +407,7 @@ def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
         + -3.13e-07 * m1 * a1 * dr1
     )
     # Cn_p
-    out[26] = (
+    p26 = (
         0.368
         + -0.0979 * m1
         + 7.61e-16 * a1
@@ -416,7 +421,7 @@ def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
         + 2.96e-19 * a5
     )
     # Cn_r
-    out[27] = (
+    p27 = (
         -2.41
         + 0.596 * m1
         + -0.00274 * a1
@@ -431,6 +436,44 @@ def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
         + 1.96e-06 * m5
         + -1.18e-06 * a5
     )
+    return (
+        p0,
+        p1,
+        p2,
+        p3,
+        p4,
+        p5,
+        p6,
+        p7,
+        p8,
+        p9,
+        p10,
+        p11,
+        p12,
+        p13,
+        p14,
+        p15,
+        p16,
+        p17,
+        p18,
+        p19,
+        p20,
+        p21,
+        p22,
+        p23,
+        p24,
+        p25,
+        p26,
+        p27,
+    )
+
+
+@njit(cache=True, fastmath={'reassoc', 'contract', 'nsz', 'arcp'})
+def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled
+    """Values of the 28 pieces written to ``out`` (see :func:`pieces_tuple`)."""
+    vals = pieces_tuple(mach, alpha_poly, de, da, dr)
+    for i in range(28):
+        out[i] = vals[i]
 
 
 @njit(cache=True, fastmath={'reassoc', 'contract', 'nsz', 'arcp'})

@@ -67,13 +67,19 @@ def generate_source(table: AeroTable) -> str:
         "",
         "",
         f"@njit(cache=True, fastmath={_FASTMATH})",
-        "def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled",
-        '    """Values of the 28 pieces (order of ghvppc.aero.database.PIECE_NAMES)."""',
+        "def pieces_tuple(mach, alpha_poly, de, da, dr):  # pragma: no cover - compiled",
+        '    """Values of the 28 pieces as a tuple (order of ghvppc.aero.database.PIECE_NAMES).',
+        "",
+        "    Returns a tuple, not an array: the plant derivative calls this four times per",
+        "    RK4 step, and an array argument costs two atomic reference-count operations",
+        "    per call (benchmarks/bench_floor.py).",
+        '    """',
     ]
     body = [_powers("m", "mach"), _powers("a", "alpha_poly")]
     body += [_powers(v, v) for v in ("de", "da", "dr")]
     src = "\n".join(head) + "\n" + "".join(body)
     grad_lines = []
+    names = []
     for i, name in enumerate(PIECE_NAMES):
         sel = int(table.delta_sel[i])
         dvar = _DELTA_NAMES.get(sel)
@@ -90,10 +96,21 @@ def generate_source(table: AeroTable) -> str:
                 d_a.append(_monomial(c * ka, [fm, _pow("a", ka - 1), fd]))
             if kd > 0 and dvar:
                 d_d.append(_monomial(c * kd, [fm, _pow("a", ka), _pow(dvar, kd - 1)]))
-        src += f"    # {name}\n    out[{i}] = {_expr(vals)}\n"
+        src += f"    # {name}\n    p{i} = {_expr(vals)}\n"
+        names.append(f"p{i}")
         grad_lines.append(f"    # {name}\n    val[{i}] = {_expr(vals)}\n")
         grad_lines.append(f"    d_alpha[{i}] = {_expr(d_a)}\n")
         grad_lines.append(f"    d_delta[{i}] = {_expr(d_d)}\n")
+    src += "    return (\n        " + ",\n        ".join(names) + ",\n    )\n"
+    src += (
+        "\n\n"
+        f"@njit(cache=True, fastmath={_FASTMATH})\n"
+        "def pieces(mach, alpha_poly, de, da, dr, out):  # pragma: no cover - compiled\n"
+        '    """Values of the 28 pieces written to ``out`` (see :func:`pieces_tuple`)."""\n'
+        "    vals = pieces_tuple(mach, alpha_poly, de, da, dr)\n"
+        f"    for i in range({len(PIECE_NAMES)}):\n"
+        "        out[i] = vals[i]\n"
+    )
     src += (
         "\n\n"
         f"@njit(cache=True, fastmath={_FASTMATH})\n"

@@ -25,7 +25,7 @@ import math
 
 from ghvppc._jit import njit
 from ghvppc.actuators.servo import actuator_rates, actuator_sample
-from ghvppc.aero._kernel_generated import pieces as _pieces
+from ghvppc.aero._kernel_generated import pieces_tuple as _pieces
 from ghvppc.aero.kernels import RAD2DEG, assemble_totals
 from ghvppc.atmosphere.us76 import density_and_sound_speed
 from ghvppc.vehicle.layout import (
@@ -169,49 +169,73 @@ def air_data(x):
 
 
 @njit(cache=True, inline="always")
-def forces_moments(t, x, P, pc):
-    """True aerodynamic forces and moments about the c.g. at state ``x``.
+def aero_forces(
+    v, h, alpha, beta, p, q, r, de, da, dr, alpha_scale, b, c, s, xcg,
+    f_qbar, f_cl, f_cd, f_cy, f_cll, f_cm, f_cn,
+):  # fmt: skip
+    """Aerodynamic forces and moments about the c.g. from scalars only.
 
-    ``pc`` is a scratch array of length 28.  Returns
-    ``(L, D, Y, Lroll, M, N, mach, qbar)`` with L, D stability-axis lift and drag
-    and Y the body side force (N), moments in N m.  Includes the multiplicative
-    uncertainties on qbar and the six coefficients.
+    The hot-path core of :func:`forces_moments`: it takes no arrays, so nothing
+    is reference-counted when it is inlined into the RK stages (an array bound to
+    an inlined helper's argument costs atomic reference-count operations that
+    numba cannot always prune; ``benchmarks/bench_floor.py``).  ``f_*`` are the
+    multiplicative uncertainty factors ``1 + Delta_i``.  Angles and deflections
+    in rad.  Returns ``(L, D, Y, Lroll, M, N, mach, qbar)``.
     """
-    v = x[0]
-    alpha = x[6]
-    beta = x[7]
-    mach, qbar, _rho, _a = air_data(x)
-    hs, hc = harmonics(t)
-    qbar *= uncertainty_h(hs, hc, P, U_QBAR)
-    _pieces(
-        mach,
-        alpha * P[P_ALPHA_SCALE],
-        x[12] * RAD2DEG,
-        x[13] * RAD2DEG,
-        x[14] * RAD2DEG,
-        pc,
-    )
-    b = P[P_B]
-    c = P[P_C]
+    rho, a = density_and_sound_speed(h)
+    mach = v / a
+    qbar = 0.5 * rho * v * v
+    qbar *= f_qbar
+    vals = _pieces(mach, alpha * alpha_scale, de * RAD2DEG, da * RAD2DEG, dr * RAD2DEG)
     v2 = 2.0 * v
-    cl_, cd, cy, cll, cm, cn = assemble_totals(
-        pc, beta, x[9] * b / v2, x[10] * c / v2, x[11] * b / v2
-    )
-    cl_ *= uncertainty_h(hs, hc, P, U_CL)
-    cd *= uncertainty_h(hs, hc, P, U_CD)
-    cy *= uncertainty_h(hs, hc, P, U_CY)
-    cll *= uncertainty_h(hs, hc, P, U_CLL)
-    cm *= uncertainty_h(hs, hc, P, U_CM)
-    cn *= uncertainty_h(hs, hc, P, U_CN)
-    qs = qbar * P[P_S]
+    cl_, cd, cy, cll, cm, cn = assemble_totals(vals, beta, p * b / v2, q * c / v2, r * b / v2)
+    cl_ *= f_cl
+    cd *= f_cd
+    cy *= f_cy
+    cll *= f_cll
+    cm *= f_cm
+    cn *= f_cn
+    qs = qbar * s
     lift = qs * cl_
     drag = qs * cd
     side = qs * cy
-    xcg = P[P_XCG]
     l_roll = qs * b * cll
     m_pitch = qs * c * cm + xcg * (drag * math.sin(alpha) + lift * math.cos(alpha))
     n_yaw = qs * b * cn + xcg * side
     return lift, drag, side, l_roll, m_pitch, n_yaw, mach, qbar
+
+
+@njit(cache=True, inline="always")
+def _factors(hs, hc, P):
+    """The seven aerodynamic uncertainty factors (qbar, CL, CD, CY, Cl, Cm, Cn)."""
+    return (
+        uncertainty_h(hs, hc, P, U_QBAR),
+        uncertainty_h(hs, hc, P, U_CL),
+        uncertainty_h(hs, hc, P, U_CD),
+        uncertainty_h(hs, hc, P, U_CY),
+        uncertainty_h(hs, hc, P, U_CLL),
+        uncertainty_h(hs, hc, P, U_CM),
+        uncertainty_h(hs, hc, P, U_CN),
+    )
+
+
+@njit(cache=True, inline="always")
+def forces_moments(t, x, P, pc):
+    """True aerodynamic forces and moments about the c.g. at state ``x``.
+
+    ``pc`` is the caller's scratch array of length 28 (kept in the signature; the
+    pieces are held in registers, not written to it).  Returns
+    ``(L, D, Y, Lroll, M, N, mach, qbar)`` with L, D stability-axis lift and drag
+    and Y the body side force (N), moments in N m.  Includes the multiplicative
+    uncertainties on qbar and the six coefficients.
+    """
+    hs, hc = harmonics(t)
+    fq, fcl, fcd, fcy, fcll, fcm, fcn = _factors(hs, hc, P)
+    return aero_forces(
+        x[0], x[3], x[6], x[7], x[9], x[10], x[11], x[12], x[13], x[14],
+        P[P_ALPHA_SCALE], P[P_B], P[P_C], P[P_S], P[P_XCG],
+        fq, fcl, fcd, fcy, fcll, fcm, fcn,
+    )  # fmt: skip
 
 
 @njit(cache=True, inline="always")
@@ -254,7 +278,12 @@ def derivative(t, x, u, P, D, pc, xdot):
     jy = P[P_JY] * uncertainty_h(hs, hc, P, U_JY)
     jz = P[P_JZ] * uncertainty_h(hs, hc, P, U_JZ)
 
-    lift, drag, side, l_roll, m_pitch, n_yaw, _mach, _qbar = forces_moments(t, x, P, pc)
+    fq, fcl, fcd, fcy, fcll, fcm, fcn = _factors(hs, hc, P)
+    lift, drag, side, l_roll, m_pitch, n_yaw, _mach, _qbar = aero_forces(
+        v, h, alpha, beta, p, q, r, x[12], x[13], x[14],
+        P[P_ALPHA_SCALE], P[P_B], P[P_C], P[P_S], P[P_XCG],
+        fq, fcl, fcd, fcy, fcll, fcm, fcn,
+    )  # fmt: skip
     fdd, fdy, fdl, mdx, mdy, mdz = disturbances(t, D)
 
     sb = math.sin(beta)
@@ -313,6 +342,7 @@ def derivative(t, x, u, P, D, pc, xdot):
 
 __all__ = [
     "actuator_sample",
+    "aero_forces",
     "air_data",
     "derivative",
     "disturbances",
