@@ -35,27 +35,37 @@ def clip(v, lo, hi):
 
 
 @njit(cache=True, inline="always")
+def _servo_rate(order, lim, rate, tau, wn, zeta, d, dd, u):
+    """``(d', d'')`` of one surface with deflection ``d``, rate ``dd`` and command ``u``."""
+    if order == 0.0:
+        return 0.0, 0.0
+    if order == 1.0:
+        return clip((clip(u, -lim, lim) - d) / tau, -rate, rate), 0.0
+    rate_cmd = clip(wn / (2.0 * zeta) * (clip(u, -lim, lim) - d), -rate, rate)
+    return dd, 2.0 * zeta * wn * (rate_cmd - dd)
+
+
+@njit(cache=True, inline="always")
+def servo_rates(order, lim, rate, tau, wn, zeta, d0, d1, d2, dd0, dd1, dd2, u0, u1, u2):
+    """The six actuator-state derivatives from scalars (no array: see eom.derivative).
+
+    Returns ``(d0', d1', d2', d0'', d1'', d2'')`` in the order of ``xdot[12:18]``.
+    """
+    a0, b0 = _servo_rate(order, lim, rate, tau, wn, zeta, d0, dd0, u0)
+    a1, b1 = _servo_rate(order, lim, rate, tau, wn, zeta, d1, dd1, u1)
+    a2, b2 = _servo_rate(order, lim, rate, tau, wn, zeta, d2, dd2, u2)
+    return a0, a1, a2, b0, b1, b2
+
+
+@njit(cache=True, inline="always")
 def actuator_rates(x, u, P, xdot):
     """Write the actuator-state derivatives ``xdot[12:18]`` for commands ``u`` (rad)."""
-    order = P[P_ACT_ORDER]
-    lim = P[P_ACT_LIMIT]
-    rate = P[P_ACT_RATE]
-    if order == 0.0:
-        for k in range(3):
-            xdot[12 + k] = 0.0
-            xdot[15 + k] = 0.0
-    elif order == 1.0:
-        tau = P[P_ACT_TAU]
-        for k in range(3):
-            xdot[12 + k] = clip((clip(u[k], -lim, lim) - x[12 + k]) / tau, -rate, rate)
-            xdot[15 + k] = 0.0
-    else:
-        wn = P[P_ACT_WN]
-        zeta = P[P_ACT_ZETA]
-        for k in range(3):
-            rate_cmd = clip(wn / (2.0 * zeta) * (clip(u[k], -lim, lim) - x[12 + k]), -rate, rate)
-            xdot[12 + k] = x[15 + k]
-            xdot[15 + k] = 2.0 * zeta * wn * (rate_cmd - x[15 + k])
+    r = servo_rates(
+        P[P_ACT_ORDER], P[P_ACT_LIMIT], P[P_ACT_RATE], P[P_ACT_TAU], P[P_ACT_WN], P[P_ACT_ZETA],
+        x[12], x[13], x[14], x[15], x[16], x[17], u[0], u[1], u[2],
+    )  # fmt: skip
+    for k in range(6):
+        xdot[12 + k] = r[k]
 
 
 @njit(cache=True, inline="always")

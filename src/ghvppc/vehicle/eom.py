@@ -24,7 +24,15 @@ from __future__ import annotations
 import math
 
 from ghvppc._jit import njit
-from ghvppc.actuators.servo import actuator_rates, actuator_sample
+from ghvppc.actuators.layout import (
+    P_ACT_LIMIT,
+    P_ACT_ORDER,
+    P_ACT_RATE,
+    P_ACT_TAU,
+    P_ACT_WN,
+    P_ACT_ZETA,
+)
+from ghvppc.actuators.servo import actuator_sample, servo_rates
 from ghvppc.aero._kernel_generated import pieces_tuple as _pieces
 from ghvppc.aero.kernels import RAD2DEG, assemble_totals
 from ghvppc.atmosphere.us76 import density_and_sound_speed
@@ -261,30 +269,81 @@ def derivative(t, x, u, P, D, pc, xdot):
     xdot : ndarray, shape (18,)
         Output.
     """
+    # Every array element is read here, in straight-line code before any branch or
+    # loop, and xdot is written once at the end: numba's reference-count pruning then
+    # removes the atomic incref/decref pairs that binding the arrays to this inlined
+    # function's arguments would otherwise cost (4 RK stages x 5 arrays per step).
     v = x[0]
     gamma = x[1]
     chi = x[2]
     h = x[3]
+    xpos = x[4]
     alpha = x[6]
     beta = x[7]
     mu = x[8]
     p = x[9]
     q = x[10]
     r = x[11]
+    d0 = x[12]
+    d1 = x[13]
+    d2 = x[14]
+    dd0 = x[15]
+    dd1 = x[16]
+    dd2 = x[17]
+    u0 = u[0]
+    u1 = u[1]
+    u2 = u[2]
 
     hs, hc = harmonics(t)
     m = P[P_MASS] * uncertainty_h(hs, hc, P, U_MASS)
     jx = P[P_JX] * uncertainty_h(hs, hc, P, U_JX)
     jy = P[P_JY] * uncertainty_h(hs, hc, P, U_JY)
     jz = P[P_JZ] * uncertainty_h(hs, hc, P, U_JZ)
-
     fq, fcl, fcd, fcy, fcll, fcm, fcn = _factors(hs, hc, P)
+    alpha_scale = P[P_ALPHA_SCALE]
+    b = P[P_B]
+    c = P[P_C]
+    s = P[P_S]
+    xcg = P[P_XCG]
+    re = P[P_RE]
+    gm = P[P_GM]
+    flat = P[P_EARTH] == 0.0
+    order = P[P_ACT_ORDER]
+    lim = P[P_ACT_LIMIT]
+    rate = P[P_ACT_RATE]
+    tau = P[P_ACT_TAU]
+    wn = P[P_ACT_WN]
+    zeta = P[P_ACT_ZETA]
+
+    fdd, fdy, fdl, mdx, mdy, mdz = disturbances(t, D)
+    rb = rigid_body_rates(
+        v, gamma, chi, h, xpos, alpha, beta, mu, p, q, r, d0, d1, d2,
+        m, jx, jy, jz, fq, fcl, fcd, fcy, fcll, fcm, fcn,
+        alpha_scale, b, c, s, xcg, re, gm, flat, fdd, fdy, fdl, mdx, mdy, mdz,
+    )  # fmt: skip
+    act = servo_rates(order, lim, rate, tau, wn, zeta, d0, d1, d2, dd0, dd1, dd2, u0, u1, u2)
+    for k in range(12):
+        xdot[k] = rb[k]
+    for k in range(6):
+        xdot[12 + k] = act[k]
+
+
+@njit(cache=True)
+def rigid_body_rates(
+    v, gamma, chi, h, xpos, alpha, beta, mu, p, q, r, de, da, dr,
+    m, jx, jy, jz, fq, fcl, fcd, fcy, fcll, fcm, fcn,
+    alpha_scale, b, c, s, xcg, re, gm, flat, fdd, fdy, fdl, mdx, mdy, mdz,
+):  # fmt: skip
+    """The twelve rigid-body rates from scalars only (the body of :func:`derivative`).
+
+    Mass, inertias and the ``f_*`` uncertainty factors already include eq. (28);
+    ``flat`` selects the flat-Earth position equations.  Returns the rates in the
+    order of ``xdot[0:12]``.
+    """
     lift, drag, side, l_roll, m_pitch, n_yaw, _mach, _qbar = aero_forces(
-        v, h, alpha, beta, p, q, r, x[12], x[13], x[14],
-        P[P_ALPHA_SCALE], P[P_B], P[P_C], P[P_S], P[P_XCG],
+        v, h, alpha, beta, p, q, r, de, da, dr, alpha_scale, b, c, s, xcg,
         fq, fcl, fcd, fcy, fcll, fcm, fcn,
     )  # fmt: skip
-    fdd, fdy, fdl, mdx, mdy, mdz = disturbances(t, D)
 
     sb = math.sin(beta)
     cb = math.cos(beta)
@@ -300,44 +359,43 @@ def derivative(t, x, u, P, D, pc, xdot):
     c_w = drag * sb + side * cb + fdy
     l_w = lift + fdl
 
-    rad = P[P_RE] + h
-    g = P[P_GM] / (rad * rad)
+    rad = re + h
+    g = gm / (rad * rad)
     mv = m * v
 
-    xdot[0] = -d_w / m - g * sg
+    v_dot = -d_w / m - g * sg
     gam_dot = (l_w * cmu - c_w * smu) / mv - g * cg / v
     chi_dot = (l_w * smu + c_w * cmu) / (mv * cg)
     chi_force = chi_dot
-    if P[P_EARTH] == 0.0:
-        xdot[3] = v * sg
-        xdot[4] = v * cg * math.cos(chi)
-        xdot[5] = v * cg * math.sin(chi)
+    if flat:
+        h_dot = v * sg
+        x_dot = v * cg * math.cos(chi)
+        y_dot = v * cg * math.sin(chi)
     else:
         # spherical non-rotating Earth: x = R_E * latitude, y = R_E * longitude
-        lat = x[4] / P[P_RE]
+        lat = xpos / re
         gam_dot += v * cg / rad
         chi_dot += v * cg * math.sin(chi) * math.tan(lat) / rad
-        xdot[3] = v * sg
-        xdot[4] = P[P_RE] * v * cg * math.cos(chi) / rad
-        xdot[5] = P[P_RE] * v * cg * math.sin(chi) / (rad * math.cos(lat))
-    xdot[1] = gam_dot
-    xdot[2] = chi_dot
+        h_dot = v * sg
+        x_dot = re * v * cg * math.cos(chi) / rad
+        y_dot = re * v * cg * math.sin(chi) / (rad * math.cos(lat))
 
     # wind-axis attitude kinematics (docs/model.md, section "Attitude equations")
     qw = (l_w - m * g * cg * cmu) / mv
     rw = (c_w + m * g * cg * smu) / mv
     pr = p * ca + r * sa
-    xdot[6] = q - pr * sb / cb - qw / cb
-    xdot[7] = p * sa - r * ca + rw
-    xdot[8] = pr / cb + qw * sb / cb + chi_force * sg
+    alpha_dot = q - pr * sb / cb - qw / cb
+    beta_dot = p * sa - r * ca + rw
+    mu_dot = pr / cb + qw * sb / cb + chi_force * sg
 
     # body-axis Euler equations with a diagonal inertia tensor
-    xdot[9] = ((jy - jz) * q * r + l_roll + mdx) / jx
-    xdot[10] = ((jz - jx) * p * r + m_pitch + mdy) / jy
-    xdot[11] = ((jx - jy) * p * q + n_yaw + mdz) / jz
-
-    # actuators (the servo states; ghvppc.actuators)
-    actuator_rates(x, u, P, xdot)
+    p_dot = ((jy - jz) * q * r + l_roll + mdx) / jx
+    q_dot = ((jz - jx) * p * r + m_pitch + mdy) / jy
+    r_dot = ((jx - jy) * p * q + n_yaw + mdz) / jz
+    return (
+        v_dot, gam_dot, chi_dot, h_dot, x_dot, y_dot,
+        alpha_dot, beta_dot, mu_dot, p_dot, q_dot, r_dot,
+    )  # fmt: skip
 
 
 __all__ = [
@@ -348,6 +406,7 @@ __all__ = [
     "disturbances",
     "forces_moments",
     "harmonics",
+    "rigid_body_rates",
     "uncertainty",
     "uncertainty_h",
 ]
