@@ -29,7 +29,6 @@ from ghvppc.campaign.dispersions import (
     SHOCK_AMPLITUDE_KEY,
     DispersionSet,
     check_keys,
-    get_path,
 )
 from ghvppc.simulate.engine import RunSpec
 
@@ -73,10 +72,8 @@ def set_path(data: dict[str, Any], key: str, value: Any) -> None:
 
 
 def _generic_metrics(result: Any) -> dict[str, Any]:
-    try:
-        from ghvppc.metrics import compute_metrics
-    except ImportError:  # pragma: no cover - metrics package absent
-        return dict(result.summary())
+    from ghvppc.metrics import compute_metrics
+
     return dict(compute_metrics(result))
 
 
@@ -174,10 +171,6 @@ class ScenarioCase:
         """Nominal ``(t0, dt, n_steps, decimation)`` of a run."""
         sc = self.scenario
         return 0.0, float(sc.dt), int(round(sc.duration / sc.dt)), int(sc.output_decimation)
-
-    def base_value(self, key: str) -> float:
-        """The scenario's value at a dotted key (the sweep value for ``shock.amplitude``)."""
-        return float(get_path(self._base, key))
 
 
 # ----------------------------------------------------------------------------- synthetic

@@ -60,16 +60,10 @@ def _stop(message: str, code: int) -> NoReturn:
 def _input_errors() -> tuple[type[BaseException], ...]:
     from ghvppc.campaign.dispersions import DispersionError
     from ghvppc.campaign.storage import CampaignError
+    from ghvppc.scenarios.controllers import ControllerError
+    from ghvppc.scenarios.loader import ScenarioError
 
-    errs: list[type[BaseException]] = [DispersionError, CampaignError]
-    try:
-        from ghvppc.scenarios.controllers import ControllerError
-        from ghvppc.scenarios.loader import ScenarioError
-
-        errs += [ScenarioError, ControllerError]
-    except ImportError:  # pragma: no cover - scenario layer absent
-        pass
-    return tuple(errs)
+    return (DispersionError, CampaignError, ScenarioError, ControllerError)
 
 
 class RichProgress:

@@ -72,13 +72,9 @@ def run_specs_parallel(specs: list[Any]) -> list[Any]:
     from ghvppc.control.diagnostics import N_DIAG
     from ghvppc.integrate.tableaus import get_tableau
     from ghvppc.results.result import SimulationResult, step_time
+    from ghvppc.simulate.engine import _recompute_air_data as air_data
     from ghvppc.simulate.loop import TERMINATION_REASONS, default_health
     from ghvppc.vehicle.layout import N_STATE
-
-    try:
-        from ghvppc.simulate.engine import _recompute_air_data as air_data
-    except ImportError:  # pragma: no cover - engine refactored
-        air_data = _air_data
 
     if not specs:
         return []
@@ -154,15 +150,6 @@ def run_specs_parallel(specs: list[Any]) -> list[Any]:
 
 def _step_of(t_end: float, t0: float, dt: float) -> int:
     return int(round((float(t_end) - t0) / dt))
-
-
-def _air_data(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - fallback
-    from ghvppc.atmosphere.us76 import atmosphere
-
-    h = np.where(np.isfinite(x[:, 3]), x[:, 3], 0.0)
-    atm = atmosphere(h)
-    v = x[:, 0]
-    return np.asarray(v / atm.speed_of_sound), np.asarray(0.5 * atm.density * v * v)
 
 
 def _simulate(specs: list[Any], threads: int) -> list[Any]:

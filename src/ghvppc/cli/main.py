@@ -81,10 +81,8 @@ def _root(
 
 def _register_extensions() -> None:
     """Add the commands other sub-packages provide (``campaign``, ``tolerance``)."""
-    try:
-        from ghvppc.campaign.cli import register
-    except ImportError:  # pragma: no cover - depends on the installation
-        return
+    from ghvppc.campaign.cli import register
+
     register(app)
     from ghvppc.cli.analysis import register as register_analysis
 

@@ -32,7 +32,6 @@ from ghvppc.control.pid import N_PID_STATE
 __all__ = [
     "CONTROLLERS",
     "ControllerSpec",
-    "controller_names",
     "describe",
     "get_controller",
     "names",
@@ -142,9 +141,6 @@ def get_controller(name: str) -> ControllerSpec:
 def names() -> list[str]:
     """Registry names in order."""
     return list(CONTROLLERS)
-
-
-controller_names = names
 
 
 def describe() -> dict[str, str]:

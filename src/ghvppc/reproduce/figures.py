@@ -79,14 +79,8 @@ def draw_figures(
     """Figures of every scenario, one scenario per task (``workers`` processes).
 
     ``progress(scenario, n_done, n_total, n_files)`` is called in this process
-    as each scenario's figures are written.  Skipped, with a warning, if the
-    plotting package is unavailable.
+    as each scenario's figures are written.
     """
-    try:
-        import ghvppc.plotting  # noqa: F401
-    except ImportError as exc:  # pragma: no cover - depends on the installation
-        log.warning("figures skipped: ghvppc.plotting unavailable (%s)", exc)
-        return []
     total = len(scenarios)
     done: dict[str, list[Path]] = {}
 

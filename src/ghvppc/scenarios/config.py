@@ -369,10 +369,6 @@ class Scenario(StrictModel):
         """The sweep points (``(None,)`` for a single-run scenario)."""
         return self.shock.amplitudes if self.shock is not None else (None,)
 
-    def to_toml_dict(self) -> dict[str, Any]:
-        """Plain JSON/TOML-compatible dict of the full scenario."""
-        return self.model_dump(mode="json")
-
 
 def sweep_label(value: float | None) -> str:
     """Folder name of one sweep point: ``shock_<amplitude in MN m>MNm`` (empty if none)."""
