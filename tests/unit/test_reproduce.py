@@ -151,3 +151,21 @@ def test_step_claim_rules_on_synthetic_metrics() -> None:
     v = _verdicts(sc, outs[1:])
     assert v[("NPPC does not overshoot", A)] == MISSING
     assert v[("NPPC does not overshoot", E)] == MISSING
+
+
+def test_concurrent_runs_must_fit_in_memory_together(monkeypatch, tmp_path) -> None:
+    """Two runs that each fit but not together are refused with -j 2, accepted with -j 1."""
+    import ghvppc.simulate.engine as engine
+    from ghvppc.reproduce.runner import check_jobs_memory
+    from ghvppc.scenarios.loader import load_scenario as load
+
+    jobs = plan([load("paper-pitch-step")])[:2]
+    need = [engine.run_memory(j.spec.n_steps, j.spec.decimation) for j in jobs]
+    monkeypatch.setattr(engine, "available_memory", lambda: max(need) + min(need) // 2)
+    check_jobs_memory(jobs, workers=1)
+    with pytest.raises(engine.MemoryLimitError, match=r"2 concurrent runs .* would need about"):
+        check_jobs_memory(jobs, workers=2)
+    out = tmp_path / "out"
+    with pytest.raises(engine.MemoryLimitError):
+        reproduce(out, [load("paper-pitch-step")], workers=2, jobs=jobs)
+    assert not out.exists()  # refused before any output

@@ -33,8 +33,16 @@ from ghvppc.reproduce.pool import forwarded_logs as forwarded_logs
 from ghvppc.reproduce.pool import pool_context as pool_context
 from ghvppc.reproduce.staging import check_output_dir, staged_output
 from ghvppc.scenarios.config import Scenario
+from ghvppc.simulate.engine import check_memory, run_memory
 
-__all__ = ["ReproduceSummary", "StageReporter", "reproduce", "resolve_scenarios", "run_jobs"]
+__all__ = [
+    "ReproduceSummary",
+    "StageReporter",
+    "check_jobs_memory",
+    "reproduce",
+    "resolve_scenarios",
+    "run_jobs",
+]
 
 log = logging.getLogger(__name__)
 
@@ -96,6 +104,25 @@ def resolve_scenarios(
     refs: Sequence[str | Path] = list(names) if names else scenario_names()
     ov = overrides if isinstance(overrides, Mapping) else list(overrides or [])
     return [load_scenario(r, ov or None) for r in refs]
+
+
+def check_jobs_memory(jobs: Sequence[Job], workers: int) -> None:
+    """Refuse a plan whose concurrently running jobs cannot fit in memory (one line).
+
+    Each run's own estimate is checked when its :class:`~ghvppc.simulate.engine.RunSpec`
+    is validated; with ``workers`` processes up to ``min(workers, len(jobs))`` runs hold
+    their series at once, so the largest that many estimates must fit together.
+    """
+    if not jobs:
+        return
+    concurrent = max(1, min(workers, len(jobs)))
+    sizes = sorted((run_memory(j.spec.n_steps, j.spec.decimation) for j in jobs), reverse=True)
+    check_memory(
+        sum(sizes[:concurrent]),
+        f"{concurrent} concurrent run{'s' if concurrent > 1 else ''} (the largest of "
+        f"{len(jobs)} planned)",
+        "lower --jobs, raise dt or output_decimation, or shorten duration",
+    )
 
 
 def run_jobs(
@@ -276,6 +303,7 @@ def reproduce(
             reporter.advance(completed=done, detail=scenario)
         log.debug("figures of %s: %d files", scenario, n_files)
 
+    check_jobs_memory([*planned, *tuned_jobs], workers)
     check_output_dir(out)
     with staged_output(out) as stage:
         log.info(
