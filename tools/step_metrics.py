@@ -3,7 +3,7 @@
 For each registry controller with its default parameters, on
 
 * the paper-compatible aero variant: a 5 deg alpha step at t = 2 s;
-* the faithful variant: the largest holdable step (1.5 deg, see
+* the faithful variant: the largest holdable step (1.8 deg, see
   :func:`ghvppc.simulate.evaluation.holdable_step`);
 
 from trim at V0 = 4590 m/s, h0 = 33 km through the 0.3 s prefilter (RK4, 0.005 s,

@@ -8,7 +8,8 @@ trimmed deflections; raw step of alpha_d at t = 2 s through the 0.3 s prefilter;
 * paper-compatible aero: 5 deg step;
 * faithful aero: the largest step holdable with >= 25 % elevon travel to spare, from trim:
   the trim elevon deflection reaches 15 deg at alpha_s = 1.893 deg; the step is
-  floor(10 * 0.8 alpha_s) / 10 = 1.5 deg (trim deflection at 1.5 deg: 12.0 deg).
+  floor(10 alpha_s) / 10 = 1.8 deg (trim deflection at 1.8 deg: 14.31 deg), the step of
+  the packaged faithful-pitch-step scenario.
 
 Thresholds (justification): the 5 deg prefiltered step needs an initial alpha_ddot of
 5 deg / 0.3 s^2 ~ 1 rad/s^2, which is the whole pitch authority of both elevons at this
@@ -28,6 +29,7 @@ import pytest
 
 from ghvppc.control.diagnostics import G_E, G_OUTSIDE, G_RESET, G_RHO_L, G_RHO_U
 from ghvppc.control.registry import names
+from ghvppc.scenarios.loader import load_scenario
 from ghvppc.simulate.evaluation import (
     StepScenario,
     alpha_at_trim_deflection,
@@ -49,7 +51,14 @@ def faithful_step() -> float:
 def test_holdable_step_from_trim(faithful_step):
     a_s = alpha_at_trim_deflection(15.0, "faithful")
     assert 1.85 < a_s < 1.95
-    assert faithful_step == 1.5
+    assert faithful_step == 1.8
+
+
+@pytest.mark.parametrize("name", ["faithful-pitch-step", "faithful-pitch-shock"])
+def test_packaged_faithful_step_is_the_holdable_step(name, faithful_step):
+    # the TOML is data and cannot call holdable_step: this keeps the two in one place
+    alpha_cmd = load_scenario(name).commands.alpha_deg
+    assert alpha_cmd[-1][1] == faithful_step
 
 
 def _scenario(variant: str, step: float, **kw) -> StepScenario:

@@ -60,13 +60,18 @@ def alpha_at_trim_deflection(
 def holdable_step(variant: Literal["faithful", "paper"] = "faithful", spare: float = 0.25) -> float:
     """Largest alpha step (deg, 0.1-deg grid) holdable with ``spare`` elevon travel left.
 
-    ``alpha_s`` is the alpha at which the trim deflection uses ``(1 - spare)`` of the
-    20 deg limit (15 deg for the default); the step is ``floor(10 * 0.8 alpha_s)/10``:
-    the 20 % below ``alpha_s`` leave room for the transient's extra deflection.  On the
-    faithful variant ``alpha_s = 1.893 deg`` and the step is 1.5 deg.
+    This is the one definition of the "largest holdable step"; the packaged
+    ``faithful-pitch-step`` / ``faithful-pitch-shock`` scenarios use its value (a test
+    checks that their command equals it).  ``alpha_s`` is the alpha at which the trim
+    deflection uses ``(1 - spare)`` of the 20 deg limit (15 deg for the default); the
+    step is ``alpha_s`` rounded down to the 0.1 deg grid, ``floor(10 alpha_s) / 10``.
+    The reserve ``spare`` is what the transient's extra deflection draws on, so no
+    further margin is taken off (an earlier version also took 20 % off ``alpha_s``,
+    counting the reserve twice).  On the faithful variant ``alpha_s = 1.893 deg`` and
+    the step is 1.8 deg (trim deflection 14.31 deg, 28 % of the travel to spare).
     """
     a_s = alpha_at_trim_deflection(20.0 * (1.0 - spare), variant)
-    return math.floor(10.0 * 0.8 * a_s + 1e-9) / 10.0
+    return math.floor(10.0 * a_s + 1e-9) / 10.0
 
 
 @dataclass(frozen=True)
