@@ -34,7 +34,9 @@ clears that channel's outer integrator (a new convergence period starts afresh).
 
 Parameter array ``CP`` (``IP_*``, length :data:`N_ISMC_PARAMS`) and state array
 ``CS`` (``IS_*``, length :data:`N_ISMC_STATE`) are documented in
-``docs/controllers.md``; :class:`ghvppc.control.params.ISMCParams` packs ``CP``.
+``docs/controllers.md``; ``pack()`` of :class:`ghvppc.control.params.NPPCParams`,
+:class:`~ghvppc.control.params.PPCParams` and :class:`~ghvppc.control.params.DSMCParams`
+fills ``CP``.
 """
 
 from __future__ import annotations

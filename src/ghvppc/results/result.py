@@ -65,8 +65,9 @@ class SimulationResult:
         Prefiltered commands alpha, beta, mu (rad) and their derivatives.
     u : ndarray (n, 3)
         Deflection commands from the controller (rad).
-    diag : ndarray (n, 27)
-        Controller diagnostics (layout :mod:`ghvppc.control.diagnostics`).
+    diag : ndarray (n, N_DIAG)
+        Controller diagnostics, one column per entry of
+        :mod:`ghvppc.control.diagnostics` (``N_DIAG`` in all).
     flags : ndarray (n,)
         Aero-validity bits (1 Mach outside the fit, 2 alpha outside the fit).
     mach, qbar : ndarray (n,)
