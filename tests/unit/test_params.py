@@ -109,12 +109,30 @@ def test_ranges_enforced(model, kw):
         model(**kw)
 
 
-def test_range_edges_accepted():
-    VehicleParams(x_cg=30.0)
-    VehicleParams(x_cg=-30.0)
-    ActuatorParams(limit_deg=90.0)
-    Perturbation(constant=-0.89, amplitude=0.2)
-    DisturbanceEvent(channel="F_D", t0=0.0, duration=0.0)
+_EDGE_CASES = [
+    # (model, extra kwargs, field, the last accepted value, the first rejected one):
+    # inclusive bounds accept the bound itself, exclusive bounds only its inner neighbour;
+    # the next double outside is rejected, so the edge is exactly where the docs put it
+    (VehicleParams, {}, "x_cg", 30.0, math.nextafter(30.0, math.inf)),
+    (VehicleParams, {}, "x_cg", -30.0, math.nextafter(-30.0, -math.inf)),
+    (ActuatorParams, {}, "limit_deg", 90.0, math.nextafter(90.0, math.inf)),
+    (ActuatorParams, {}, "limit_deg", math.nextafter(0.0, 1.0), 0.0),
+    (Perturbation, {}, "constant", math.nextafter(-0.9, 0.0), -0.9),
+    (Perturbation, {}, "constant", math.nextafter(10.0, 0.0), 10.0),
+    (Perturbation, {}, "amplitude", 0.2, math.nextafter(0.2, 1.0)),
+    (Perturbation, {}, "amplitude", 0.0, math.nextafter(0.0, -1.0)),
+    (DisturbanceEvent, {"channel": "F_D"}, "t0", 0.0, math.nextafter(0.0, -1.0)),
+    (DisturbanceEvent, {"channel": "F_D"}, "duration", 0.0, math.nextafter(0.0, -1.0)),
+]
+
+
+@pytest.mark.parametrize(("model", "extra", "field", "edge", "outside"), _EDGE_CASES)
+def test_range_edges_accepted(model, extra, field, edge, outside):
+    obj = model(**extra, **{field: edge})
+    assert getattr(obj, field) == edge  # stored as given, not clipped or rounded
+    with pytest.raises(ValidationError) as ei:
+        model(**extra, **{field: outside})
+    assert field in format_validation_error(ei.value, model)
 
 
 def test_defaults_are_paper_table_1():

@@ -208,11 +208,20 @@ def test_import_ghvppc_does_not_import_matplotlib() -> None:
 
 
 def test_no_pyplot_figures_left_open(tmp_path: Path) -> None:
-    plot_step_family({"nppc": synthetic_run()}, tmp_path, formats=("png",))
-    if "matplotlib.pyplot" in sys.modules:
-        import matplotlib.pyplot as plt
+    # a user's session with pyplot loaded and a figure of their own open (a notebook):
+    # the plotting functions must neither leave figures in pyplot's registry nor change
+    # the current figure.  Headless, pyplot resolves its default backend to Agg.
+    import matplotlib.pyplot as plt
 
-        assert plt.get_fignums() == []
+    mine = plt.figure()
+    try:
+        before = plt.get_fignums()
+        paths = plot_step_family({"nppc": synthetic_run()}, tmp_path, formats=("png",))
+        _check_files(paths, 4)
+        assert plt.get_fignums() == before
+        assert plt.gcf() is mine
+    finally:
+        plt.close(mine)
 
 
 def test_accepts_simulation_result(tmp_path: Path) -> None:

@@ -1,4 +1,4 @@
-"""Closed loop on the real plant: step tracking, PCR under a torque shock, run cost.
+"""Closed loop on the real plant: step tracking, PCR under a torque shock, long runs.
 
 Scenario (paper §4): V0 = 4590 m/s, h0 = 33 km, alpha0 = beta0 = mu0 = 0, zero rates,
 trimmed deflections; raw step of alpha_d at t = 2 s through the 0.3 s prefilter; RK4 at
@@ -22,7 +22,6 @@ total; settled within the 2 % band in < 3 s (the prefilter alone needs 1.17 s); 
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -151,10 +150,11 @@ def test_small_shock_faithful_nppc_resets_and_recovers():
     assert abs(run.diag[-1, G_E]) < math.radians(0.01)
 
 
-def test_nppc_run_cost_relative_to_plant_only():
-    """100 s NPPC run vs the same run with the fixed-gain (plant-only) controller.
+def test_nppc_and_plant_only_100s_runs_complete():
+    """The 100 s hold that benchmarks/bench_plant.py times completes for both controllers.
 
-    Goal < 2x; asserted < 2.5x to stay robust against a loaded test machine (best of 5).
+    Cost is not asserted here (no wall-clock asserts in tests): the NPPC / plant-only
+    time ratio is the benchmark's output (``python benchmarks/bench_plant.py``).
     """
     from ghvppc.control.dispatch import KIND_FIXED, KIND_NPPC
     from ghvppc.control.fixed import pack_fixed
@@ -188,18 +188,6 @@ def test_nppc_run_cost_relative_to_plant_only():
         return run_loop(x0, 0.0, sc.dt, n, P, D, RK4.A, RK4.b, RK4.c, ct, cv, 0.3, kind, CP,
                         np.zeros(ns), MP, H, 1, *bufs)  # fmt: skip
 
-    def best(kind, CP, ns):
-        go(kind, CP, ns)
-        ts = []
-        for _ in range(5):
-            t0 = time.perf_counter()
-            go(kind, CP, ns)
-            ts.append(time.perf_counter() - t0)
-        return min(ts)
-
     cp_fixed = pack_fixed(x0[12:15], gains)
     assert go(KIND_FIXED, cp_fixed, 1)[1] == 0
-    t_plant = best(KIND_FIXED, cp_fixed, 1)
-    t_nppc = best(KIND_NPPC, NPPCParams().pack(), N_ISMC_STATE)
     assert go(KIND_NPPC, NPPCParams().pack(), N_ISMC_STATE)[1] == 0
-    assert t_nppc / t_plant < 2.5, (t_nppc, t_plant)
