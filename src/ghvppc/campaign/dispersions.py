@@ -23,7 +23,6 @@ parameter.
 
 from __future__ import annotations
 
-import difflib
 import math
 from collections.abc import Mapping
 from importlib import resources
@@ -33,7 +32,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import Field, ValidationError, field_validator, model_validator
 
-from ghvppc._validation import StrictModel
+from ghvppc._validation import StrictModel, closest
 
 __all__ = [
     "SHOCK_AMPLITUDE_KEY",
@@ -281,8 +280,7 @@ def get_path(data: Mapping[str, Any], key: str) -> Any:
             node = node[idx]
         elif isinstance(node, Mapping):
             if part not in node:
-                close = difflib.get_close_matches(part, [str(k) for k in node], n=1)
-                hint = f"; did you mean {close[0]!r}?" if close else ""
+                hint = closest(part, [str(k) for k in node])
                 raise KeyError(f"unknown key {key!r}: {where!r} has no {part!r}{hint}")
             node = node[part]
         else:
@@ -360,14 +358,12 @@ def _format(exc: ValidationError, data: Mapping[str, Any]) -> str:
             if len(loc) >= 4 and loc[0] == "parameter":
                 owner = models.get(str(loc[2]), Uniform)
                 where = f" in {_param_label(params, loc[1])}"
-            close = difflib.get_close_matches(key, list(owner.model_fields), n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
+            hint = closest(key, owner.model_fields)
             allowed = ", ".join(owner.model_fields)
             lines.append(f"unknown key {key!r}{where}{hint} (allowed: {allowed})")
         elif err.get("type") in ("union_tag_invalid", "union_tag_not_found"):
             tag = inp.get("distribution") if isinstance(inp, Mapping) else None
-            close = difflib.get_close_matches(str(tag), list(models), n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
+            hint = closest(str(tag), models)
             what = f"unknown distribution {tag!r}" if tag is not None else "missing 'distribution'"
             lines.append(
                 f"{_param_label(params, loc[1] if len(loc) > 1 else '?')}: {what}{hint} "
@@ -404,8 +400,7 @@ def load_dispersions(ref: str | Path | Mapping[str, Any] | DispersionSet) -> Dis
         path = _package_dir() / f"{s}.toml"
         if not path.is_file():
             names = dispersion_names()
-            close = difflib.get_close_matches(s, names, n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
+            hint = closest(s, names)
             raise DispersionError(
                 f"unknown dispersions {s!r}{hint} (packaged: {', '.join(names)}; or give a .toml)"
             )

@@ -48,10 +48,9 @@ def _finite(name: str, value: float, lo: float, hi: float, unit: str) -> float:
 
 def _variant(value: str) -> str:
     if value not in ("faithful", "paper"):
-        import difflib
+        from ghvppc._validation import closest
 
-        near = difflib.get_close_matches(value, ["faithful", "paper"], n=1)
-        hint = f" (did you mean {near[0]!r}?)" if near else ""
+        hint = closest(value, ["faithful", "paper"])
         _fail(f"--aero-variant must be faithful or paper, got {value!r}{hint}")
     return value
 

@@ -14,7 +14,6 @@ ValueError: unknown controller 'nppx'; did you mean 'nppc'? ...
 
 from __future__ import annotations
 
-import difflib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -23,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import ValidationError
 
-from ghvppc._validation import StrictModel, format_validation_error
+from ghvppc._validation import StrictModel, closest, format_validation_error
 from ghvppc.control.dispatch import KIND_DSMC, KIND_NPPC, KIND_PID, KIND_PPC
 from ghvppc.control.ismc import N_ISMC_STATE
 from ghvppc.control.params import DSMCParams, NPPCParams, PIDParams, PPCParams
@@ -131,8 +130,7 @@ def get_controller(name: str) -> ControllerSpec:
     try:
         return CONTROLLERS[name]
     except KeyError:
-        close = difflib.get_close_matches(str(name), list(CONTROLLERS), n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
+        hint = closest(str(name), CONTROLLERS)
         raise ValueError(
             f"unknown controller {name!r}{hint} (available: {', '.join(CONTROLLERS)})"
         ) from None

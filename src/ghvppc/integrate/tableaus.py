@@ -55,9 +55,8 @@ def get_tableau(name: str) -> ButcherTableau:
     try:
         return TABLEAUS[name]
     except KeyError:
-        import difflib
+        from ghvppc._validation import closest
 
-        close = difflib.get_close_matches(name, list(TABLEAUS), n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
+        hint = closest(str(name), TABLEAUS)
         allowed = ", ".join(TABLEAUS)
         raise ValueError(f"unknown integrator {name!r}{hint} (allowed: {allowed})") from None

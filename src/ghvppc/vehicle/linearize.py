@@ -269,12 +269,11 @@ def _check_states(states: Sequence[str]) -> list[int]:
     idx = []
     for s in states:
         if s not in PLANT_STATES:
-            import difflib
+            from ghvppc._validation import closest
 
-            near = difflib.get_close_matches(str(s), PLANT_STATES, n=1)
-            hint = f" (did you mean {near[0]!r}?)" if near else ""
             raise ValueError(
-                f"states: unknown state {s!r}{hint}; allowed: {', '.join(PLANT_STATES)}"
+                f"states: unknown state {s!r}{closest(str(s), PLANT_STATES)}; "
+                f"allowed: {', '.join(PLANT_STATES)}"
             )
         idx.append(PLANT_STATES.index(s))
     if not idx:
