@@ -108,23 +108,18 @@ def run_metrics(result_or_dataset: Any, info: Mapping[str, Any], **kwargs: Any) 
     passed on.  Extra keyword arguments (``t_window=``, ``bounds=``) are
     forwarded.
     """
-    import importlib
-    import inspect
+    from ghvppc.metrics import compute_metrics
 
-    compute_metrics: Any = importlib.import_module("ghvppc.metrics").compute_metrics
-    params = inspect.signature(compute_metrics).parameters
-    if "scenario_info" in params:
-        return dict(compute_metrics(result_or_dataset, scenario_info=dict(info), **kwargs))
     kw: dict[str, Any] = {}
-    if info.get("step_channel") is not None and "step" in params:
+    if info.get("step_channel") is not None:
         kw["step"] = (
             info["step_channel"],
             float(info["step_time"]),
             math.radians(float(info["step_size_deg"])),
         )
-    if "amplitude_limit" in params and info.get("actuator_limit_deg") is not None:
+    if info.get("actuator_limit_deg") is not None:
         kw["amplitude_limit"] = math.radians(float(info["actuator_limit_deg"]))
-    if "rate_limit" in params and info.get("actuator_rate_limit") is not None:
+    if info.get("actuator_rate_limit") is not None:
         kw["rate_limit"] = float(info["actuator_rate_limit"])
     kw.update(kwargs)
     return dict(compute_metrics(result_or_dataset, **kw))
