@@ -15,7 +15,6 @@ picklable objects (they travel to worker processes and Dask workers):
 
 from __future__ import annotations
 
-import copy
 import math
 import os
 from collections.abc import Mapping
@@ -30,9 +29,10 @@ from ghvppc.campaign.dispersions import (
     DispersionSet,
     check_keys,
 )
+from ghvppc.scenarios.loader import apply_overrides
 from ghvppc.simulate.engine import RunSpec
 
-__all__ = ["Case", "FixedGainCase", "ScenarioCase", "set_path"]
+__all__ = ["Case", "FixedGainCase", "ScenarioCase"]
 
 
 class Case(Protocol):
@@ -56,19 +56,6 @@ class Case(Protocol):
     def timing(self) -> tuple[float, float, int, int]:
         """Nominal ``(t0, dt, n_steps, decimation)`` of a run (for the series grid)."""
         ...
-
-
-def set_path(data: dict[str, Any], key: str, value: Any) -> None:
-    """Set dotted ``key`` in nested dicts/lists (the key must exist; see ``get_path``)."""
-    parts = key.split(".")
-    node: Any = data
-    for part in parts[:-1]:
-        node = node[int(part)] if isinstance(node, list) else node[part]
-    last = parts[-1]
-    if isinstance(node, list):
-        node[int(last)] = value
-    else:
-        node[last] = value
 
 
 def _generic_metrics(result: Any) -> dict[str, Any]:
@@ -273,10 +260,8 @@ class FixedGainCase:
     def data_for(self, draw: Mapping[str, float]) -> dict[str, Any]:
         """The base data with the draw applied."""
         assert self.dispersions is not None
-        data = copy.deepcopy(self._base)
-        for key, value in self.dispersions.overrides(draw, self._base).items():
-            set_path(data, key, value)
-        return data
+        # the keys exist (check_keys at construction); the values are numbers
+        return apply_overrides(self._base, self.dispersions.overrides(draw, self._base))
 
     def build(self, controller: str, draw: Mapping[str, float], run: int = 0) -> RunSpec:
         """The run of a fixed-gain controller (a name of ``gains``)."""
