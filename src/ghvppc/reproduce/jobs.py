@@ -215,12 +215,10 @@ def job_metrics(ds: Any, info: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def save_dataset(ds: Any, path: Path, options: Any = None) -> Path:
-    """Write ``ds`` atomically as netCDF: HDF5 (h5netcdf) if h5py is installed, else netCDF3.
+    """Write ``ds`` atomically as netCDF-4/HDF5 (h5netcdf; h5py is a dependency).
 
     ``options`` is a :class:`ghvppc.results.netcdf.NetcdfOptions` (default:
-    compressed, every sample, float64).  ``h5netcdf`` needs ``h5py``; without it
-    the file is written by scipy's netCDF3 writer (same variables and attributes,
-    uncompressed, readable by ``xarray.open_dataset`` with either installed engine).
+    compressed, every sample, float64).
     """
     from ghvppc.results.netcdf import write_netcdf
 

@@ -13,7 +13,6 @@ __all__ = [
     "MIN_COMPRESS_SAMPLES",
     "ZLIB_LEVEL",
     "NetcdfOptions",
-    "netcdf_engine",
     "prepare_dataset",
     "write_netcdf",
 ]
@@ -34,8 +33,7 @@ class NetcdfOptions:
     ----------
     compress : bool
         HDF5 zlib + shuffle filters (lossless; default on), one chunk per variable,
-        for series of at least :data:`MIN_COMPRESS_SAMPLES` samples.  The netCDF3
-        fallback writer (no h5py installed) cannot compress.
+        for series of at least :data:`MIN_COMPRESS_SAMPLES` samples.
     decimate : int
         Keep every ``decimate``-th sample, and always the last one (the state at
         termination); 1 keeps all.
@@ -62,15 +60,6 @@ class NetcdfOptions:
         return ", ".join(parts)
 
 
-def netcdf_engine() -> str:
-    """``h5netcdf`` when h5py is installed, else scipy's netCDF3 writer."""
-    try:
-        import h5py  # noqa: F401
-    except ImportError:
-        return "scipy"
-    return "h5netcdf"
-
-
 def prepare_dataset(ds: Any, options: NetcdfOptions) -> tuple[Any, dict[str, Any]]:
     """The dataset to write (decimated, narrowed) and its per-variable encoding."""
     import numpy as np
@@ -90,7 +79,7 @@ def prepare_dataset(ds: Any, options: NetcdfOptions) -> tuple[Any, dict[str, Any
         ds.attrs["stored_dtype"] = "float32"
     encoding: dict[str, Any] = {}
     n = int(ds.sizes.get("time", 0))
-    if options.compress and n >= MIN_COMPRESS_SAMPLES and netcdf_engine() == "h5netcdf":
+    if options.compress and n >= MIN_COMPRESS_SAMPLES:
         chunk = (min(n, 1 << 20),)
         for name in [*ds.data_vars, *ds.coords]:
             if ds[name].dims == ("time",):
@@ -102,13 +91,8 @@ def prepare_dataset(ds: Any, options: NetcdfOptions) -> tuple[Any, dict[str, Any
 def write_netcdf(
     ds: Any, path: str | os.PathLike[str], options: NetcdfOptions | None = None
 ) -> Path:
-    """Write ``ds`` atomically as netCDF-4/HDF5 (h5netcdf), compressed by default.
-
-    Without h5py the file is written by scipy's netCDF3 writer (same variables and
-    attributes, uncompressed).
-    """
+    """Write ``ds`` atomically as netCDF-4/HDF5 (h5netcdf), compressed by default."""
     out, encoding = prepare_dataset(ds, options or NetcdfOptions())
-    engine = netcdf_engine()
     # rendered in memory, then one ordinary write: a full disk is one OSError (ENOSPC),
     # not an HDF5 error cascade (and, in a worker, a crash)
-    return write_netcdf_atomic(out, path, engine=engine, encoding=encoding)
+    return write_netcdf_atomic(out, path, engine="h5netcdf", encoding=encoding)
