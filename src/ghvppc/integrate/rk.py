@@ -57,7 +57,9 @@ def make_rk_step(rhs: Any, *, cache: bool = False) -> Callable[..., None]:
         ``x`` by ``dt`` with the tableau ``(A, b, c)`` and writes the result to
         ``xout``.  ``K`` (shape ``(stages, n)``) and ``xs`` (shape ``(n,)``) are
         scratch for the stage derivatives and the stage state; ``work`` is the
-        right-hand side's own scratch.  The same object is returned for the same
+        right-hand side's own scratch.  ``xout`` also receives each stage
+        derivative before it is copied to ``K`` (no per-stage array view), so it
+        must not share memory with ``x``, ``xs`` or ``K``.  The same object is returned for the same
         ``rhs`` and ``cache`` (one compilation per model and process).
     """
     key = (rhs, bool(cache))
@@ -83,7 +85,12 @@ def _rk_step(t, x, u, p, data, dt, A, b, c, K, xs, work, xout):  # pragma: no co
             if a != 0.0:
                 for k in range(n):
                     xs[k] += a * K[j, k]
-        _rhs(t + c[i] * dt, xs, u, p, data, work, K[i])
+        # the stage derivative goes to ``xout`` (free until the final sum) and is
+        # copied into row i of K: a ``K[i]`` view would cost one reference-count
+        # pair per stage (numba's atomics were ~1/5 of the run's time)
+        _rhs(t + c[i] * dt, xs, u, p, data, work, xout)
+        for k in range(n):
+            K[i, k] = xout[k]
     for k in range(n):
         xout[k] = 0.0
     for i in range(s):
