@@ -74,6 +74,30 @@ def _best(fn, repeat):
     return min(ts)
 
 
+def derivative_seconds(plant, x0, n_calls):
+    """Best-of-3 seconds per compiled call of the plant derivative at ``x0`` (no control)."""
+    from numba import njit
+
+    from ghvppc.vehicle.eom import derivative
+
+    P = plant.pack()
+    D = plant.disturbance_table()
+    pc = np.empty(28)
+    xd = np.empty(18)
+    u = np.zeros(3)
+
+    @njit
+    def many(n, x, u, P, D, pc, xd):
+        s = 0.0
+        for _ in range(n):
+            derivative(0.0, x, u, P, D, pc, xd)
+            s += xd[10]
+        return s
+
+    many(10, x0, u, P, D, pc, xd)
+    return _best(lambda: many(n_calls, x0, u, P, D, pc, xd), 3) / n_calls
+
+
 def _child_compile() -> None:
     t = time.perf_counter()
     from ghvppc.simulate.engine import run
@@ -127,7 +151,6 @@ def main() -> None:
     py = json.loads(out.strip().splitlines()[-1])
 
     from ghvppc.simulate.engine import run
-    from ghvppc.vehicle.eom import derivative
 
     plant, x0, CP = _setup()
     spec = _spec(plant, x0, CP)
@@ -136,24 +159,7 @@ def main() -> None:
     warm = time.perf_counter() - t
     plant_s = _best(lambda: run(spec), args.repeat)
 
-    P = plant.pack()
-    D = plant.disturbance_table()
-    pc = np.empty(28)
-    xd = np.empty(18)
-    u = np.zeros(3)
-    from numba import njit
-
-    @njit
-    def many(n, x, u, P, D, pc, xd):
-        s = 0.0
-        for _ in range(n):
-            derivative(0.0, x, u, P, D, pc, xd)
-            s += xd[10]
-        return s
-
-    many(10, x0, u, P, D, pc, xd)
-    n_calls = 200_000
-    d_s = _best(lambda: many(n_calls, x0, u, P, D, pc, xd), 3) / n_calls
+    d_s = derivative_seconds(plant, x0, 200_000)
 
     steps = spec.n_steps
     print(

@@ -21,12 +21,10 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import time
 from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # idle BLAS threads spin otherwise
 
-import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -35,26 +33,15 @@ FLOOR_RUN_S = 8.6e-3
 FLOOR_DERIV_S = 111e-9
 
 
-def _best(fn, repeat: int) -> float:
-    ts = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t)
-    return min(ts)
-
-
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=7)
     args = ap.parse_args()
 
-    from bench_plant import _setup, _spec
-    from numba import njit
+    from bench_plant import _best, _setup, _spec, derivative_seconds
 
     import ghvppc
     from ghvppc.simulate.engine import run
-    from ghvppc.vehicle.eom import derivative
 
     print(f"ghvppc from {Path(ghvppc.__file__).parent}")
     plant, x0, CP = _setup()
@@ -65,23 +52,7 @@ def main() -> None:
     ghvppc.simulate("faithful-reentry", "nppc")
     nppc_s = _best(lambda: ghvppc.simulate("faithful-reentry", "nppc"), args.repeat)
 
-    P = plant.pack()
-    D = plant.disturbance_table()
-    pc = np.empty(28)
-    xd = np.empty(18)
-    u = np.zeros(3)
-
-    @njit
-    def many(n, x, u, P, D, pc, xd):
-        s = 0.0
-        for _ in range(n):
-            derivative(0.0, x, u, P, D, pc, xd)
-            s += xd[10]
-        return s
-
-    many(10, x0, u, P, D, pc, xd)
-    n = 500_000
-    d_s = _best(lambda: many(n, x0, u, P, D, pc, xd), 3) / n
+    d_s = derivative_seconds(plant, x0, 500_000)
 
     print(f"plant-only 100 s run : {plant_s * 1e3:7.2f} ms = 1.00 x plant-only "
           f"= {plant_s / FLOOR_RUN_S:4.2f} x floor")  # fmt: skip
