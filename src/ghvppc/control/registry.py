@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import ValidationError
 
-from ghvppc._validation import StrictModel, closest, format_validation_error
+from ghvppc._validation import StrictModel, closest, format_validation_error, merge_nested
 from ghvppc.control.dispatch import KIND_DSMC, KIND_NPPC, KIND_PID, KIND_PPC
 from ghvppc.control.ismc import N_ISMC_STATE
 from ghvppc.control.params import DSMCParams, NPPCParams, PIDParams, PPCParams
@@ -72,8 +72,7 @@ class ControllerSpec:
         ValueError
             One readable line per problem (unknown key with a close match, range).
         """
-        base = self.params_cls().model_dump()
-        _deep_update(base, dict(overrides or {}))
+        base = merge_nested(self.params_cls().model_dump(), overrides or {})
         try:
             return self.params_cls(**base)
         except ValidationError as exc:
@@ -88,14 +87,6 @@ class ControllerSpec:
             raise TypeError(f"{self.name}: expected {self.params_cls.__name__}")
         packed: NDArray[np.float64] = params.pack()  # type: ignore[attr-defined]
         return packed
-
-
-def _deep_update(base: dict[str, Any], over: Mapping[str, Any]) -> None:
-    for k, v in over.items():
-        if isinstance(v, Mapping) and isinstance(base.get(k), dict):
-            _deep_update(base[k], v)
-        else:
-            base[k] = v
 
 
 CONTROLLERS: dict[str, ControllerSpec] = {

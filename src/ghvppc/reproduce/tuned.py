@@ -15,6 +15,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from ghvppc._validation import merge_nested
 from ghvppc.scenarios.config import Scenario
 
 __all__ = [
@@ -93,21 +94,12 @@ def tuned_scenarios(scenarios: Sequence[Scenario], doc: Mapping[str, Any]) -> li
         data = sc.model_dump(mode="json")
         cp = dict(data.get("controller_params") or {})
         for c, p in params.items():
-            cp[c] = _merge(cp.get(c, {}), p)
+            cp[c] = merge_nested(cp.get(c, {}), p)
         data["controller_params"] = cp
         try:
             out.append(scenario_from_dict(data, repr(sc.name)))
         except ScenarioError as exc:
             raise TunedFileError(f"--tuned: {exc}") from None
-    return out
-
-
-def _merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
-    out = dict(base)
-    for k, v in over.items():
-        out[k] = (
-            _merge(out[k], v) if isinstance(v, Mapping) and isinstance(out.get(k), Mapping) else v
-        )
     return out
 
 

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ghvppc._validation import merge_nested
 from ghvppc.scenarios.errors import ControllerError
 from ghvppc.scenarios.plugins import (
     ENTRY_POINT_GROUP,
@@ -127,16 +128,6 @@ def _build_plugin(plugin: Plugin) -> BuiltController:
     )
 
 
-def _merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
-    out = dict(base)
-    for k, v in over.items():
-        if isinstance(v, Mapping) and isinstance(out.get(k), Mapping):
-            out[k] = _merge(out[k], v)
-        else:
-            out[k] = v
-    return out
-
-
 def _actuator_defaults(params_cls: Any, plant: PlantParams) -> dict[str, Any]:
     """The plant's actuator limits as controller parameters (the controller knows them)."""
     limits = {"limit": plant.actuators.limit, "rate_limit": plant.actuators.rate_limit}
@@ -186,7 +177,7 @@ def build_controller(
         return _build_plugin(load_plugin(name, overrides))
     try:
         spec = _registry().get_controller(name)
-        merged = _merge(_actuator_defaults(spec.params_cls, model_plant), overrides or {})
+        merged = merge_nested(_actuator_defaults(spec.params_cls, model_plant), overrides or {})
         params = spec.params(merged)
         packed = np.ascontiguousarray(spec.pack(params), dtype=np.float64)
     except (ValueError, TypeError) as exc:

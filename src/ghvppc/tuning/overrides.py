@@ -14,20 +14,14 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from ghvppc._validation import merge_nested
 from ghvppc.scenarios.config import Scenario
 
 __all__ = ["dumps_toml", "merge_params", "scenario_toml", "tuned_scenario"]
 
 
-def merge_params(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
-    """``base`` updated recursively with ``over`` (leaves of ``over`` win)."""
-    out = dict(base)
-    for k, v in over.items():
-        if isinstance(v, Mapping) and isinstance(out.get(k), Mapping):
-            out[k] = merge_params(out[k], v)
-        else:
-            out[k] = v
-    return out
+#: ``base`` updated recursively with ``over`` (the package's one nested merge)
+merge_params = merge_nested
 
 
 def tuned_scenario(
