@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from ghvppc._borrow import borrow, keep_alive
 from ghvppc._jit import njit
 from ghvppc.actuators.servo import actuator_sample
 from ghvppc.aero.kernels import RAD2DEG
@@ -147,18 +148,49 @@ def run_loop(
     ``n_steps // decim + 2`` samples.
     """
     n = x0.shape[0]
-    x = x0.copy()
-    xn = np.empty(n)
-    K = np.empty((b.shape[0], n))
-    xs = np.empty(n)
-    pc = np.empty(28)
-    raw = np.empty(3)
-    yf = np.empty(3)
-    yf_next = np.empty(3)
-    ydot = np.zeros(3)
-    u = np.zeros(3)
-    diag = np.zeros(N_DIAG)
-    nan_diag = np.full(N_DIAG, np.nan)
+    # every array the steps touch is a borrowed view (no reference counting: see
+    # ghvppc._borrow); the owners below stay alive to the end (``keep_alive``)
+    x_own = x0.copy()
+    K_own = np.empty((b.shape[0], n))
+    w_own = np.empty(3 * n + 28 + 15 + 2 * N_DIAG)
+    x = borrow(x_own)
+    K = borrow(K_own)
+    w = borrow(w_own)
+    xn = w[0:n]
+    xs = w[n : 2 * n]
+    pc = w[2 * n : 2 * n + 28]
+    o = 2 * n + 28
+    raw = w[o : o + 3]
+    yf = w[o + 3 : o + 6]
+    yf_next = w[o + 6 : o + 9]
+    ydot = w[o + 9 : o + 12]
+    u = w[o + 12 : o + 15]
+    diag = w[o + 15 : o + 15 + N_DIAG]
+    nan_diag = w[o + 15 + N_DIAG : o + 15 + 2 * N_DIAG]
+    for k in range(3):
+        ydot[k] = 0.0
+        u[k] = 0.0
+    for k in range(N_DIAG):
+        diag[k] = 0.0
+        nan_diag[k] = np.nan
+    P = borrow(P)
+    D = borrow(D)
+    A = borrow(A)
+    b = borrow(b)
+    c = borrow(c)
+    cmd_times = borrow(cmd_times)
+    cmd_values = borrow(cmd_values)
+    CP = borrow(CP)
+    CS = borrow(CS)
+    MP = borrow(MP)
+    H = borrow(H)
+    out_t = borrow(out_t)
+    out_x = borrow(out_x)
+    out_cmd = borrow(out_cmd)
+    out_cmd_dot = borrow(out_cmd_dot)
+    out_u = borrow(out_u)
+    out_diag = borrow(out_diag)
+    out_flag = borrow(out_flag)
     command_at(t0, cmd_times, cmd_values, raw)
     for k in range(3):
         yf[k] = raw[k]
@@ -187,6 +219,7 @@ def run_loop(
                    out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag)  # fmt: skip
             saved += 1
             break
+    keep_alive((x_own, K_own, w_own))
     return saved, code, t
 
 
