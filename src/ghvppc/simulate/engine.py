@@ -176,6 +176,14 @@ def _recompute_air_data(x: NDArray[np.float64]) -> tuple[NDArray[np.float64], ND
     return np.asarray(mach), np.asarray(qbar)
 
 
+def _view(a: NDArray[Any], n: int) -> NDArray[Any]:
+    return a[: int(n)]
+
+
+def _trimmed(a: NDArray[Any], n: int) -> NDArray[Any]:
+    return a[: int(n)].copy()
+
+
 def _run_plugin_loop(plugin: Any, args: tuple[Any, ...]) -> Any:
     """The loop specialised to a compiled plugin; a kernel numba cannot type is one line."""
     from numba.core.errors import TypingError
@@ -203,13 +211,13 @@ def run(spec: RunSpec) -> SimulationResult:
     H = spec.health if spec.health is not None else default_health()
     n = spec.n_steps
     m = n // spec.decimation + 3
-    out_t = np.zeros(m)
-    out_x = np.zeros((m, N_STATE))
-    out_cmd = np.zeros((m, 3))
-    out_cmd_dot = np.zeros((m, 3))
-    out_u = np.zeros((m, 3))
-    out_diag = np.zeros((m, N_DIAG))
-    out_flag = np.zeros(m, dtype=np.int64)
+    out_t = np.empty(m)
+    out_x = np.empty((m, N_STATE))
+    out_cmd = np.empty((m, 3))
+    out_cmd_dot = np.empty((m, 3))
+    out_u = np.empty((m, 3))
+    out_diag = np.empty((m, N_DIAG))
+    out_flag = np.empty(m, dtype=np.int64)
     x0 = np.ascontiguousarray(spec.x0, dtype=np.float64)
     ct = np.ascontiguousarray(spec.cmd_times, dtype=np.float64)
     cv = np.ascontiguousarray(spec.cmd_values, dtype=np.float64)
@@ -237,18 +245,21 @@ def run(spec: RunSpec) -> SimulationResult:
             saved, code, t_end = run_loop(*args)
         else:
             saved, code, t_end = _run_plugin_loop(plugin, args)
-    sl = slice(0, int(saved))
     k_end = int(round((float(t_end) - spec.t0) / spec.dt))
-    x = out_x[sl].copy()
+    # the buffers hold n // decimation + 3 rows: a completed run fills all but one or
+    # two, so the result keeps views of them (a copy of ~10 MB per 100 s run cost more
+    # than its page faults); a run that stopped early is copied to free the rest
+    keep = _trimmed if 2 * int(saved) < m else _view
+    x = keep(out_x, saved)
     mach, qbar = _recompute_air_data(x)
     return SimulationResult(
-        t=out_t[sl].copy(),
+        t=keep(out_t, saved),
         x=x,
-        cmd=out_cmd[sl].copy(),
-        cmd_dot=out_cmd_dot[sl].copy(),
-        u=out_u[sl].copy(),
-        diag=out_diag[sl].copy(),
-        flags=out_flag[sl].copy(),
+        cmd=keep(out_cmd, saved),
+        cmd_dot=keep(out_cmd_dot, saved),
+        u=keep(out_u, saved),
+        diag=keep(out_diag, saved),
+        flags=keep(out_flag, saved),
         mach=mach,
         qbar=qbar,
         termination=TERMINATION_REASONS[int(code)],
