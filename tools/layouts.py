@@ -1,0 +1,133 @@
+"""Write the index-constant blocks and the docs tables of every declared packed layout.
+
+Each layout is declared once (a :class:`ghvppc._layout.Layout` in its module).  This
+tool rewrites, from those declarations,
+
+* in ``src/ghvppc/**.py``: the lines between ``# <layout NAME>`` and ``# </layout>``
+  with the module's ``NAME.constant_lines()`` (plain ``CONST = 12`` lines the kernels
+  index with; the module's ``NAME.verify(globals())`` checks them at import);
+* in ``docs/**.md``: the lines between ``<!-- layout package.module:NAME -->`` and
+  ``<!-- /layout -->`` with ``NAME.markdown()``.
+
+    python tools/layouts.py           # rewrite what is stale, list the files
+    python tools/layouts.py --check   # exit 1 (and list them) if anything is stale
+
+``tests/unit/test_layouts.py`` runs the check.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import re
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SRC = ROOT / "src"
+DOCS = ROOT / "docs"
+
+_SRC_OPEN = re.compile(r"^# <layout (?P<name>[A-Z_][A-Z0-9_]*)>")
+_SRC_CLOSE = "# </layout>"
+_DOC_OPEN = re.compile(r"^<!-- layout (?P<module>[\w.]+):(?P<name>[A-Z_][A-Z0-9_]*) -->\s*$")
+_DOC_CLOSE = "<!-- /layout -->"
+
+
+def _layout(module: str, name: str):  # type: ignore[no-untyped-def]
+    import ghvppc._layout as L
+
+    L.REGENERATING = True  # import a module even if its block is stale (to rewrite it)
+    try:
+        obj = getattr(importlib.import_module(module), name)
+    finally:
+        L.REGENERATING = False
+    if not isinstance(obj, L.Layout):
+        raise SystemExit(f"{module}.{name} is not a ghvppc._layout.Layout")
+    return obj
+
+
+def _module_of(path: Path) -> str:
+    rel = path.relative_to(SRC).with_suffix("")
+    return ".".join(rel.parts)
+
+
+def _rewrite(text: str, open_re: re.Pattern[str], close: str, render) -> str:  # type: ignore[no-untyped-def]
+    lines = text.splitlines(keepends=True)
+    out: list[str] = []
+    i = 0
+    while i < len(lines):
+        line = lines[i]
+        m = open_re.match(line)
+        out.append(line)
+        i += 1
+        if not m:
+            continue
+        j = i
+        while j < len(lines) and lines[j].strip() != close:
+            j += 1
+        if j == len(lines):
+            raise SystemExit(f"unclosed layout block {line.strip()!r}")
+        out.extend(s + "\n" for s in render(m))
+        i = j  # the closing line is appended next round
+    return "".join(out)
+
+
+def render_source(path: Path) -> str:
+    """The file's text with every constant block regenerated."""
+    module = _module_of(path)
+    text = path.read_text(encoding="utf-8")
+    return _rewrite(
+        text, _SRC_OPEN, _SRC_CLOSE, lambda m: _layout(module, m["name"]).constant_lines()
+    )
+
+
+def render_doc(path: Path) -> str:
+    """The docs page's text with every layout table regenerated."""
+    text = path.read_text(encoding="utf-8")
+    return _rewrite(
+        text,
+        _DOC_OPEN,
+        _DOC_CLOSE,
+        lambda m: _layout(m["module"], m["name"]).markdown().splitlines(),
+    )
+
+
+def targets() -> list[Path]:
+    """Files that hold at least one layout block."""
+    out = []
+    for p in sorted((SRC / "ghvppc").rglob("*.py")):
+        t = p.read_text(encoding="utf-8")
+        if "# <layout " in t:
+            out.append(p)
+    for p in sorted(DOCS.rglob("*.md")):
+        if "<!-- layout " in p.read_text(encoding="utf-8"):
+            out.append(p)
+    return out
+
+
+def stale() -> dict[Path, str]:
+    """``{path: regenerated text}`` of every file whose blocks are out of date."""
+    out = {}
+    for p in targets():
+        new = render_doc(p) if p.suffix == ".md" else render_source(p)
+        if new != p.read_text(encoding="utf-8"):
+            out[p] = new
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--check", action="store_true", help="only report stale files")
+    args = ap.parse_args(argv)
+    todo = stale()
+    for p, new in todo.items():
+        print(("stale: " if args.check else "wrote: ") + str(p.relative_to(ROOT)))
+        if not args.check:
+            p.write_text(new, encoding="utf-8")
+    if not todo:
+        print(f"{len(targets())} files current")
+    return 1 if (args.check and todo) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
