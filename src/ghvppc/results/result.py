@@ -11,32 +11,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ghvppc.control.diagnostics import DIAG_GROUPS, N_DIAG
-from ghvppc.vehicle.layout import STATE_NAMES, STATE_UNITS
+from ghvppc.control.diagnostics import DIAG_GROUPS, DIAGNOSTICS, N_DIAG
+from ghvppc.vehicle.layout import S_ALPHA, S_BETA, S_H, S_MU, STATE, STATE_NAMES
 
 if TYPE_CHECKING:  # pragma: no cover
     import xarray as xr
 
-_LONG_NAMES: dict[str, str] = {
-    "V": "airspeed",
-    "gamma": "flight-path angle",
-    "chi": "heading angle",
-    "h": "geometric altitude",
-    "x": "north position (flat Earth) or R_E * latitude (spherical)",
-    "y": "east position (flat Earth) or R_E * longitude (spherical)",
-    "alpha": "angle of attack",
-    "beta": "sideslip angle",
-    "mu": "velocity bank angle",
-    "p": "body roll rate",
-    "q": "body pitch rate",
-    "r": "body yaw rate",
-    "delta_e": "left elevon deflection (actual, trailing edge up positive)",
-    "delta_a": "right elevon deflection (actual, trailing edge up positive)",
-    "delta_r": "rudder deflection (actual, trailing edge left positive)",
-    "delta_e_dot": "left elevon rate (second-order servo state)",
-    "delta_a_dot": "right elevon rate (second-order servo state)",
-    "delta_r_dot": "rudder rate (second-order servo state)",
-}
 _CMD = ("alpha", "beta", "mu")
 #: decimals kept in a step time (the float error of ``t0 + k*dt`` is ~1e-14 s at 100 s)
 STEP_TIME_DECIMALS = 12
@@ -111,19 +91,15 @@ class SimulationResult:
     @property
     def error(self) -> NDArray[np.float64]:
         """Tracking errors ``actual - command`` of alpha, beta, mu, shape (n, 3)."""
-        return self.x[:, 6:9] - self.cmd
+        return self.x[:, [S_ALPHA, S_BETA, S_MU]] - self.cmd
 
     def to_xarray(self) -> xr.Dataset:
         """Self-describing :class:`xarray.Dataset` (SI, ``units``/``long_name`` attributes)."""
         import xarray as xr
 
         data: dict[str, Any] = {}
-        for k, name in enumerate(STATE_NAMES):
-            data[name] = (
-                "time",
-                self.x[:, k],
-                {"units": STATE_UNITS[k], "long_name": _LONG_NAMES[name]},
-            )
+        for k, name, unit, long_name in STATE.columns():
+            data[name] = ("time", self.x[:, k], {"units": unit, "long_name": long_name})
         err = self.error
         for k, ch in enumerate(_CMD):
             data[f"{ch}_cmd"] = (
@@ -164,23 +140,10 @@ class SimulationResult:
                 ),
             },
         )
-        for group, off, chans, unit in DIAG_GROUPS:
-            if group == "e":
-                continue
-            if not self.is_ppc and group in (
-                "rho_lower",
-                "rho_upper",
-                "eps",
-                "pcr_reset",
-                "outside",
-            ):
-                continue
-            for k, ch in enumerate(chans):
-                data[f"{group}_{ch}"] = (
-                    "time",
-                    self.diag[:, off + k],
-                    {"units": unit, "long_name": f"controller diagnostic {group} ({ch})"},
-                )
+        # the diagnostics layout names the series; "e" comes from the state, the
+        # PPC-only entries are written for PPC controllers only
+        for k, name, unit, long_name in DIAGNOSTICS.columns(tags=("ppc",) if self.is_ppc else ()):
+            data[name] = ("time", self.diag[:, k], {"units": unit, "long_name": long_name})
         attrs = {
             k: (json.dumps(v) if isinstance(v, (dict, list, tuple)) else v)
             for k, v in self.attrs.items()
@@ -292,7 +255,7 @@ class SimulationResult:
         out: dict[str, float | str] = {
             "termination": self.termination,
             "t_end": float(self.t[-1]),
-            "altitude_drop_m": float(self.x[0, 3] - self.x[-1, 3]),
+            "altitude_drop_m": float(self.x[0, S_H] - self.x[-1, S_H]),
         }
         for k, ch in enumerate(_CMD):
             e = err[finite, k]

@@ -145,26 +145,42 @@ class PlantParams(StrictModel):
         return alpha_scale_for(self.aero_variant)
 
     def pack(self) -> NDArray[np.float64]:
-        """Packed parameter vector for the compiled kernels."""
-        P = np.zeros(L.N_PARAMS)
+        """Packed parameter vector for the kernels (layout ``vehicle.layout.PLANT_PARAMS``)."""
         v = self.vehicle
-        P[L.P_MASS], P[L.P_JX], P[L.P_JY], P[L.P_JZ] = v.mass, v.Jx, v.Jy, v.Jz
-        P[L.P_S], P[L.P_B], P[L.P_C], P[L.P_XCG] = v.S, v.b, v.c, v.x_cg
-        P[L.P_ALPHA_SCALE] = self.alpha_factor
-        P[L.P_EARTH] = 0.0 if self.earth == "flat" else 1.0
-        P[L.P_RE], P[L.P_GM] = R_EARTH_M, GM_EARTH
         a = self.actuators
-        P[L.P_ACT_ORDER] = float(a.order)
-        P[L.P_ACT_LIMIT] = a.limit
-        P[L.P_ACT_RATE] = a.rate_limit
-        P[L.P_ACT_TAU], P[L.P_ACT_WN], P[L.P_ACT_ZETA] = a.tau, a.wn, a.zeta
+        unc = np.empty((L.N_UNC, L.N_UT))
         for i, name in enumerate(L.UNCERTAIN_NAMES):
             pert: Perturbation = getattr(self.uncertainty, name)
-            k = L.P_UNC + 3 * i
-            P[k] = pert.constant
-            P[k + 1] = pert.amplitude * math.cos(pert.phase)
-            P[k + 2] = pert.amplitude * math.sin(pert.phase)
-        return P
+            unc[i] = L.UNCERTAINTY_TERM.pack(
+                {
+                    "constant": pert.constant,
+                    "a_cos_phi": pert.amplitude * math.cos(pert.phase),
+                    "a_sin_phi": pert.amplitude * math.sin(pert.phase),
+                }
+            )
+        return L.PLANT_PARAMS.pack(
+            {
+                "mass": v.mass,
+                "Jx": v.Jx,
+                "Jy": v.Jy,
+                "Jz": v.Jz,
+                "S": v.S,
+                "b": v.b,
+                "c": v.c,
+                "x_cg": v.x_cg,
+                "alpha_scale": self.alpha_factor,
+                "earth": 0.0 if self.earth == "flat" else 1.0,
+                "R_E": R_EARTH_M,
+                "GM": GM_EARTH,
+                "order": float(a.order),
+                "limit": a.limit,
+                "rate_limit": a.rate_limit,
+                "tau": a.tau,
+                "wn": a.wn,
+                "zeta": a.zeta,
+                "uncertainty": unc.reshape(-1),
+            }
+        )
 
     def nominal(self) -> PlantParams:
         """The same plant without uncertainty and disturbances (the controller's model)."""
@@ -174,11 +190,15 @@ class PlantParams(StrictModel):
         """Disturbance events as the kernels' ``(n, 7)`` table."""
         D = np.zeros((len(self.disturbances), L.N_DCOL))
         for j, ev in enumerate(self.disturbances):
-            D[j, L.D_CHANNEL] = L.DISTURBANCE_CHANNELS.index(ev.channel)
-            D[j, L.D_KIND] = L.DISTURBANCE_KINDS.index(ev.kind)
-            D[j, L.D_T0] = ev.t0
-            D[j, L.D_DURATION] = ev.duration
-            D[j, L.D_AMPLITUDE] = ev.amplitude
-            D[j, L.D_FREQ] = ev.frequency
-            D[j, L.D_PHASE] = ev.phase
+            D[j] = L.DISTURBANCE_COLUMNS.pack(
+                {
+                    "channel": L.DISTURBANCE_CHANNELS.index(ev.channel),
+                    "kind": L.DISTURBANCE_KINDS.index(ev.kind),
+                    "t0": ev.t0,
+                    "duration": ev.duration,
+                    "amplitude": ev.amplitude,
+                    "frequency": ev.frequency,
+                    "phase": ev.phase,
+                }
+            )
         return D
