@@ -11,7 +11,7 @@ Three surfaces (left elevon ``delta_e``, right elevon ``delta_a``, rudder
 * **2, second-order servo**: ``delta'' = 2 zeta wn (clip(wn/(2 zeta) (sat(u) - delta),
   ±rate) - delta')``, i.e. a rate-limited velocity loop; integrated with the plant.
 
-The servo states live in the plant state vector (indices 12-17) so one RK step
+The servo states live in the plant state vector (``S_DE`` ... ``S_DR_DOT``) so one RK step
 integrates plant and actuators together.
 """
 
@@ -19,12 +19,19 @@ from __future__ import annotations
 
 from ghvppc._jit import njit
 from ghvppc.actuators.layout import (
+    N_ACT_STATE,
     P_ACT_LIMIT,
     P_ACT_ORDER,
     P_ACT_RATE,
     P_ACT_TAU,
     P_ACT_WN,
     P_ACT_ZETA,
+    S_DA,
+    S_DA_DOT,
+    S_DE,
+    S_DE_DOT,
+    S_DR,
+    S_DR_DOT,
 )
 
 
@@ -49,7 +56,8 @@ def _servo_rate(order, lim, rate, tau, wn, zeta, d, dd, u):
 def servo_rates(order, lim, rate, tau, wn, zeta, d0, d1, d2, dd0, dd1, dd2, u0, u1, u2):
     """The six actuator-state derivatives from scalars (no array: see eom.derivative).
 
-    Returns ``(d0', d1', d2', d0'', d1'', d2'')`` in the order of ``xdot[12:18]``.
+    Returns ``(d0', d1', d2', d0'', d1'', d2'')`` in the order of the actuator states
+    (``S_DE`` ... ``S_DR_DOT``).
     """
     a0, b0 = _servo_rate(order, lim, rate, tau, wn, zeta, d0, dd0, u0)
     a1, b1 = _servo_rate(order, lim, rate, tau, wn, zeta, d1, dd1, u1)
@@ -59,13 +67,13 @@ def servo_rates(order, lim, rate, tau, wn, zeta, d0, d1, d2, dd0, dd1, dd2, u0, 
 
 @njit(cache=True, inline="always")
 def actuator_rates(x, u, P, xdot):
-    """Write the actuator-state derivatives ``xdot[12:18]`` for commands ``u`` (rad)."""
+    """Write the actuator-state derivatives (``S_DE`` ... ``S_DR_DOT``) for commands ``u`` (rad)."""
     r = servo_rates(
         P[P_ACT_ORDER], P[P_ACT_LIMIT], P[P_ACT_RATE], P[P_ACT_TAU], P[P_ACT_WN], P[P_ACT_ZETA],
-        x[12], x[13], x[14], x[15], x[16], x[17], u[0], u[1], u[2],
+        x[S_DE], x[S_DA], x[S_DR], x[S_DE_DOT], x[S_DA_DOT], x[S_DR_DOT], u[0], u[1], u[2],
     )  # fmt: skip
-    for k in range(6):
-        xdot[12 + k] = r[k]
+    for k in range(N_ACT_STATE):
+        xdot[S_DE + k] = r[k]
 
 
 @njit(cache=True, inline="always")
@@ -81,7 +89,7 @@ def actuator_sample(x, u, P, dt):
         step = P[P_ACT_RATE] * dt
         for k in range(3):
             target = clip(u[k], -lim, lim)
-            x[12 + k] = clip(x[12 + k] + clip(target - x[12 + k], -step, step), -lim, lim)
+            x[S_DE + k] = clip(x[S_DE + k] + clip(target - x[S_DE + k], -step, step), -lim, lim)
     else:
         for k in range(3):
-            x[12 + k] = clip(x[12 + k], -lim, lim)
+            x[S_DE + k] = clip(x[S_DE + k], -lim, lim)

@@ -24,14 +24,28 @@ import numpy as np
 from ghvppc._borrow import borrow, keep_alive
 from ghvppc._jit import njit
 from ghvppc.actuators.servo import actuator_sample
-from ghvppc.aero.kernels import RAD2DEG
+from ghvppc.aero.kernels import N_PIECES
 from ghvppc.control.diagnostics import N_DIAG
 from ghvppc.control.dispatch import controller_reset, controller_step
 from ghvppc.control.prefilter import prefilter_step
 from ghvppc.integrate.rk import make_rk_step
 from ghvppc.scenarios.commands import command_at
+
+# the health-limit vector is declared in ghvppc.simulate.health (re-exported here)
+from ghvppc.simulate.health import H_ALPHA_POLY_HI as H_ALPHA_POLY_HI
+from ghvppc.simulate.health import H_ALPHA_POLY_LO as H_ALPHA_POLY_LO
+from ghvppc.simulate.health import H_MACH_HI as H_MACH_HI
+from ghvppc.simulate.health import H_MACH_LO as H_MACH_LO
+from ghvppc.simulate.health import H_MAX_ALPHA as H_MAX_ALPHA
+from ghvppc.simulate.health import H_MAX_BETA as H_MAX_BETA
+from ghvppc.simulate.health import H_MAX_H as H_MAX_H
+from ghvppc.simulate.health import H_MAX_RATE as H_MAX_RATE
+from ghvppc.simulate.health import H_MIN_H as H_MIN_H
+from ghvppc.simulate.health import H_MIN_V as H_MIN_V
+from ghvppc.simulate.health import N_HEALTH as N_HEALTH
+from ghvppc.simulate.health import default_health as default_health
 from ghvppc.vehicle.eom import air_data, derivative
-from ghvppc.vehicle.layout import P_ALPHA_SCALE
+from ghvppc.vehicle.layout import P_ALPHA_SCALE, S_ALPHA, S_BETA, S_H, S_P, S_Q, S_R, S_V
 
 #: the integrator step for the vehicle's right-hand side (plant and actuator states
 #: together); the one place where the plant's derivative is handed to the integrator
@@ -48,12 +62,6 @@ TERMINATION_REASONS: tuple[str, ...] = (
     "nonfinite_control",
 )
 
-#: health-limit vector layout
-H_MAX_ALPHA, H_MAX_BETA, H_MAX_RATE, H_MIN_V, H_MIN_H, H_MAX_H = 0, 1, 2, 3, 4, 5
-#: aero validity (applies to the polynomials' own arguments)
-H_MACH_LO, H_MACH_HI, H_ALPHA_POLY_LO, H_ALPHA_POLY_HI = 6, 7, 8, 9
-N_HEALTH = 10
-
 #: bits of the per-sample validity flag
 F_MACH_OUT = 1
 F_ALPHA_OUT = 2
@@ -65,7 +73,7 @@ def _validity(x, P, H):
     f = 0
     if mach < H[H_MACH_LO] or mach > H[H_MACH_HI]:
         f |= F_MACH_OUT
-    ap = x[6] * P[P_ALPHA_SCALE]
+    ap = x[S_ALPHA] * P[P_ALPHA_SCALE]
     if ap < H[H_ALPHA_POLY_LO] or ap > H[H_ALPHA_POLY_HI]:
         f |= F_ALPHA_OUT
     return f
@@ -76,11 +84,11 @@ def _health(x, H):
     for k in range(x.shape[0]):
         if not math.isfinite(x[k]):
             return TERM_NONFINITE_STATE
-    if abs(x[6]) > H[H_MAX_ALPHA] or abs(x[7]) > H[H_MAX_BETA]:
+    if abs(x[S_ALPHA]) > H[H_MAX_ALPHA] or abs(x[S_BETA]) > H[H_MAX_BETA]:
         return TERM_DIVERGED
-    if abs(x[9]) > H[H_MAX_RATE] or abs(x[10]) > H[H_MAX_RATE] or abs(x[11]) > H[H_MAX_RATE]:
+    if abs(x[S_P]) > H[H_MAX_RATE] or abs(x[S_Q]) > H[H_MAX_RATE] or abs(x[S_R]) > H[H_MAX_RATE]:
         return TERM_DIVERGED
-    if x[0] < H[H_MIN_V] or x[3] < H[H_MIN_H] or x[3] > H[H_MAX_H]:
+    if x[S_V] < H[H_MIN_V] or x[S_H] < H[H_MIN_H] or x[S_H] > H[H_MAX_H]:
         return TERM_DIVERGED
     return TERM_COMPLETED
 
@@ -152,14 +160,14 @@ def run_loop(
     # ghvppc._borrow); the owners below stay alive to the end (``keep_alive``)
     x_own = x0.copy()
     K_own = np.empty((b.shape[0], n))
-    w_own = np.empty(3 * n + 28 + 15 + 2 * N_DIAG)
+    w_own = np.empty(3 * n + N_PIECES + 15 + 2 * N_DIAG)
     x = borrow(x_own)
     K = borrow(K_own)
     w = borrow(w_own)
     xn = w[0:n]
     xs = w[n : 2 * n]
-    pc = w[2 * n : 2 * n + 28]
-    o = 2 * n + 28
+    pc = w[2 * n : 2 * n + N_PIECES]
+    o = 2 * n + N_PIECES
     raw = w[o : o + 3]
     yf = w[o + 3 : o + 6]
     yf_next = w[o + 6 : o + 9]
@@ -260,26 +268,3 @@ def controller_loop(reset: Any, step: Any) -> Any:
     loop = njit(fn)
     _PLUGIN_LOOPS[key] = loop
     return loop
-
-
-def default_health(
-    max_alpha_deg: float = 60.0,
-    max_beta_deg: float = 30.0,
-    max_rate: float = 5.0,
-    min_velocity: float = 500.0,
-    min_altitude: float = 0.0,
-    max_altitude: float = 86000.0,
-    mach_range: tuple[float, float] = (4.0, 24.0),
-    alpha_poly_range: tuple[float, float] = (0.0, 12.0),
-) -> np.ndarray:
-    """Health/validity limits vector (SI; alpha_poly in the polynomials' unit)."""
-    H = np.zeros(N_HEALTH)
-    H[H_MAX_ALPHA] = max_alpha_deg / RAD2DEG
-    H[H_MAX_BETA] = max_beta_deg / RAD2DEG
-    H[H_MAX_RATE] = max_rate
-    H[H_MIN_V] = min_velocity
-    H[H_MIN_H] = min_altitude
-    H[H_MAX_H] = max_altitude
-    H[H_MACH_LO], H[H_MACH_HI] = mach_range
-    H[H_ALPHA_POLY_LO], H[H_ALPHA_POLY_HI] = alpha_poly_range
-    return H

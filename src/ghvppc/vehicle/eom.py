@@ -25,6 +25,7 @@ import math
 
 from ghvppc._jit import njit
 from ghvppc.actuators.layout import (
+    N_ACT_STATE,
     P_ACT_LIMIT,
     P_ACT_ORDER,
     P_ACT_RATE,
@@ -54,6 +55,8 @@ from ghvppc.vehicle.layout import (
     K_PULSE,
     K_SINE,
     K_STEP,
+    N_PLANT,
+    N_UT,
     P_ALPHA_SCALE,
     P_B,
     P_C,
@@ -67,6 +70,23 @@ from ghvppc.vehicle.layout import (
     P_S,
     P_UNC,
     P_XCG,
+    S_ALPHA,
+    S_BETA,
+    S_CHI,
+    S_DA,
+    S_DA_DOT,
+    S_DE,
+    S_DE_DOT,
+    S_DR,
+    S_DR_DOT,
+    S_GAMMA,
+    S_H,
+    S_MU,
+    S_P,
+    S_Q,
+    S_R,
+    S_V,
+    S_X,
     U_CD,
     U_CL,
     U_CLL,
@@ -78,6 +98,9 @@ from ghvppc.vehicle.layout import (
     U_JZ,
     U_MASS,
     U_QBAR,
+    UT_ACOS,
+    UT_ASIN,
+    UT_C,
 )
 
 
@@ -103,8 +126,8 @@ def harmonics(t):
 @njit(cache=True, inline="always")
 def uncertainty_h(hs, hc, P, i):
     """``1 + Delta_i`` from precomputed :func:`harmonics` ``(hs, hc)``."""
-    k = P_UNC + 3 * i
-    return 1.0 + P[k] + P[k + 1] * hs + P[k + 2] * hc
+    k = P_UNC + N_UT * i
+    return 1.0 + P[k + UT_C] + P[k + UT_ACOS] * hs + P[k + UT_ASIN] * hc
 
 
 @njit(cache=True, inline="always")
@@ -171,8 +194,8 @@ def disturbances(t, D):
 @njit(cache=True, inline="always")
 def air_data(x):
     """Return ``(mach, qbar, rho, a)`` at the state (nominal, no uncertainty)."""
-    rho, a = density_and_sound_speed(x[3])
-    v = x[0]
+    rho, a = density_and_sound_speed(x[S_H])
+    v = x[S_V]
     return v / a, 0.5 * rho * v * v, rho, a
 
 
@@ -240,7 +263,7 @@ def forces_moments(t, x, P, pc):
     hs, hc = harmonics(t)
     fq, fcl, fcd, fcy, fcll, fcm, fcn = _factors(hs, hc, P)
     return aero_forces(
-        x[0], x[3], x[6], x[7], x[9], x[10], x[11], x[12], x[13], x[14],
+        x[S_V], x[S_H], x[S_ALPHA], x[S_BETA], x[S_P], x[S_Q], x[S_R], x[S_DE], x[S_DA], x[S_DR],
         P[P_ALPHA_SCALE], P[P_B], P[P_C], P[P_S], P[P_XCG],
         fq, fcl, fcd, fcy, fcll, fcm, fcn,
     )  # fmt: skip
@@ -273,23 +296,23 @@ def derivative(t, x, u, P, D, pc, xdot):
     # loop, and xdot is written once at the end: numba's reference-count pruning then
     # removes the atomic incref/decref pairs that binding the arrays to this inlined
     # function's arguments would otherwise cost (4 RK stages x 5 arrays per step).
-    v = x[0]
-    gamma = x[1]
-    chi = x[2]
-    h = x[3]
-    xpos = x[4]
-    alpha = x[6]
-    beta = x[7]
-    mu = x[8]
-    p = x[9]
-    q = x[10]
-    r = x[11]
-    d0 = x[12]
-    d1 = x[13]
-    d2 = x[14]
-    dd0 = x[15]
-    dd1 = x[16]
-    dd2 = x[17]
+    v = x[S_V]
+    gamma = x[S_GAMMA]
+    chi = x[S_CHI]
+    h = x[S_H]
+    xpos = x[S_X]
+    alpha = x[S_ALPHA]
+    beta = x[S_BETA]
+    mu = x[S_MU]
+    p = x[S_P]
+    q = x[S_Q]
+    r = x[S_R]
+    d0 = x[S_DE]
+    d1 = x[S_DA]
+    d2 = x[S_DR]
+    dd0 = x[S_DE_DOT]
+    dd1 = x[S_DA_DOT]
+    dd2 = x[S_DR_DOT]
     u0 = u[0]
     u1 = u[1]
     u2 = u[2]
@@ -322,10 +345,10 @@ def derivative(t, x, u, P, D, pc, xdot):
         alpha_scale, b, c, s, xcg, re, gm, flat, fdd, fdy, fdl, mdx, mdy, mdz,
     )  # fmt: skip
     act = servo_rates(order, lim, rate, tau, wn, zeta, d0, d1, d2, dd0, dd1, dd2, u0, u1, u2)
-    for k in range(12):
-        xdot[k] = rb[k]
-    for k in range(6):
-        xdot[12 + k] = act[k]
+    for k in range(N_PLANT):
+        xdot[S_V + k] = rb[k]
+    for k in range(N_ACT_STATE):
+        xdot[S_DE + k] = act[k]
 
 
 @njit(cache=True)
