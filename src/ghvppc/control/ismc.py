@@ -73,7 +73,7 @@ from ghvppc.ppc.reset import (
     conventional_step,
     novel_current_bounds,
     novel_init,
-    pcr_update,
+    pcr_update_bounds,
 )
 from ghvppc.ppc.transforms import t2_eval
 from ghvppc.vehicle.layout import S_ALPHA, S_P, S_Q, S_R
@@ -214,8 +214,7 @@ def novel_channel(t, e, pp, ps):
     tuple of float
         ``(eps, deps_de, deps_dt, rho_L, rho_U, reset, outside, eps_ref, deps_ref_dt)``.
     """
-    reset = pcr_update(t, e, pp, ps)
-    rl, rld, ru, rud = novel_current_bounds(t, pp, ps)
+    reset, rl, rld, ru, rud = pcr_update_bounds(t, e, pp, ps)
     kmin = pp[PPC_NOVEL_KAPPA_MIN]
     eps, de, dt, outside = t2_eval(e, rl, rld, ru, rud, kmin)
     eps_ref, _d0, tc_ref, _o0 = t2_eval(0.0, rl, rld, ru, rud, kmin)

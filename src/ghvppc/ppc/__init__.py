@@ -95,6 +95,7 @@ from ghvppc.ppc.reset import (
     novel_state_new,
     novel_step,
     pcr_update,
+    pcr_update_bounds,
 )
 from ghvppc.ppc.transforms import (
     conventional_gains,
@@ -185,6 +186,7 @@ __all__ = [
     "novel_state_new",
     "novel_step",
     "pcr_update",
+    "pcr_update_bounds",
     "sign_pos",
     "sigmoid",
     "t1_eval",

@@ -164,6 +164,48 @@ def novel_current_bounds(
 
 
 @numba.njit(cache=True)
+def pcr_update_bounds(
+    t: float, e: float, params: FloatArray, state: FloatArray
+) -> tuple[float, float, float, float, float]:
+    """:func:`pcr_update`, also returning the bounds of the period it leaves in place.
+
+    The bounds the PCR test evaluates are those of the current period; when no new
+    period starts they *are* the bounds after the update, so they are returned
+    instead of being computed a second time (four ``exp``/``expm1`` per call saved;
+    the values are the same floating-point results).
+
+    Returns
+    -------
+    tuple of float
+        ``(reset_flag, rho_L, rho_L_dot, rho_U, rho_U_dot)`` with the bounds of the
+        period current after the update, at ``t``.
+    """
+    if math.isnan(state[NS_T0]):
+        novel_init(t, e, params, state)
+        rl, rld, ru, rud = novel_current_bounds(t, params, state)
+        return 0.0, rl, rld, ru, rud
+    state[NS_LAST_RESET] = 0.0
+    if state[NS_PEAK_SEARCH] != 0.0:
+        if abs(e) > abs(state[NS_E0]):
+            # running peak: the period that the reset started begins at the largest
+            # error of its growth (the paper's "initial maximum error"); not a reset
+            novel_start_period(t, e, params, state)
+            rl, rld, ru, rud = novel_current_bounds(t, params, state)
+            return 0.0, rl, rld, ru, rud
+        state[NS_PEAK_SEARCH] = 0.0
+    rho_L, rho_L_dot, rho_U, rho_U_dot = novel_current_bounds(t, params, state)
+    band = params[NP_TRIGGER_MARGIN] * (rho_U - rho_L)
+    if e <= rho_L + band or e >= rho_U - band:
+        novel_start_period(t, e, params, state)
+        state[NS_RESET_COUNT] += 1.0
+        state[NS_LAST_RESET] = 1.0
+        state[NS_PEAK_SEARCH] = 1.0 if params[NP_AAC_RULE] != 0.0 else 0.0
+        rl, rld, ru, rud = novel_current_bounds(t, params, state)
+        return 1.0, rl, rld, ru, rud
+    return 0.0, rho_L, rho_L_dot, rho_U, rho_U_dot
+
+
+@numba.njit(cache=True)
 def pcr_update(t: float, e: float, params: FloatArray, state: FloatArray) -> float:
     """Performance constraint resetting: end the period if ``e`` left the funnel.
 
@@ -181,26 +223,7 @@ def pcr_update(t: float, e: float, params: FloatArray, state: FloatArray) -> flo
     float
         1.0 if a reset happened, else 0.0 (also stored in ``NS_LAST_RESET``).
     """
-    if math.isnan(state[NS_T0]):
-        novel_init(t, e, params, state)
-        return 0.0
-    state[NS_LAST_RESET] = 0.0
-    if state[NS_PEAK_SEARCH] != 0.0:
-        if abs(e) > abs(state[NS_E0]):
-            # running peak: the period that the reset started begins at the largest
-            # error of its growth (the paper's "initial maximum error"); not a reset
-            novel_start_period(t, e, params, state)
-            return 0.0
-        state[NS_PEAK_SEARCH] = 0.0
-    rho_L, _, rho_U, _ = novel_current_bounds(t, params, state)
-    band = params[NP_TRIGGER_MARGIN] * (rho_U - rho_L)
-    if e <= rho_L + band or e >= rho_U - band:
-        novel_start_period(t, e, params, state)
-        state[NS_RESET_COUNT] += 1.0
-        state[NS_LAST_RESET] = 1.0
-        state[NS_PEAK_SEARCH] = 1.0 if params[NP_AAC_RULE] != 0.0 else 0.0
-        return 1.0
-    return 0.0
+    return pcr_update_bounds(t, e, params, state)[0]
 
 
 @numba.njit(cache=True)
@@ -221,8 +244,7 @@ def novel_step(t: float, e: float, params: FloatArray, state: FloatArray) -> Ste
     tuple of float
         ``(eps, deps_de, deps_dt, rho_L, rho_U, reset_flag, outside_flag)``.
     """
-    reset = pcr_update(t, e, params, state)
-    rho_L, rho_L_dot, rho_U, rho_U_dot = novel_current_bounds(t, params, state)
+    reset, rho_L, rho_L_dot, rho_U, rho_U_dot = pcr_update_bounds(t, e, params, state)
     eps, de, dt, outside = t2_eval(e, rho_L, rho_L_dot, rho_U, rho_U_dot, params[NP_KAPPA_MIN])
     return eps, de, dt, rho_L, rho_U, reset, outside
 
