@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import re
+import subprocess
 import sys
 from pathlib import Path
 
@@ -33,17 +34,43 @@ _DOC_OPEN = re.compile(r"^<!-- layout (?P<module>[\w.]+):(?P<name>[A-Z_][A-Z0-9_
 _DOC_CLOSE = "<!-- /layout -->"
 
 
-def _layout(module: str, name: str):  # type: ignore[no-untyped-def]
+def _check_layout(obj, where: str):  # type: ignore[no-untyped-def]
     import ghvppc._layout as L
 
-    L.REGENERATING = True  # import a module even if its block is stale (to rewrite it)
+    if not isinstance(obj, L.Layout):
+        raise SystemExit(f"{where} is not a ghvppc._layout.Layout")
+    return obj
+
+
+def _layout(module: str, name: str):  # type: ignore[no-untyped-def]
+    """The layout ``module.NAME`` of an imported module (docs tables)."""
+    import ghvppc._layout as L
+
+    L.REGENERATING = True  # import a module even if a block is stale (to rewrite it)
     try:
         obj = getattr(importlib.import_module(module), name)
     finally:
         L.REGENERATING = False
-    if not isinstance(obj, L.Layout):
-        raise SystemExit(f"{module}.{name} is not a ghvppc._layout.Layout")
-    return obj
+    return _check_layout(obj, f"{module}.{name}")
+
+
+def _declared(path: Path, text: str, name: str):  # type: ignore[no-untyped-def]
+    """The layout ``NAME`` declared in ``path``, from the source *above* its block.
+
+    A declaration precedes its block, and the code after the block may use the
+    constants: running only the prefix works even while the block is empty or stale.
+    """
+    import ghvppc._layout as L
+
+    lines = text.splitlines(keepends=True)
+    cut = next(i for i, ln in enumerate(lines) if ln.startswith(f"# <layout {name}>"))
+    ns = {"__name__": _module_of(path) + ".__layout_prefix__", "__file__": str(path)}
+    L.REGENERATING = True
+    try:
+        exec(compile("".join(lines[:cut]), str(path), "exec"), ns)  # noqa: S102 - our source
+    finally:
+        L.REGENERATING = False
+    return _check_layout(ns.get(name), f"{path.name}:{name}")
 
 
 def _module_of(path: Path) -> str:
@@ -74,10 +101,9 @@ def _rewrite(text: str, open_re: re.Pattern[str], close: str, render) -> str:  #
 
 def render_source(path: Path) -> str:
     """The file's text with every constant block regenerated."""
-    module = _module_of(path)
     text = path.read_text(encoding="utf-8")
     return _rewrite(
-        text, _SRC_OPEN, _SRC_CLOSE, lambda m: _layout(module, m["name"]).constant_lines()
+        text, _SRC_OPEN, _SRC_CLOSE, lambda m: _declared(path, text, m["name"]).constant_lines()
     )
 
 
@@ -105,11 +131,21 @@ def targets() -> list[Path]:
     return out
 
 
-def stale() -> dict[Path, str]:
-    """``{path: regenerated text}`` of every file whose blocks are out of date."""
+def stale(*, tolerant: bool = False) -> dict[Path, str]:
+    """``{path: regenerated text}`` of every file whose blocks are out of date.
+
+    With ``tolerant``, a file whose layouts cannot be evaluated yet (it imports a module
+    whose own block is still stale) is skipped: the next pass gets it.
+    """
     out = {}
     for p in targets():
-        new = render_doc(p) if p.suffix == ".md" else render_source(p)
+        try:
+            new = render_doc(p) if p.suffix == ".md" else render_source(p)
+        except Exception as exc:  # noqa: BLE001 - reported, retried next pass
+            if not tolerant:
+                raise
+            print(f"deferred: {p.relative_to(ROOT)} ({type(exc).__name__}: {exc})")
+            continue
         if new != p.read_text(encoding="utf-8"):
             out[p] = new
     return out
@@ -118,15 +154,32 @@ def stale() -> dict[Path, str]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--check", action="store_true", help="only report stale files")
+    ap.add_argument("--one-pass", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
-    todo = stale()
-    for p, new in todo.items():
-        print(("stale: " if args.check else "wrote: ") + str(p.relative_to(ROOT)))
-        if not args.check:
+    if args.check:
+        todo = stale()
+        for p in todo:
+            print("stale: " + str(p.relative_to(ROOT)))
+        if not todo:
+            print(f"{len(targets())} files current")
+        return 1 if todo else 0
+    if args.one_pass:
+        todo = stale(tolerant=True)
+        for p, new in todo.items():
+            print("wrote: " + str(p.relative_to(ROOT)))
             p.write_text(new, encoding="utf-8")
-    if not todo:
-        print(f"{len(targets())} files current")
-    return 1 if (args.check and todo) else 0
+        return 3 if todo else 0
+    # a block may feed another module's layout (a size): rewrite until nothing changes,
+    # each pass in a fresh interpreter so that it imports the files the last one wrote
+    for _ in range(8):
+        rc = subprocess.call([sys.executable, __file__, "--one-pass"])
+        if rc == 0:
+            print(f"{len(targets())} files current")
+            return 0
+        if rc != 3:
+            return rc
+    print("layout blocks did not settle in 8 passes", file=sys.stderr)
+    return 1
 
 
 if __name__ == "__main__":

@@ -48,6 +48,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ghvppc._jit import njit
+from ghvppc._layout import Layout, entry
+from ghvppc.aero.kernels import N_PIECES
 from ghvppc.vehicle.eom import air_data
 from ghvppc.vehicle.layout import (
     P_ALPHA_SCALE,
@@ -86,11 +88,44 @@ __all__ = [
     "gs_solve_trig",
 ]
 
-#: scratch floats needed by :func:`affine_model`: three piece arrays, the 3x3 Jacobian,
-#: then ``sin(alpha), cos(alpha), sin(beta), cos(beta)`` (reused by :func:`gs_solve_trig`)
-N_AFFINE_SCRATCH = 3 * 28 + 9 + 4
-#: offset of the stored ``sin(alpha)`` inside the scratch array
-AFFINE_TRIG = 3 * 28 + 9
+#: work space of :func:`affine_model` (no allocation per call); the trigonometric
+#: entries are reused by :func:`gs_solve_trig`
+AFFINE_SCRATCH = Layout(
+    "affine-model scratch",
+    [
+        entry("AS_PIECES", "pieces", "1", "aero pieces", size=N_PIECES),
+        entry(
+            "AS_D_ALPHA",
+            "d_pieces_d_alpha",
+            "1",
+            "d piece / d alpha_poly (per polynomial unit)",
+            size=N_PIECES,
+        ),
+        entry(
+            "AS_D_DELTA", "d_pieces_d_delta", "1/deg", "d piece / d its deflection", size=N_PIECES
+        ),
+        entry("AS_JAC", "jacobian", "1/rad", "d (Cl, Cm, Cn) / d delta (3x3 row-major)", size=9),
+        entry("AS_SIN_ALPHA", "sin_alpha", "1", "sin(alpha)"),
+        entry("AS_COS_ALPHA", "cos_alpha", "1", "cos(alpha)"),
+        entry("AS_SIN_BETA", "sin_beta", "1", "sin(beta)"),
+        entry("AS_COS_BETA", "cos_beta", "1", "cos(beta)"),
+    ],
+    size_const="N_AFFINE_SCRATCH",
+)
+# <layout AFFINE_SCRATCH>
+AS_PIECES = 0  # 28 x pieces [1]
+AS_D_ALPHA = 28  # 28 x d_pieces_d_alpha [1]
+AS_D_DELTA = 56  # 28 x d_pieces_d_delta [1/deg]
+AS_JAC = 84  # 9 x jacobian [1/rad]
+AS_SIN_ALPHA = 93  # sin_alpha [1]
+AS_COS_ALPHA = 94  # cos_alpha [1]
+AS_SIN_BETA = 95  # sin_beta [1]
+AS_COS_BETA = 96  # cos_beta [1]
+N_AFFINE_SCRATCH = 97  # floats in affine-model scratch
+# </layout>
+AFFINE_SCRATCH.verify(globals())
+#: offset of the stored ``sin(alpha)`` inside the scratch array (then cos alpha, sin beta, cos beta)
+AFFINE_TRIG = AS_SIN_ALPHA
 
 
 @njit(cache=True)
@@ -178,10 +213,10 @@ def affine_model(x, MP, scratch, gs, fs, gf, ff):
     b = MP[P_B]
     c = MP[P_C]
     mach, qbar, _rho, _a = air_data(x)
-    val = scratch[0:28]
-    dal = scratch[28:56]
-    ddl = scratch[56:84]
-    jac = scratch[84:93].reshape((3, 3))
+    val = scratch[AS_PIECES : AS_PIECES + N_PIECES]
+    dal = scratch[AS_D_ALPHA : AS_D_ALPHA + N_PIECES]
+    ddl = scratch[AS_D_DELTA : AS_D_DELTA + N_PIECES]
+    jac = scratch[AS_JAC : AS_JAC + 9].reshape((3, 3))
     v2 = 2.0 * v
     cll, cm_cg, cn_cg, cl_, cd, cy = cg_moment_coefficients(
         mach, alpha, beta, de, da, dr, p * b / v2, q * c / v2, r * b / v2,
@@ -220,10 +255,10 @@ def affine_model(x, MP, scratch, gs, fs, gf, ff):
     gs[2, 0] = 0.0
     gs[2, 1] = sa / cb
     gs[2, 2] = ca / cb
-    scratch[AFFINE_TRIG] = sa
-    scratch[AFFINE_TRIG + 1] = ca
-    scratch[AFFINE_TRIG + 2] = sb
-    scratch[AFFINE_TRIG + 3] = cb
+    scratch[AS_SIN_ALPHA] = sa
+    scratch[AS_COS_ALPHA] = ca
+    scratch[AS_SIN_BETA] = sb
+    scratch[AS_COS_BETA] = cb
     # nominal force and gravity drift of the wind angles (mirrors eom.derivative)
     m = MP[P_MASS]
     rad = MP[P_RE] + x[S_H]
