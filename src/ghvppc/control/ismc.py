@@ -44,8 +44,17 @@ from __future__ import annotations
 import math
 
 from ghvppc._jit import njit
+from ghvppc._layout import Layout, entry
 from ghvppc.actuators.servo import clip
-from ghvppc.control.affine import AFFINE_TRIG, N_AFFINE_SCRATCH, affine_model, gs_solve_trig
+from ghvppc.control.affine import (
+    AS_COS_ALPHA,
+    AS_COS_BETA,
+    AS_SIN_ALPHA,
+    AS_SIN_BETA,
+    N_AFFINE_SCRATCH,
+    affine_model,
+    gs_solve_trig,
+)
 from ghvppc.control.diagnostics import (
     G_E,
     G_EPS,
@@ -90,46 +99,144 @@ SWITCH_SAT = 2
 PPC_PARAM_STRIDE = max(PPC_NOVEL_SIZE, PPC_CONV_SIZE)
 PPC_STATE_STRIDE = max(PPC_NOVEL_STATE, PPC_CONV_STATE)
 
+_CH = ("alpha", "beta", "mu")
+_RATE = ("q", "r", "p")
+
 # --- parameter layout (CP) -------------------------------------------------------------
-IP_SWITCH = 0  # switching function: 0 sign, 1 tanh, 2 sat
-IP_TAU_W = 1  # time constant of the omega_v filter that gives omega_dot_d, s
-IP_LIMIT = 2  # deflection amplitude limit used by the controller, rad
-IP_RATE = 3  # deflection rate limit (saturation flag for the anti-windup), rad/s
-IP_RCOND = 4  # minimum rcond of g_f for the direct solve
-IP_DLS = 5  # relative damping of the least-squares fallback
-IP_ANTIWINDUP = 6  # 0 off, 1 conditional integration on saturation
-IP_EPS_REF = 7  # novel mode: 0 regulate eps - T2(0) (zero-error target), 1 eps (paper)
-IP_C_O = 8  # 3 each from here
-IP_K1 = 11
-IP_K2 = 14
-IP_DSE = 17
-IP_PHI_O = 20
-IP_IMAX_O = 23
-IP_C_I = 26
-IP_K3 = 29
-IP_K4 = 32
-IP_DFE = 35
-IP_PHI_I = 38
-IP_IMAX_I = 41
-IP_PPC = 44  # 3 x PPC_PARAM_STRIDE packed ghvppc.ppc parameter arrays (alpha, beta, mu)
-N_ISMC_PARAMS = IP_PPC + 3 * PPC_PARAM_STRIDE
+ISMC_PARAMS = Layout(
+    "ISMC parameters",
+    [
+        entry("IP_SWITCH", "switching", "1", "switching function: 0 sign, 1 tanh, 2 sat"),
+        entry("IP_TAU_W", "tau_rate_filter", "s", "time constant of the omega_v filter"),
+        entry("IP_LIMIT", "limit", "rad", "deflection amplitude limit used by the controller"),
+        entry("IP_RATE", "rate_limit", "rad/s", "deflection rate limit (saturation flag)"),
+        entry("IP_RCOND", "rcond_min", "1", "minimum rcond of g_f for the direct solve"),
+        entry("IP_DLS", "dls_damping", "1", "relative damping of the least-squares fallback"),
+        entry("IP_ANTIWINDUP", "antiwindup", "1", "0 off, 1 conditional integration"),
+        entry(
+            "IP_EPS_REF",
+            "eps_reference",
+            "1",
+            "NPPC: 0 regulate eps - T2(0) (zero-error target), 1 eps (paper)",
+        ),
+        entry("IP_C_O", "c_o", "1/s", "outer integral coefficient c_o", size=3, labels=_CH),
+        entry("IP_K1", "k1", "1/s (DSMC: rad/s)", "outer switching gain k1", size=3, labels=_CH),
+        entry("IP_K2", "k2", "1/s", "outer proportional gain k2", size=3, labels=_CH),
+        entry("IP_DSE", "delta_sE", "rad/s", "bound of Delta_s (Assumption 1)", size=3, labels=_CH),
+        entry("IP_PHI_O", "phi_outer", "1 (DSMC: rad)", "outer boundary layer", size=3, labels=_CH),
+        entry("IP_IMAX_O", "imax_outer", "1 (DSMC: rad)", "clamp of |c_o I_o|", size=3, labels=_CH),
+        entry("IP_C_I", "c_i", "1/s", "inner integral coefficient c_i", size=3, labels=_RATE),
+        entry("IP_K3", "k3", "rad/s^2", "inner switching gain k3", size=3, labels=_RATE),
+        entry("IP_K4", "k4", "1/s", "inner proportional gain k4", size=3, labels=_RATE),
+        entry(
+            "IP_DFE",
+            "delta_fE",
+            "rad/s^2",
+            "bound of Delta_f (Assumption 1)",
+            size=3,
+            labels=_RATE,
+        ),
+        entry("IP_PHI_I", "phi_inner", "rad/s", "inner boundary layer", size=3, labels=_RATE),
+        entry("IP_IMAX_I", "imax_inner", "rad/s", "clamp of |c_i I_i|", size=3, labels=_RATE),
+        entry(
+            "IP_PPC",
+            "ppc",
+            "1",
+            f"per-channel ghvppc.ppc parameter arrays (NP_* or CP_*, zero-padded), "
+            f"{PPC_PARAM_STRIDE} each (alpha, beta, mu)",
+            size=3 * PPC_PARAM_STRIDE,
+        ),
+    ],
+    size_const="N_ISMC_PARAMS",
+)
+# <layout ISMC_PARAMS>
+IP_SWITCH = 0  # switching [1]
+IP_TAU_W = 1  # tau_rate_filter [s]
+IP_LIMIT = 2  # limit [rad]
+IP_RATE = 3  # rate_limit [rad/s]
+IP_RCOND = 4  # rcond_min [1]
+IP_DLS = 5  # dls_damping [1]
+IP_ANTIWINDUP = 6  # antiwindup [1]
+IP_EPS_REF = 7  # eps_reference [1]
+IP_C_O = 8  # 3 x c_o [1/s]
+IP_K1 = 11  # 3 x k1 [1/s (DSMC: rad/s)]
+IP_K2 = 14  # 3 x k2 [1/s]
+IP_DSE = 17  # 3 x delta_sE [rad/s]
+IP_PHI_O = 20  # 3 x phi_outer [1 (DSMC: rad)]
+IP_IMAX_O = 23  # 3 x imax_outer [1 (DSMC: rad)]
+IP_C_I = 26  # 3 x c_i [1/s]
+IP_K3 = 29  # 3 x k3 [rad/s^2]
+IP_K4 = 32  # 3 x k4 [1/s]
+IP_DFE = 35  # 3 x delta_fE [rad/s^2]
+IP_PHI_I = 38  # 3 x phi_inner [rad/s]
+IP_IMAX_I = 41  # 3 x imax_inner [rad/s]
+IP_PPC = 44  # 36 x ppc [1]
+N_ISMC_PARAMS = 80  # floats in ISMC parameters
+# </layout>
+ISMC_PARAMS.verify(globals())
 
 # --- state layout (CS) -----------------------------------------------------------------
-IS_INT_O = 0  # 3: outer integrals  int eps dt
-IS_INT_I = 3  # 3: inner integrals  int e_omega dt
-IS_WF = 6  # 3: filtered omega_v (q, r, p)
-IS_WF_INIT = 9  # 1 once the filter holds a value
-IS_SAT = 10  # 1 if the last command saturated (integrators frozen)
-IS_DLS = 11  # 1 if the last allocation used the least-squares fallback
-IS_DECAY = 12  # cached exp(-dt / tau_w) ...
-IS_DECAY_DT = 13  # ... and the dt it was computed for
-IS_PPC = 14  # 3 x PPC_STATE_STRIDE ghvppc.ppc channel states
-IS_GS = IS_PPC + 3 * PPC_STATE_STRIDE  # 9: g_s (scratch)
-IS_GF = IS_GS + 9  # 9: g_f (scratch)
-IS_FS = IS_GF + 9  # 3: f_s (scratch)
-IS_FF = IS_FS + 3  # 3: f_f (scratch)
-IS_SCRATCH = IS_FF + 3  # affine-model work space
-N_ISMC_STATE = IS_SCRATCH + N_AFFINE_SCRATCH
+ISMC_STATE = Layout(
+    "ISMC state",
+    [
+        entry(
+            "IS_INT_O",
+            "int_outer",
+            "s (DSMC: rad s)",
+            "outer integrals int v dt",
+            size=3,
+            labels=_CH,
+        ),
+        entry(
+            "IS_INT_I", "int_inner", "rad", "inner integrals int e_omega dt", size=3, labels=_RATE
+        ),
+        entry("IS_WF", "omega_f", "rad/s", "filtered omega_v", size=3, labels=_RATE),
+        entry("IS_WF_INIT", "omega_f_init", "1", "1 once the filter holds a value"),
+        entry("IS_SAT", "saturated", "1", "1 if the last command saturated (integrators frozen)"),
+        entry(
+            "IS_DLS", "dls_used", "1", "1 if the last allocation used the least-squares fallback"
+        ),
+        entry("IS_DECAY", "decay", "1", "cached exp(-dt / tau_w)"),
+        entry("IS_DECAY_DT", "decay_dt", "s", "the dt the cached decay was computed for"),
+        entry(
+            "IS_PPC",
+            "ppc",
+            "1",
+            f"per-channel ghvppc.ppc states (NS_* or CS_*), {PPC_STATE_STRIDE} each",
+            size=3 * PPC_STATE_STRIDE,
+        ),
+        entry("IS_GS", "g_s", "1", "scratch: g_s (3x3 row-major)", size=9),
+        entry("IS_GF", "g_f", "rad/s^2", "scratch: g_f (3x3 row-major, per rad)", size=9),
+        entry("IS_FS", "f_s", "rad/s", "scratch: f_s", size=3, labels=_CH),
+        entry("IS_FF", "f_f", "rad/s^2", "scratch: f_f", size=3, labels=_RATE),
+        entry(
+            "IS_SCRATCH",
+            "affine_scratch",
+            "1",
+            "affine-model work space (AFFINE_SCRATCH)",
+            size=N_AFFINE_SCRATCH,
+        ),
+    ],
+    size_const="N_ISMC_STATE",
+)
+# <layout ISMC_STATE>
+IS_INT_O = 0  # 3 x int_outer [s (DSMC: rad s)]
+IS_INT_I = 3  # 3 x int_inner [rad]
+IS_WF = 6  # 3 x omega_f [rad/s]
+IS_WF_INIT = 9  # omega_f_init [1]
+IS_SAT = 10  # saturated [1]
+IS_DLS = 11  # dls_used [1]
+IS_DECAY = 12  # decay [1]
+IS_DECAY_DT = 13  # decay_dt [s]
+IS_PPC = 14  # 21 x ppc [1]
+IS_GS = 35  # 9 x g_s [1]
+IS_GF = 44  # 9 x g_f [rad/s^2]
+IS_FS = 53  # 3 x f_s [rad/s]
+IS_FF = 56  # 3 x f_f [rad/s^2]
+IS_SCRATCH = 59  # 97 x affine_scratch [1]
+N_ISMC_STATE = 156  # floats in ISMC state
+# </layout>
+ISMC_STATE.verify(globals())
 
 
 @njit(cache=True, inline="always")
@@ -321,8 +428,10 @@ def ismc_step(mode, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
         diag[G_RESET + i] = reset
         diag[G_OUTSIDE + i] = outside
         diag[G_SIGMA_O + i] = sigma
-    tg = IS_SCRATCH + AFFINE_TRIG
-    wq, wr, wp = gs_solve_trig(CS[tg], CS[tg + 1], CS[tg + 2], CS[tg + 3], y0, y1, y2)
+    wq, wr, wp = gs_solve_trig(
+        CS[IS_SCRATCH + AS_SIN_ALPHA], CS[IS_SCRATCH + AS_COS_ALPHA],
+        CS[IS_SCRATCH + AS_SIN_BETA], CS[IS_SCRATCH + AS_COS_BETA], y0, y1, y2,
+    )  # fmt: skip
 
     # ---------------- omega_dot_d: first-order filter on omega_v ------------------------
     tau = CP[IP_TAU_W]
