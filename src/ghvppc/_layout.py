@@ -368,6 +368,10 @@ class Layout:
             if e.block is not None:
                 reps = e.size // e.block.size
                 meaning += f"; {reps} x `{e.block.title}` ({e.block.size} each)"
+            if not e.export:
+                meaning += "; not exported"
+            elif e.tags:
+                meaning += f"; exported for `{'`, `'.join(sorted(e.tags))}` only"
             unit = "–" if e.block is not None else f"`{e.unit}`"
             rows.append(f"| {idx} | `{e.const}` | `{e.name}` | {unit} | {meaning} |")
         return "\n".join(rows) + "\n"

@@ -163,27 +163,36 @@ def _pack_ismc(
     funnels: tuple[NDArray[np.float64], ...] | None,
     eps_reference: str = "zero_error",
 ) -> NDArray[np.float64]:
-    CP = np.zeros(_I.N_ISMC_PARAMS)
-    CP[_I.IP_EPS_REF] = 0.0 if eps_reference == "zero_error" else 1.0
-    CP[_I.IP_SWITCH] = _SWITCH[common.switching]
-    CP[_I.IP_TAU_W] = common.tau_rate_filter
-    CP[_I.IP_LIMIT] = common.limit
-    CP[_I.IP_RATE] = common.rate_limit
-    CP[_I.IP_RCOND] = common.rcond_min
-    CP[_I.IP_DLS] = common.dls_damping
-    CP[_I.IP_ANTIWINDUP] = 1.0 if common.antiwindup else 0.0
-    for off, vals in (
-        (_I.IP_C_O, outer.c_o), (_I.IP_K1, outer.k1), (_I.IP_K2, outer.k2),
-        (_I.IP_DSE, outer.delta_sE), (_I.IP_PHI_O, outer.phi), (_I.IP_IMAX_O, outer.imax),
-        (_I.IP_C_I, inner.c_i), (_I.IP_K3, inner.k3), (_I.IP_K4, inner.k4),
-        (_I.IP_DFE, inner.delta_fE), (_I.IP_PHI_I, inner.phi), (_I.IP_IMAX_I, inner.imax),
-    ):  # fmt: skip
-        CP[off : off + 3] = vals
+    ppc = np.zeros(3 * _I.PPC_PARAM_STRIDE)
     if funnels is not None:
         for i, arr in enumerate(funnels):
-            base = _I.IP_PPC + i * _I.PPC_PARAM_STRIDE
-            CP[base : base + arr.size] = arr
-    return CP
+            base = i * _I.PPC_PARAM_STRIDE
+            ppc[base : base + arr.size] = arr
+    return _I.ISMC_PARAMS.pack(
+        {
+            "switching": _SWITCH[common.switching],
+            "tau_rate_filter": common.tau_rate_filter,
+            "limit": common.limit,
+            "rate_limit": common.rate_limit,
+            "rcond_min": common.rcond_min,
+            "dls_damping": common.dls_damping,
+            "antiwindup": 1.0 if common.antiwindup else 0.0,
+            "eps_reference": 0.0 if eps_reference == "zero_error" else 1.0,
+            "c_o": outer.c_o,
+            "k1": outer.k1,
+            "k2": outer.k2,
+            "delta_sE": outer.delta_sE,
+            "phi_outer": outer.phi,
+            "imax_outer": outer.imax,
+            "c_i": inner.c_i,
+            "k3": inner.k3,
+            "k4": inner.k4,
+            "delta_fE": inner.delta_fE,
+            "phi_inner": inner.phi,
+            "imax_inner": inner.imax,
+            "ppc": ppc,
+        }
+    )
 
 
 #: tunable ISMC gains of the PPC-transformed controllers (NPPC, PPC): ``eps`` and ``sigma_o``
@@ -332,19 +341,7 @@ class PIDParams(StrictModel):
 
     def pack(self) -> NDArray[np.float64]:
         """Parameter array ``CP`` (layout ``QP_*`` of :mod:`ghvppc.control.pid`)."""
-        CP = np.zeros(_Q.N_PID_PARAMS)
-        CP[_Q.QP_LIMIT] = self.limit
-        CP[_Q.QP_RATE] = self.rate_limit
-        CP[_Q.QP_RCOND] = self.rcond_min
-        CP[_Q.QP_DLS] = self.dls_damping
-        CP[_Q.QP_ANTIWINDUP] = 1.0 if self.antiwindup else 0.0
-        CP[_Q.QP_TAU_D] = self.tau_derivative
-        CP[_Q.QP_FF] = 1.0 if self.feedforward else 0.0
-        for off, vals in (
-            (_Q.QP_KP_A, self.kp_angle), (_Q.QP_KI_A, self.ki_angle),
-            (_Q.QP_KD_A, self.kd_angle), (_Q.QP_KP_W, self.kp_rate),
-            (_Q.QP_KI_W, self.ki_rate), (_Q.QP_IMAX_A, self.imax_angle),
-            (_Q.QP_IMAX_W, self.imax_rate),
-        ):  # fmt: skip
-            CP[off : off + 3] = vals
-        return CP
+        values = {name: getattr(self, name) for name in _Q.PID_PARAMS.names}
+        values["antiwindup"] = 1.0 if self.antiwindup else 0.0
+        values["feedforward"] = 1.0 if self.feedforward else 0.0
+        return _Q.PID_PARAMS.pack(values)

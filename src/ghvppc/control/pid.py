@@ -31,43 +31,117 @@ from __future__ import annotations
 import math
 
 from ghvppc._jit import njit
+from ghvppc._layout import Layout, entry
 from ghvppc.actuators.servo import clip
-from ghvppc.control.affine import AFFINE_TRIG, N_AFFINE_SCRATCH, affine_model, gs_solve_trig
+from ghvppc.control.affine import (
+    AS_COS_ALPHA,
+    AS_COS_BETA,
+    AS_SIN_ALPHA,
+    AS_SIN_BETA,
+    N_AFFINE_SCRATCH,
+    affine_model,
+    gs_solve_trig,
+)
 from ghvppc.control.diagnostics import G_E, G_OMEGA_V, G_SIGMA_I, G_SIGMA_O
 from ghvppc.control.ismc import channel_errors
 from ghvppc.control.limits import limit_commands
 from ghvppc.control.linalg3 import solve3_regularised
 from ghvppc.vehicle.layout import S_DE, S_P, S_Q, S_R
 
+_CH = ("alpha", "beta", "mu")
+_RATE = ("q", "r", "p")
+
 # --- parameter layout ------------------------------------------------------------------
-QP_LIMIT = 0  # deflection amplitude limit, rad
-QP_RATE = 1  # deflection rate limit, rad/s (saturation flag)
-QP_RCOND = 2  # minimum rcond of g_f for the direct solve
-QP_DLS = 3  # relative damping of the least-squares fallback
-QP_ANTIWINDUP = 4  # 0 off, 1 conditional integration
-QP_TAU_D = 5  # dirty-derivative time constant of the angle D term, s
-QP_FF = 6  # 1: command-rate feedforward Theta_dot_d in the angle loop
-QP_KP_A = 7  # 3 each from here
-QP_KI_A = 10
-QP_KD_A = 13
-QP_KP_W = 16
-QP_KI_W = 19
-QP_IMAX_A = 22
-QP_IMAX_W = 25
-N_PID_PARAMS = 28
+PID_PARAMS = Layout(
+    "PID parameters",
+    [
+        entry("QP_LIMIT", "limit", "rad", "deflection amplitude limit"),
+        entry("QP_RATE", "rate_limit", "rad/s", "deflection rate limit (saturation flag)"),
+        entry("QP_RCOND", "rcond_min", "1", "minimum rcond of g_f for the direct solve"),
+        entry("QP_DLS", "dls_damping", "1", "relative damping of the least-squares fallback"),
+        entry("QP_ANTIWINDUP", "antiwindup", "1", "0 off, 1 conditional integration"),
+        entry("QP_TAU_D", "tau_derivative", "s", "dirty-derivative time constant of the D term"),
+        entry("QP_FF", "feedforward", "1", "1: command-rate feedforward in the angle loop"),
+        entry("QP_KP_A", "kp_angle", "1/s", "angle-loop P gain", size=3, labels=_CH),
+        entry("QP_KI_A", "ki_angle", "1/s^2", "angle-loop I gain", size=3, labels=_CH),
+        entry("QP_KD_A", "kd_angle", "1", "angle-loop D gain", size=3, labels=_CH),
+        entry("QP_KP_W", "kp_rate", "1/s", "rate-loop P gain", size=3, labels=_RATE),
+        entry("QP_KI_W", "ki_rate", "1/s^2", "rate-loop I gain", size=3, labels=_RATE),
+        entry("QP_IMAX_A", "imax_angle", "rad/s", "clamp of |Ki_a int e|", size=3, labels=_CH),
+        entry("QP_IMAX_W", "imax_rate", "rad/s^2", "clamp of |Ki_w int e_w|", size=3, labels=_RATE),
+    ],
+    size_const="N_PID_PARAMS",
+)
+# <layout PID_PARAMS>
+QP_LIMIT = 0  # limit [rad]
+QP_RATE = 1  # rate_limit [rad/s]
+QP_RCOND = 2  # rcond_min [1]
+QP_DLS = 3  # dls_damping [1]
+QP_ANTIWINDUP = 4  # antiwindup [1]
+QP_TAU_D = 5  # tau_derivative [s]
+QP_FF = 6  # feedforward [1]
+QP_KP_A = 7  # 3 x kp_angle [1/s]
+QP_KI_A = 10  # 3 x ki_angle [1/s^2]
+QP_KD_A = 13  # 3 x kd_angle [1]
+QP_KP_W = 16  # 3 x kp_rate [1/s]
+QP_KI_W = 19  # 3 x ki_rate [1/s^2]
+QP_IMAX_A = 22  # 3 x imax_angle [rad/s]
+QP_IMAX_W = 25  # 3 x imax_rate [rad/s^2]
+N_PID_PARAMS = 28  # floats in PID parameters
+# </layout>
+PID_PARAMS.verify(globals())
 
 # --- state layout ----------------------------------------------------------------------
-QS_INT_A = 0  # 3: int e dt
-QS_INT_W = 3  # 3: int e_w dt
-QS_U0 = 6  # 3: deflections at the reset
-QS_EF = 9  # 3: filtered angle error (dirty derivative state)
-QS_SAT = 12  # 1 if the last command saturated
-QS_GS = 13  # 9 scratch
-QS_GF = 22  # 9 scratch
-QS_FS = 31  # 3 scratch
-QS_FF = 34  # 3 scratch
-QS_SCRATCH = 37
-N_PID_STATE = QS_SCRATCH + N_AFFINE_SCRATCH
+PID_STATE = Layout(
+    "PID state",
+    [
+        entry("QS_INT_A", "int_angle", "rad s", "angle-error integrals", size=3, labels=_CH),
+        entry("QS_INT_W", "int_rate", "rad", "rate-error integrals", size=3, labels=_RATE),
+        entry(
+            "QS_U0",
+            "u0",
+            "rad",
+            "deflections at the reset",
+            size=3,
+            labels=("delta_e", "delta_a", "delta_r"),
+        ),
+        entry(
+            "QS_EF",
+            "e_f",
+            "rad",
+            "filtered angle error (dirty-derivative state)",
+            size=3,
+            labels=_CH,
+        ),
+        entry("QS_SAT", "saturated", "1", "1 if the last command saturated"),
+        entry("QS_GS", "g_s", "1", "scratch: g_s (3x3 row-major)", size=9),
+        entry("QS_GF", "g_f", "rad/s^2", "scratch: g_f (3x3 row-major, per rad)", size=9),
+        entry("QS_FS", "f_s", "rad/s", "scratch: f_s", size=3, labels=_CH),
+        entry("QS_FF", "f_f", "rad/s^2", "scratch: f_f", size=3, labels=_RATE),
+        entry(
+            "QS_SCRATCH",
+            "affine_scratch",
+            "1",
+            "affine-model work space (AFFINE_SCRATCH)",
+            size=N_AFFINE_SCRATCH,
+        ),
+    ],
+    size_const="N_PID_STATE",
+)
+# <layout PID_STATE>
+QS_INT_A = 0  # 3 x int_angle [rad s]
+QS_INT_W = 3  # 3 x int_rate [rad]
+QS_U0 = 6  # 3 x u0 [rad]
+QS_EF = 9  # 3 x e_f [rad]
+QS_SAT = 12  # saturated [1]
+QS_GS = 13  # 9 x g_s [1]
+QS_GF = 22  # 9 x g_f [rad/s^2]
+QS_FS = 31  # 3 x f_s [rad/s]
+QS_FF = 34  # 3 x f_f [rad/s^2]
+QS_SCRATCH = 37  # 97 x affine_scratch [1]
+N_PID_STATE = 134  # floats in PID state
+# </layout>
+PID_STATE.verify(globals())
 
 
 @njit(cache=True)
@@ -133,8 +207,10 @@ def pid_step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
             y2 = yi
         diag[G_E + i] = e
         diag[G_SIGMA_O + i] = yi
-    tg = QS_SCRATCH + AFFINE_TRIG
-    wq, wr, wp = gs_solve_trig(CS[tg], CS[tg + 1], CS[tg + 2], CS[tg + 3], y0, y1, y2)
+    wq, wr, wp = gs_solve_trig(
+        CS[QS_SCRATCH + AS_SIN_ALPHA], CS[QS_SCRATCH + AS_COS_ALPHA],
+        CS[QS_SCRATCH + AS_SIN_BETA], CS[QS_SCRATCH + AS_COS_BETA], y0, y1, y2,
+    )  # fmt: skip
     ew0 = x[S_Q] - wq
     ew1 = x[S_R] - wr
     ew2 = x[S_P] - wp
