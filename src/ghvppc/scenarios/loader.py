@@ -205,6 +205,22 @@ def _looks_like_path(ref: str) -> bool:
     return ref.endswith(".toml") or "/" in ref or "\\" in ref
 
 
+#: validated packaged scenarios, keyed on (name, file identity): a Scenario is frozen,
+#: so the same object can be handed out again (parsing and validating a packaged TOML
+#: cost ~2 ms, a tenth of a whole 100 s compiled run)
+_PACKAGED: dict[tuple[str, str, int, int], Scenario] = {}
+
+
+def _packaged_scenario(name: str, path: Path) -> Scenario:
+    st = path.stat()
+    key = (name, str(path), st.st_mtime_ns, st.st_size)
+    hit = _PACKAGED.get(key)
+    if hit is None:
+        hit = scenario_from_dict(read_toml(path), repr(name))
+        _PACKAGED[key] = hit
+    return hit
+
+
 def load_scenario(
     ref: str | Path | Scenario | Mapping[str, Any],
     overrides: Mapping[str, Any] | Iterable[str] | None = None,
@@ -255,7 +271,10 @@ def load_scenario(
         else:
             from ghvppc.scenarios.packaged import packaged_path
 
-            data = read_toml(packaged_path(str(ref)))
+            ppath = packaged_path(str(ref))
+            if not ov:
+                return _packaged_scenario(str(ref), ppath)
+            data = read_toml(ppath)
             source = repr(str(ref))
     if ov:
         data = apply_overrides(data, ov)
