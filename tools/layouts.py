@@ -78,6 +78,11 @@ def _module_of(path: Path) -> str:
     return ".".join(rel.parts)
 
 
+_TOLERANT = False
+#: blocks a tolerant pass could not evaluate yet
+DEFERRED: list[str] = []
+
+
 def _rewrite(text: str, open_re: re.Pattern[str], close: str, render) -> str:  # type: ignore[no-untyped-def]
     lines = text.splitlines(keepends=True)
     out: list[str] = []
@@ -94,7 +99,13 @@ def _rewrite(text: str, open_re: re.Pattern[str], close: str, render) -> str:  #
             j += 1
         if j == len(lines):
             raise SystemExit(f"unclosed layout block {line.strip()!r}")
-        out.extend(s + "\n" for s in render(m))
+        try:
+            out.extend(s + "\n" for s in render(m))
+        except Exception as exc:  # noqa: BLE001 - only in tolerant passes (see stale())
+            if not _TOLERANT:
+                raise
+            DEFERRED.append(f"{line.strip()} ({type(exc).__name__}: {exc})")
+            out.extend(lines[i:j])  # keep the old block; the next pass retries
         i = j  # the closing line is appended next round
     return "".join(out)
 
@@ -137,17 +148,16 @@ def stale(*, tolerant: bool = False) -> dict[Path, str]:
     With ``tolerant``, a file whose layouts cannot be evaluated yet (it imports a module
     whose own block is still stale) is skipped: the next pass gets it.
     """
+    global _TOLERANT
     out = {}
-    for p in targets():
-        try:
+    _TOLERANT = tolerant
+    try:
+        for p in targets():
             new = render_doc(p) if p.suffix == ".md" else render_source(p)
-        except Exception as exc:  # noqa: BLE001 - reported, retried next pass
-            if not tolerant:
-                raise
-            print(f"deferred: {p.relative_to(ROOT)} ({type(exc).__name__}: {exc})")
-            continue
-        if new != p.read_text(encoding="utf-8"):
-            out[p] = new
+            if new != p.read_text(encoding="utf-8"):
+                out[p] = new
+    finally:
+        _TOLERANT = False
     return out
 
 
@@ -168,7 +178,11 @@ def main(argv: list[str] | None = None) -> int:
         for p, new in todo.items():
             print("wrote: " + str(p.relative_to(ROOT)))
             p.write_text(new, encoding="utf-8")
-        return 3 if todo else 0
+        if todo:
+            return 3
+        for d in DEFERRED:
+            print(f"cannot evaluate: {d}", file=sys.stderr)
+        return 1 if DEFERRED else 0
     # a block may feed another module's layout (a size): rewrite until nothing changes,
     # each pass in a fresh interpreter so that it imports the files the last one wrote
     for _ in range(8):

@@ -29,8 +29,10 @@ from ghvppc.campaign.dispersions import (
     DispersionSet,
     check_keys,
 )
+from ghvppc.control.fixed import FIXED_PARAMS
 from ghvppc.scenarios.loader import apply_overrides
 from ghvppc.simulate.engine import RunSpec
+from ghvppc.vehicle.layout import S_ALPHA
 
 __all__ = ["Case", "FixedGainCase", "ScenarioCase"]
 
@@ -284,12 +286,13 @@ class FixedGainCase:
         plant = PlantParams.model_validate(data["plant"])
         alpha = float(data["initial"]["alpha_deg"])
         x0, cp = self._controller(alpha)
-        cp[3:] *= float(self.gains[controller])
+        gains = FIXED_PARAMS.slice("gains")
+        cp[gains] *= float(self.gains[controller])
         if fault == "nan":
-            cp[3:] = math.nan
+            cp[gains] = math.nan
         ct = np.array([0.0, 1.0])
         cv = np.zeros((2, 3))
-        cv[:, 0] = x0[6]
+        cv[:, 0] = x0[S_ALPHA]
         return RunSpec(plant=plant, x0=x0, t_final=float(data["duration"]), cmd_times=ct,
                        cmd_values=cv, controller_kind=0, controller_params=cp,
                        controller_state_size=1, decimation=self.decimation,

@@ -19,8 +19,19 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ghvppc.control.diagnostics import G_E
-from ghvppc.control.fixed import pack_fixed
-from ghvppc.vehicle.layout import S_ALPHA, S_P
+from ghvppc.control.fixed import (
+    FP_GAIN,
+    FP_U0,
+    N_Z,
+    Z_E_ALPHA,
+    Z_E_BETA,
+    Z_E_MU,
+    Z_P,
+    Z_Q,
+    Z_R,
+    pack_fixed,
+)
+from ghvppc.vehicle.layout import S_ALPHA, S_BETA, S_MU, S_P, S_Q, S_R
 
 __all__ = ["Controller", "FixedGainController"]
 
@@ -79,22 +90,22 @@ class FixedGainController:
         """Linear feedback at ``(x, cmd)``; diagnostics hold the errors."""
         cp = self.CP
         z0 = float(x[S_ALPHA]) - float(cmd[0])
-        z1 = float(x[S_ALPHA + 1]) - float(cmd[1])
-        z2 = float(x[S_ALPHA + 2]) - float(cmd[2])
+        z1 = float(x[S_BETA]) - float(cmd[1])
+        z2 = float(x[S_MU]) - float(cmd[2])
         p = float(x[S_P])
-        q = float(x[S_P + 1])
-        r = float(x[S_P + 2])
+        q = float(x[S_Q])
+        r = float(x[S_R])
         u = np.empty(3)
         for i in range(3):
-            b = 3 + 6 * i
+            b = FP_GAIN + N_Z * i
             u[i] = (
-                float(cp[i])
-                + float(cp[b]) * z0
-                + float(cp[b + 1]) * z1
-                + float(cp[b + 2]) * z2
-                + float(cp[b + 3]) * p
-                + float(cp[b + 4]) * q
-                + float(cp[b + 5]) * r
+                float(cp[FP_U0 + i])
+                + float(cp[b + Z_E_ALPHA]) * z0
+                + float(cp[b + Z_E_BETA]) * z1
+                + float(cp[b + Z_E_MU]) * z2
+                + float(cp[b + Z_P]) * p
+                + float(cp[b + Z_Q]) * q
+                + float(cp[b + Z_R]) * r
             )
         diag = np.zeros(G_E + 3)
         diag[G_E : G_E + 3] = (z0, z1, z2)

@@ -141,11 +141,11 @@ def _pid_controller(CP: NDArray[np.float64], sys: Any) -> Any:
     Ginv = np.array([[1.0, 0.0, sb], [0.0, -ca, sa * cb], [0.0, sa, ca * cb]])
     gf = sys.B[iw, :]  # rows q, r, p
     gf_inv = np.linalg.inv(gf)
-    kpa = np.diag(CP[Q.QP_KP_A : Q.QP_KP_A + 3])
-    kia = np.diag(CP[Q.QP_KI_A : Q.QP_KI_A + 3])
-    kda = np.diag(CP[Q.QP_KD_A : Q.QP_KD_A + 3])
-    kpw = np.diag(CP[Q.QP_KP_W : Q.QP_KP_W + 3])
-    kiw = np.diag(CP[Q.QP_KI_W : Q.QP_KI_W + 3])
+    kpa = np.diag(CP[Q.PID_PARAMS.slice("kp_angle")])
+    kia = np.diag(CP[Q.PID_PARAMS.slice("ki_angle")])
+    kda = np.diag(CP[Q.PID_PARAMS.slice("kd_angle")])
+    kpw = np.diag(CP[Q.PID_PARAMS.slice("kp_rate")])
+    kiw = np.diag(CP[Q.PID_PARAMS.slice("ki_rate")])
     tau = float(CP[Q.QP_TAU_D])
     Se = np.zeros((3, n))  # e = Se x
     Se[range(3), ia] = 1.0
@@ -157,8 +157,10 @@ def _pid_controller(CP: NDArray[np.float64], sys: Any) -> Any:
     # e_w = Sw x - Ginv y
     Ewx = Sw - Ginv @ Yx
     Ewz = -Ginv @ Yz
-    Ac = np.zeros((9, 9))
-    Bc = np.zeros((9, n))
+    zn = [f"I_{s}" for s in ("alpha", "beta", "mu")] + [f"I_{s}" for s in ("q", "r", "p")]
+    zn += [f"ef_{s}" for s in ("alpha", "beta", "mu")]
+    Ac = np.zeros((len(zn), len(zn)))
+    Bc = np.zeros((len(zn), n))
     Bc[0:3] = Se
     Ac[3:6] = Ewz
     Bc[3:6] = Ewx
@@ -167,8 +169,6 @@ def _pid_controller(CP: NDArray[np.float64], sys: Any) -> Any:
     # du = gf_inv (-kpw e_w - kiw I_w)
     Cc = gf_inv @ (-kpw @ Ewz - kiw @ np.hstack([np.zeros((3, 3)), np.eye(3), np.zeros((3, 3))]))
     Dc = gf_inv @ (-kpw @ Ewx)
-    zn = [f"I_{s}" for s in ("alpha", "beta", "mu")] + [f"I_{s}" for s in ("q", "r", "p")]
-    zn += [f"ef_{s}" for s in ("alpha", "beta", "mu")]
     return control.ss(Ac, Bc, Cc, Dc, inputs=names, outputs=[f"{s}_c" for s in SURFACES],
                       states=zn, name="pid")  # fmt: skip
 
@@ -176,10 +176,13 @@ def _pid_controller(CP: NDArray[np.float64], sys: Any) -> Any:
 def _lqr_controller(CP: NDArray[np.float64], sys: Any) -> Any:
     import control
 
+    from ghvppc.control.fixed import FEEDBACK, FIXED_PARAMS, N_Z
+
+    _FEEDBACK_STATES = [n.removeprefix("e_") for n in FEEDBACK.names]  # alpha, ..., r
     names = list(sys.state_labels)
-    G = np.asarray(CP[3:], dtype=float).reshape(3, 6)
+    G = np.asarray(CP[FIXED_PARAMS.slice("gains")], dtype=float).reshape(3, N_Z)
     D = np.zeros((3, len(names)))
-    for j, s in enumerate(("alpha", "beta", "mu", "p", "q", "r")):
+    for j, s in enumerate(_FEEDBACK_STATES):
         D[:, names.index(s)] = G[:, j]
     return control.ss(np.zeros((0, 0)), np.zeros((0, len(names))), np.zeros((3, 0)), D,
                       inputs=names, outputs=[f"{s}_c" for s in SURFACES], name="lqr")  # fmt: skip

@@ -17,10 +17,11 @@ from numpy.typing import NDArray
 
 from ghvppc.atmosphere.us76 import atmosphere
 from ghvppc.control.diagnostics import N_DIAG
+from ghvppc.control.fixed import N_FIXED_PARAMS
 from ghvppc.integrate.tableaus import get_tableau
 from ghvppc.results.result import SimulationResult, step_time
 from ghvppc.simulate.loop import TERMINATION_REASONS, controller_loop, default_health, run_loop
-from ghvppc.vehicle.layout import N_STATE
+from ghvppc.vehicle.layout import N_STATE, S_H, S_V
 from ghvppc.vehicle.params import PlantParams
 
 #: bytes kept per stored sample: the loop's buffers (t, x, cmd, cmd_dot, u, diag, flag),
@@ -121,7 +122,7 @@ class RunSpec:
     cmd_times: NDArray[np.float64]
     cmd_values: NDArray[np.float64]
     controller_kind: int = 0
-    controller_params: NDArray[np.float64] = field(default_factory=lambda: np.zeros(21))
+    controller_params: NDArray[np.float64] = field(default_factory=lambda: np.zeros(N_FIXED_PARAMS))
     controller_state_size: int = 1
     model_plant: PlantParams | None = None
     dt: float = 0.005
@@ -168,9 +169,9 @@ class RunSpec:
 
 
 def _recompute_air_data(x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    h = np.where(np.isfinite(x[:, 3]), x[:, 3], 0.0)
+    h = np.where(np.isfinite(x[:, S_H]), x[:, S_H], 0.0)
     atm = atmosphere(h)
-    v = x[:, 0]
+    v = x[:, S_V]
     mach = v / atm.speed_of_sound
     qbar = 0.5 * atm.density * v * v
     return np.asarray(mach), np.asarray(qbar)
