@@ -1,26 +1,41 @@
-"""Issue #9 figures in one process: plant-only run, NPPC reentry run, derivative cost.
+"""Issue #9 figures in one process, each as a ratio to the floor measured in the same run.
 
-Usage: ``python benchmarks/bench_speed.py [--repeat 7]``
+Usage: ``python benchmarks/bench_speed.py [--repeat 7] [--compile] [--campaign N]``
 
-Prints, best of ``--repeat`` after a warm-up (cached JIT):
+The floor is ``benchmarks/floor_kernel.py``: the reference kernel of
+``../shared/notes/speed-limit.md`` rebuilt (same plant, RK4 at 0.005 s, 100 s, fixed
+LQR feedback; its trajectory equals ghvppc's plant-only run to round-off).  It is
+compiled and timed here, interleaved with ghvppc's runs (round ``i`` times the floor,
+the plant-only run and the NPPC run one after the other; best of ``--repeat`` rounds),
+so a busy machine slows all of them alike.  Printed:
 
+* the floor's 100 s run, and the note's quoted 8.6 ms (a sanity line: on an idle VM
+  the two agree; if the same-process floor is much slower, the machine is busy);
 * the 100 s (20,000-step RK4) plant-only run of ``bench_plant.py`` (fixed LQR
-  feedback at the trim);
-* the 100 s ``faithful-reentry`` NPPC run through :func:`ghvppc.simulate`;
-* the compiled plant derivative in ns per call;
+  feedback at the trim: the same work as the floor);
+* the 100 s ``faithful-reentry`` NPPC run through :func:`ghvppc.simulate`
+  (goal: <= 2 x floor);
+* the compiled plant derivative, ns per call, against the floor's derivative;
+* ``--compile``: the first ``ghvppc.simulate("faithful-pitch-step", "nppc")`` with an
+  empty cache, import included (subprocess), against the floor's compile from
+  nothing (goal: <= 5 x);
+* ``--campaign N``: ``ghvppc campaign faithful-reentry --controllers nppc --runs N``
+  (default executor, warm cache, wall time of the CLI) against N floor runs under
+  ``prange`` on 2 threads (goal for N = 1000: <= 10 s).
 
-as ratios to the plant-only run of this process and to the reference floor of
-``../shared/notes/speed-limit.md`` (8.3-8.9 ms, 111 ns per derivative, measured on
-this project's VM; the floor kernel itself is not rebuilt here, so that ratio uses
-the note's figure, not a same-process run).  Run it against another checkout with
-``PYTHONPATH=<checkout>/src python benchmarks/bench_speed.py`` for before/after.
+Run it against another checkout with ``PYTHONPATH=<checkout>/src python
+benchmarks/bench_speed.py`` for before/after (the floor does not depend on ghvppc's
+source except for the trim and the gains).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import subprocess
 import sys
+import tempfile
+import time
 from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # idle BLAS threads spin otherwise
@@ -28,17 +43,56 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # idle BLAS threads spin oth
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-#: the note's reference floor on this VM (median of 8.3-8.9 ms; 111 ns/derivative)
-FLOOR_RUN_S = 8.6e-3
-FLOOR_DERIV_S = 111e-9
+#: the note's quoted floor on this VM (median of 8.3-8.9 ms), printed as a sanity line
+NOTE_FLOOR_RUN_S = 8.6e-3
+
+
+def _timed(fn) -> float:
+    t = time.perf_counter()
+    fn()
+    return time.perf_counter() - t
+
+
+def _first_simulate_seconds() -> float:
+    """Wall seconds of ``import ghvppc; ghvppc.simulate(faithful-pitch-step, nppc)``, cold."""
+    code = (
+        "import time; t = time.perf_counter(); import ghvppc; "
+        "ghvppc.simulate('faithful-pitch-step', 'nppc'); print(time.perf_counter() - t)"
+    )
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache, GHVPPC_CACHE_DIR=cache)
+        res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                             text=True, check=True)  # fmt: skip
+    return float(res.stdout.strip().splitlines()[-1])
+
+
+def _campaign_seconds(n_runs: int) -> float:
+    """Wall seconds of the NPPC ``faithful-reentry`` campaign CLI (default executor)."""
+
+    def cmd(runs: int, out: Path) -> list[str]:
+        return [sys.executable, "-m", "ghvppc.cli.main", "campaign", "faithful-reentry",
+                "--controllers", "nppc", "--runs", str(runs), "--seed", "1",
+                "--out", str(out), "--quiet"]  # fmt: skip
+
+    with tempfile.TemporaryDirectory() as tmp:
+        # warm the cache with a tiny campaign first (the figure is for a warm cache)
+        subprocess.run(cmd(2, Path(tmp) / "warm"), check=True, capture_output=True)
+        t = time.perf_counter()
+        subprocess.run(cmd(n_runs, Path(tmp) / "c"), check=True, capture_output=True)
+        return time.perf_counter() - t
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--compile", action="store_true", help="also the cold first-run figure")
+    ap.add_argument("--campaign", type=int, default=0, metavar="N",
+                    help="also the N-run campaign vs N floor runs under prange")  # fmt: skip
     args = ap.parse_args()
 
-    from bench_plant import _best, _setup, _spec, derivative_seconds
+    import floor_kernel as fk
+    import numpy as np
+    from bench_plant import _setup, _spec, derivative_seconds
 
     import ghvppc
     from ghvppc.simulate.engine import run
@@ -46,21 +100,54 @@ def main() -> None:
     print(f"ghvppc from {Path(ghvppc.__file__).parent}")
     plant, x0, CP = _setup()
     spec = _spec(plant, x0, CP)
+    floor = fk.floor()
+    fx0, fu0, fG = fk.setup()
+    fout = np.zeros((fk.N_STEPS + 1, 15))
+
+    def floor_run() -> None:
+        floor.run(fx0, fu0, fG, fx0[6], fk.N_STEPS, fout)
+
+    def nppc_run() -> None:
+        ghvppc.simulate("faithful-reentry", "nppc")
+
+    floor_run()
     run(spec)
-    plant_s = _best(lambda: run(spec), args.repeat)
+    nppc_run()
+    t_floor, t_plant, t_nppc = [], [], []
+    for _ in range(args.repeat):
+        t_floor.append(_timed(floor_run))
+        t_plant.append(_timed(lambda: run(spec)))
+        t_nppc.append(_timed(nppc_run))
+    floor_s, plant_s, nppc_s = min(t_floor), min(t_plant), min(t_nppc)
 
-    ghvppc.simulate("faithful-reentry", "nppc")
-    nppc_s = _best(lambda: ghvppc.simulate("faithful-reentry", "nppc"), args.repeat)
-
+    fd_s = fk.floor_derivative_seconds(500_000)
     d_s = derivative_seconds(plant, x0, 500_000)
 
-    print(f"plant-only 100 s run : {plant_s * 1e3:7.2f} ms = 1.00 x plant-only "
-          f"= {plant_s / FLOOR_RUN_S:4.2f} x floor")  # fmt: skip
-    print(f"NPPC faithful-reentry: {nppc_s * 1e3:7.2f} ms = {nppc_s / plant_s:4.2f} x plant-only "
-          f"= {nppc_s / FLOOR_RUN_S:4.2f} x floor (goal <= 2 x floor)")  # fmt: skip
+    print(f"floor 100 s run      : {floor_s * 1e3:7.2f} ms = 1.00 x floor "
+          f"(median {np.median(t_floor) * 1e3:.2f} ms of {args.repeat})")  # fmt: skip
+    print(f"  sanity: the note's quoted floor is {NOTE_FLOOR_RUN_S * 1e3:.1f} ms; this "
+          f"process measured {floor_s / NOTE_FLOOR_RUN_S:4.2f} x that")  # fmt: skip
+    print(f"plant-only 100 s run : {plant_s * 1e3:7.2f} ms = {plant_s / floor_s:4.2f} x floor "
+          "(same work as the floor)")  # fmt: skip
+    print(f"NPPC faithful-reentry: {nppc_s * 1e3:7.2f} ms = {nppc_s / floor_s:4.2f} x floor "
+          f"= {nppc_s / plant_s:4.2f} x plant-only (goal <= 2 x floor)")  # fmt: skip
     share = 4 * spec.n_steps * d_s / plant_s
-    print(f"plant derivative     : {d_s * 1e9:7.0f} ns = {d_s / FLOOR_DERIV_S:4.2f} x floor; "
-          f"4 x {spec.n_steps} calls = {share:.0%} of the plant run")  # fmt: skip
+    print(f"plant derivative     : {d_s * 1e9:7.0f} ns = {d_s / fd_s:4.2f} x the floor's "
+          f"{fd_s * 1e9:.0f} ns; 4 x {spec.n_steps} calls = {share:.0%} of the plant "
+          "run")  # fmt: skip
+
+    if args.compile:
+        f_c = fk.floor_compile_seconds()
+        g_c = _first_simulate_seconds()
+        print(f"first simulate, empty cache (import incl.): {g_c:6.2f} s = {g_c / f_c:4.2f} x "
+              f"the floor's compile from nothing ({f_c:.2f} s) (goal <= 5 x)")  # fmt: skip
+    if args.campaign:
+        n = args.campaign
+        f_p = fk.floor_prange_seconds(n)
+        g_p = _campaign_seconds(n)
+        print(f"campaign NPPC faithful-reentry, {n} runs (CLI wall, warm): {g_p:6.2f} s = "
+              f"{g_p / f_p:4.2f} x {n} floor runs under prange, 2 threads "
+              f"({f_p:.2f} s)")  # fmt: skip
 
 
 if __name__ == "__main__":
