@@ -711,14 +711,26 @@ _SETUP: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
 def setup() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(x0 (15,), u0 (3,), G (3, 6))``: the trim at 4590 m/s, 33 km, alpha 1 deg and the
-    LQR gains of ``benchmarks/bench_plant.py`` (``CP = pack_fixed(u0, G)``)."""
+    LQR gains of ``benchmarks/bench_plant.py`` (unpacked from its ``pack_fixed(u0, G)``).
+
+    The states are ghvppc's first 15 (V, gamma, chi, h, x, y, alpha, beta, mu, p, q, r,
+    delta_e, delta_a, delta_r): checked against ghvppc's layout.
+    """
     global _SETUP
     if _SETUP is None:
         sys.path.insert(0, str(Path(__file__).resolve().parent))
         from bench_plant import _setup
 
+        from ghvppc.control.fixed import FIXED_PARAMS
+        from ghvppc.vehicle.layout import STATE_NAMES
+
+        if tuple(STATE_NAMES[:15]) != NAMES:
+            raise RuntimeError(f"ghvppc's state layout changed: {STATE_NAMES[:15]}")
         _plant, x0, CP = _setup()
-        _SETUP = (np.ascontiguousarray(x0[:15]), CP[:3].copy(), CP[3:21].reshape(3, 6).copy())
+        fixed = FIXED_PARAMS.unpack(CP)
+        u0 = np.array(fixed["u0"], dtype=np.float64).reshape(3)
+        gains = np.array(fixed["gains"], dtype=np.float64).reshape(3, 6)
+        _SETUP = (np.ascontiguousarray(x0[:15]), u0, gains)
     return _SETUP
 
 
