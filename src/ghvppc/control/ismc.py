@@ -284,7 +284,7 @@ def rate_filter_step(w, f, decay, dt):
     return (f_new - f) / dt, f_new
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def channel_errors(x, cmd, i):
     """Tracking error of channel ``i`` (alpha, beta, mu), ``e_mu`` wrapped to (-pi, pi]."""
     e = x[S_ALPHA + i] - cmd[i]
@@ -307,7 +307,7 @@ def zero_error_reference(t, pp, ps):
     return eps_ref, tc_ref
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def novel_channel(t, e, pp, ps):
     """:func:`ghvppc.ppc.novel_step` plus :func:`zero_error_reference`, bounds shared.
 

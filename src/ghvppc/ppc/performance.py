@@ -59,7 +59,7 @@ FloatArray = NDArray[np.float64]
 
 
 # =========================================================================== kernels
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def sign_pos(x: float) -> float:
     """Sign of ``x`` with the convention ``sign_pos(0) = +1``.
 
@@ -76,7 +76,7 @@ def sign_pos(x: float) -> float:
     return 1.0 if x >= 0.0 else -1.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def exp_performance(t: float, v0: float, v_inf: float, rate: float) -> tuple[float, float]:
     """Exponential performance function, eq. (8), and its exact time derivative.
 
@@ -105,7 +105,7 @@ def exp_performance(t: float, v0: float, v_inf: float, rate: float) -> tuple[flo
     return v0 * decay - v_inf * math.expm1(-rate * t), -rate * (v0 - v_inf) * decay
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def g_pair(
     t: float, lam: float, eta: float, zeta: float, xi: float, g01: float, g02: float
 ) -> tuple[float, float, float, float]:
@@ -183,7 +183,7 @@ def aac_initial_bound(e0: float, s_c: float, g02: float, margin: float) -> float
     return min(max(g02, need), BOUND_CAP)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def novel_bounds(
     tr: float,
     s_c: float,
@@ -219,7 +219,7 @@ def novel_bounds(
     return s_c * g2, s_c * g2d, -s_c * g1, -s_c * g1d
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def novel_bounds_p(
     tr: float, s_c: float, g02_eff: float, params: FloatArray
 ) -> tuple[float, float, float, float]:

@@ -142,7 +142,7 @@ def novel_init(t0: float, e0: float, params: FloatArray, state: FloatArray) -> N
     state[NS_PEAK_SEARCH] = 0.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def novel_current_bounds(
     t: float, params: FloatArray, state: FloatArray
 ) -> tuple[float, float, float, float]:
@@ -163,7 +163,7 @@ def novel_current_bounds(
     return novel_bounds_p(t - state[NS_T0], state[NS_SC], state[NS_G02_EFF], params)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def pcr_update_bounds(
     t: float, e: float, params: FloatArray, state: FloatArray
 ) -> tuple[float, float, float, float, float]:

@@ -97,7 +97,7 @@ def conventional_gains(e0: float, m_overshoot: float) -> tuple[float, float]:
     return 1.0, m_overshoot
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def t2_eval(
     e: float,
     rho_L: float,
