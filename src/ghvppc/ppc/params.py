@@ -5,54 +5,10 @@ channel: a *parameter* array (read only) and a *state* array (mutated in place).
 Their layouts are fixed by the integer index constants below, so that a controller
 can keep the state inside its own state vector and slice it per channel.
 
-Novel scheme (AAC funnel + PCR, paper §3.1)
--------------------------------------------
-Parameter array, ``NP_SIZE`` entries (packed by :meth:`NovelPPCParams.to_array`):
-
-======================  =====================================================
-index                   meaning
-======================  =====================================================
-``NP_LAMBDA``           lambda, rate of g1 (overshoot-side bound), > 0
-``NP_ETA``              eta, rate of g2 (error-side bound), > 0
-``NP_ZETA``             zeta; g1(inf) = zeta/lambda, > 0
-``NP_XI``               xi; g2(inf) = xi/eta, > 0
-``NP_G01``              g01 = g1(0), > 0
-``NP_G02``              g02 = g2(0), > 0 (nominal; see ``NS_G02_EFF``)
-``NP_Z0``               z0, AAC threshold (minimum |e0| used in s_c), > 0
-``NP_A``                a, AAC sensitivity, > 0
-``NP_KAPPA_MIN``        kappa clamp of the transform, in (0, 0.5)
-``NP_CONTAIN_MARGIN``   m, relative containment margin at period start, >= 1e-9
-``NP_TRIGGER_MARGIN``   PCR trigger band as a fraction of the funnel width,
-                        in [0, 0.5)
-``NP_AAC_RULE``         AAC error after a reset: 1 running peak, 0 reset instant
-======================  =====================================================
-
-State array, ``NS_SIZE`` entries (see :func:`ghvppc.ppc.reset.novel_state_new`):
-
-======================  =====================================================
-``NS_T0``               start time of the current convergence period (t_r = t - t0)
-``NS_SC``               AAC factor s_c of the period (signed)
-``NS_E0``               error at the start of the period
-``NS_RESET_COUNT``      number of PCR resets so far (the initial period is not one)
-``NS_LAST_RESET``       1.0 if the last update reset the funnel, else 0.0
-``NS_G02_EFF``          g2(0) actually used in this period (>= g02)
-``NS_PEAK_SEARCH``      1.0 while a period started by a reset follows the growing
-                        |e| to its peak (``aac_rule = running_peak``), else 0.0
-======================  =====================================================
-
-Conventional scheme (eqs. 4, 8, 9)
-----------------------------------
-Parameter array, ``CP_SIZE`` entries: ``CP_RHO0``, ``CP_RHO_INF``, ``CP_L``,
-``CP_M``, ``CP_KAPPA_MIN``.
-
-State array, ``CS_SIZE`` entries: ``CS_T0`` (start time), ``CS_E0`` (e(0)),
-``CS_KL``, ``CS_KU`` (eq. 4 gains), ``CS_OUTSIDE_COUNT`` (number of steps the raw
-error was at/outside the funnel), ``CS_LAST_OUTSIDE`` (flag of the last step).
-
-Step output tuple (both schemes)
---------------------------------
-``OUT_EPS``, ``OUT_DEPS_DE``, ``OUT_DEPS_DT``, ``OUT_RHO_L``, ``OUT_RHO_U``,
-``OUT_RESET``, ``OUT_OUTSIDE``; ``OUT_SIZE`` entries.
+The layouts (:data:`NOVEL_PARAMS`, :data:`NOVEL_STATE`, :data:`CONV_PARAMS`,
+:data:`CONV_STATE`, the step output :data:`STEP_OUTPUT` and the outputs of the
+vectorised helpers) are declared once below (:mod:`ghvppc._layout`); their tables are
+in ``docs/ppc.md``, written from the declarations by ``python tools/layouts.py``.
 """
 
 from __future__ import annotations
@@ -63,9 +19,27 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from ghvppc._layout import Layout, entry
 from ghvppc._validation import reject_bools_for_numbers
 
 __all__ = [
+    "NOVEL_PARAMS",
+    "NOVEL_STATE",
+    "CONV_PARAMS",
+    "CONV_STATE",
+    "STEP_OUTPUT",
+    "TRANSFORM_OUTPUT",
+    "BOUND_PAIR",
+    "TO_EPS",
+    "TO_DEPS_DE",
+    "TO_DEPS_DT",
+    "TO_OUTSIDE",
+    "N_TO",
+    "BP_LO",
+    "BP_LO_DOT",
+    "BP_HI",
+    "BP_HI_DOT",
+    "N_BP",
     "BOUND_CAP",
     "CP_KAPPA_MIN",
     "CP_L",
@@ -114,54 +88,214 @@ __all__ = [
 ]
 
 # --------------------------------------------------------------------------- novel scheme
-NP_LAMBDA = 0
-NP_ETA = 1
-NP_ZETA = 2
-NP_XI = 3
-NP_G01 = 4
-NP_G02 = 5
-NP_Z0 = 6
-NP_A = 7
-NP_KAPPA_MIN = 8
-NP_CONTAIN_MARGIN = 9
-NP_TRIGGER_MARGIN = 10
-NP_AAC_RULE = 11
-NP_SIZE = 12
+#: parameter array of the novel scheme (packed by :meth:`NovelPPCParams.to_array`; the
+#: names are the model's fields)
+NOVEL_PARAMS = Layout(
+    "novel PPC parameters",
+    [
+        entry("NP_LAMBDA", "lam", "1/s", "lambda, rate of g1 (overshoot-side bound), > 0"),
+        entry("NP_ETA", "eta", "1/s", "eta, rate of g2 (error-side bound), > 0"),
+        entry("NP_ZETA", "zeta", "rad/s", "zeta; g1(inf) = zeta/lambda, > 0"),
+        entry("NP_XI", "xi", "rad/s", "xi; g2(inf) = xi/eta, > 0"),
+        entry("NP_G01", "g01", "rad", "g01 = g1(0), > 0"),
+        entry("NP_G02", "g02", "rad", "g02 = g2(0), > 0 (nominal; see NS_G02_EFF)"),
+        entry("NP_Z0", "z0", "rad", "z0, AAC threshold (minimum |e0| used in s_c), > 0"),
+        entry("NP_A", "a", "rad", "a, AAC sensitivity, > 0"),
+        entry("NP_KAPPA_MIN", "kappa_min", "1", "kappa clamp of the transform, in (0, 0.5)"),
+        entry(
+            "NP_CONTAIN_MARGIN",
+            "containment_margin",
+            "1",
+            "m, relative containment margin at period start, >= 1e-9",
+        ),
+        entry(
+            "NP_TRIGGER_MARGIN",
+            "trigger_margin",
+            "1",
+            "PCR trigger band as a fraction of the funnel width, in [0, 0.5)",
+        ),
+        entry(
+            "NP_AAC_RULE",
+            "aac_rule",
+            "1",
+            "AAC error after a reset: 1 running peak, 0 reset instant",
+        ),
+    ],
+    size_const="NP_SIZE",
+)
+# <layout NOVEL_PARAMS>
+NP_LAMBDA = 0  # lam [1/s]
+NP_ETA = 1  # eta [1/s]
+NP_ZETA = 2  # zeta [rad/s]
+NP_XI = 3  # xi [rad/s]
+NP_G01 = 4  # g01 [rad]
+NP_G02 = 5  # g02 [rad]
+NP_Z0 = 6  # z0 [rad]
+NP_A = 7  # a [rad]
+NP_KAPPA_MIN = 8  # kappa_min [1]
+NP_CONTAIN_MARGIN = 9  # containment_margin [1]
+NP_TRIGGER_MARGIN = 10  # trigger_margin [1]
+NP_AAC_RULE = 11  # aac_rule [1]
+NP_SIZE = 12  # floats in novel PPC parameters
+# </layout>
+NOVEL_PARAMS.verify(globals())
 
-NS_T0 = 0
-NS_SC = 1
-NS_E0 = 2
-NS_RESET_COUNT = 3
-NS_LAST_RESET = 4
-NS_G02_EFF = 5
-NS_PEAK_SEARCH = 6
-NS_SIZE = 7
+#: channel state of the novel scheme (see :func:`ghvppc.ppc.reset.novel_state_new`)
+NOVEL_STATE = Layout(
+    "novel PPC state",
+    [
+        entry("NS_T0", "t0", "s", "start time of the current convergence period (t_r = t - t0)"),
+        entry("NS_SC", "s_c", "1", "AAC factor s_c of the period (signed)"),
+        entry("NS_E0", "e0", "rad", "error at the start of the period"),
+        entry(
+            "NS_RESET_COUNT",
+            "reset_count",
+            "1",
+            "number of PCR resets so far (the initial period is not one)",
+        ),
+        entry(
+            "NS_LAST_RESET", "last_reset", "1", "1.0 if the last update reset the funnel, else 0.0"
+        ),
+        entry("NS_G02_EFF", "g02_eff", "rad", "g2(0) actually used in this period (>= g02)"),
+        entry(
+            "NS_PEAK_SEARCH",
+            "peak_search",
+            "1",
+            "1.0 while a period started by a reset follows the growing |e| to its peak "
+            "(aac_rule = running_peak), else 0.0",
+        ),
+    ],
+    size_const="NS_SIZE",
+)
+# <layout NOVEL_STATE>
+NS_T0 = 0  # t0 [s]
+NS_SC = 1  # s_c [1]
+NS_E0 = 2  # e0 [rad]
+NS_RESET_COUNT = 3  # reset_count [1]
+NS_LAST_RESET = 4  # last_reset [1]
+NS_G02_EFF = 5  # g02_eff [rad]
+NS_PEAK_SEARCH = 6  # peak_search [1]
+NS_SIZE = 7  # floats in novel PPC state
+# </layout>
+NOVEL_STATE.verify(globals())
 
 # --------------------------------------------------------------------------- conventional
-CP_RHO0 = 0
-CP_RHO_INF = 1
-CP_L = 2
-CP_M = 3
-CP_KAPPA_MIN = 4
-CP_SIZE = 5
+CONV_PARAMS = Layout(
+    "conventional PPC parameters",
+    [
+        entry("CP_RHO0", "rho0", "rad", "rho(0) of the eq. (8) funnel"),
+        entry("CP_RHO_INF", "rho_inf", "rad", "rho(inf)"),
+        entry("CP_L", "l", "1/s", "decay rate of rho"),
+        entry("CP_M", "M", "1", "overshoot index of eq. (4), in (0, 1]"),
+        entry("CP_KAPPA_MIN", "kappa_min", "1", "kappa clamp of the transform"),
+    ],
+    size_const="CP_SIZE",
+)
+# <layout CONV_PARAMS>
+CP_RHO0 = 0  # rho0 [rad]
+CP_RHO_INF = 1  # rho_inf [rad]
+CP_L = 2  # l [1/s]
+CP_M = 3  # M [1]
+CP_KAPPA_MIN = 4  # kappa_min [1]
+CP_SIZE = 5  # floats in conventional PPC parameters
+# </layout>
+CONV_PARAMS.verify(globals())
 
-CS_T0 = 0
-CS_E0 = 1
-CS_KL = 2
-CS_KU = 3
-CS_OUTSIDE_COUNT = 4
-CS_LAST_OUTSIDE = 5
-CS_SIZE = 6
+CONV_STATE = Layout(
+    "conventional PPC state",
+    [
+        entry("CS_T0", "t0", "s", "start time"),
+        entry("CS_E0", "e0", "rad", "e(0)"),
+        entry("CS_KL", "k_l", "1", "eq. (4) gain of the lower bound"),
+        entry("CS_KU", "k_u", "1", "eq. (4) gain of the upper bound"),
+        entry(
+            "CS_OUTSIDE_COUNT",
+            "outside_count",
+            "1",
+            "steps the raw error was at/outside the funnel",
+        ),
+        entry("CS_LAST_OUTSIDE", "last_outside", "1", "1.0 if the last step was at/outside"),
+    ],
+    size_const="CS_SIZE",
+)
+# <layout CONV_STATE>
+CS_T0 = 0  # t0 [s]
+CS_E0 = 1  # e0 [rad]
+CS_KL = 2  # k_l [1]
+CS_KU = 3  # k_u [1]
+CS_OUTSIDE_COUNT = 4  # outside_count [1]
+CS_LAST_OUTSIDE = 5  # last_outside [1]
+CS_SIZE = 6  # floats in conventional PPC state
+# </layout>
+CONV_STATE.verify(globals())
 
 # --------------------------------------------------------------------------- step output
-OUT_EPS = 0
-OUT_DEPS_DE = 1
-OUT_DEPS_DT = 2
-OUT_RHO_L = 3
-OUT_RHO_U = 4
-OUT_RESET = 5
-OUT_OUTSIDE = 6
-OUT_SIZE = 7
+#: the tuple a step kernel returns (both schemes; ``novel_run``/``conventional_run`` rows)
+STEP_OUTPUT = Layout(
+    "PPC step output",
+    [
+        entry("OUT_EPS", "eps", "1", "transformed error"),
+        entry("OUT_DEPS_DE", "deps_de", "1/rad", "d eps / d e"),
+        entry("OUT_DEPS_DT", "deps_dt", "1/s", "partial d eps / d t"),
+        entry("OUT_RHO_L", "rho_l", "rad", "lower bound"),
+        entry("OUT_RHO_U", "rho_u", "rad", "upper bound"),
+        entry("OUT_RESET", "reset", "1", "1.0 at a PCR reset"),
+        entry("OUT_OUTSIDE", "outside", "1", "1.0 when the error is at or outside the bounds"),
+    ],
+    size_const="OUT_SIZE",
+)
+# <layout STEP_OUTPUT>
+OUT_EPS = 0  # eps [1]
+OUT_DEPS_DE = 1  # deps_de [1/rad]
+OUT_DEPS_DT = 2  # deps_dt [1/s]
+OUT_RHO_L = 3  # rho_l [rad]
+OUT_RHO_U = 4  # rho_u [rad]
+OUT_RESET = 5  # reset [1]
+OUT_OUTSIDE = 6  # outside [1]
+OUT_SIZE = 7  # floats in PPC step output
+# </layout>
+STEP_OUTPUT.verify(globals())
+
+#: rows of the vectorised transforms' output (:func:`ghvppc.ppc.transforms.evaluate_t2`, ``_t1``)
+TRANSFORM_OUTPUT = Layout(
+    "transform output",
+    [
+        entry("TO_EPS", "eps", "1", "transformed error"),
+        entry("TO_DEPS_DE", "deps_de", "1/rad", "d eps / d e"),
+        entry("TO_DEPS_DT", "deps_dt", "1/s", "partial d eps / d t"),
+        entry("TO_OUTSIDE", "outside", "1", "1.0 when the error is at or outside the bounds"),
+    ],
+    size_const="N_TO",
+)
+# <layout TRANSFORM_OUTPUT>
+TO_EPS = 0  # eps [1]
+TO_DEPS_DE = 1  # deps_de [1/rad]
+TO_DEPS_DT = 2  # deps_dt [1/s]
+TO_OUTSIDE = 3  # outside [1]
+N_TO = 4  # floats in transform output
+# </layout>
+TRANSFORM_OUTPUT.verify(globals())
+
+#: rows of the vectorised funnel helpers' output: a pair of bounds and their rates
+#: (``g1, g1', g2, g2'`` or ``rho_L, rho_L', rho_U, rho_U'``)
+BOUND_PAIR = Layout(
+    "bound pair",
+    [
+        entry("BP_LO", "lower", "rad", "first bound (g1 or rho_L)"),
+        entry("BP_LO_DOT", "lower_dot", "rad/s", "its time derivative"),
+        entry("BP_HI", "upper", "rad", "second bound (g2 or rho_U)"),
+        entry("BP_HI_DOT", "upper_dot", "rad/s", "its time derivative"),
+    ],
+    size_const="N_BP",
+)
+# <layout BOUND_PAIR>
+BP_LO = 0  # lower [rad]
+BP_LO_DOT = 1  # lower_dot [rad/s]
+BP_HI = 2  # upper [rad]
+BP_HI_DOT = 3  # upper_dot [rad/s]
+N_BP = 4  # floats in bound pair
+# </layout>
+BOUND_PAIR.verify(globals())
 
 #: Upper limit of the data-driven initial bound g02_eff (keeps every bound and the
 #: funnel width finite, so the transform never sees ``inf - inf``).
@@ -170,24 +304,11 @@ BOUND_CAP = 1e300
 _MODEL_CONFIG = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False, validate_default=True)
 
 
-#: Field order of the packed arrays (must match the ``NP_*`` / ``CP_*`` indices).
-_NOVEL_ORDER = (
-    "lam",
-    "eta",
-    "zeta",
-    "xi",
-    "g01",
-    "g02",
-    "z0",
-    "a",
-    "kappa_min",
-    "containment_margin",
-    "trigger_margin",
-    "aac_rule",
-)
+#: field order of the packed arrays: the layouts' entry names
+_NOVEL_ORDER = NOVEL_PARAMS.names
 #: ``aac_rule`` values and their packed codes (``NP_AAC_RULE``)
 AAC_RULES: dict[str, float] = {"reset_instant": 0.0, "running_peak": 1.0}
-_CONV_ORDER = ("rho0", "rho_inf", "l", "M", "kappa_min")
+_CONV_ORDER = CONV_PARAMS.names
 
 
 def _unpack(arr: ArrayLike, size: int, names: tuple[str, ...]) -> dict[str, Any]:

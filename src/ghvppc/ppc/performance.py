@@ -28,6 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 import ghvppc._jit  # noqa: F401  (kernel disk-cache placement, before the decorators below)
 from ghvppc.ppc.params import (
     BOUND_CAP,
+    N_BP,
     NP_A,
     NP_CONTAIN_MARGIN,
     NP_ETA,
@@ -264,7 +265,7 @@ def _exp_loop(t, v0, v_inf, rate, out_v, out_d):  # pragma: no cover - trivial l
 def _g_loop(t, p, g02, out):  # pragma: no cover - trivial loop
     for i in range(t.size):
         r = g_pair(t[i], p[NP_LAMBDA], p[NP_ETA], p[NP_ZETA], p[NP_XI], p[NP_G01], g02)
-        for j in range(4):
+        for j in range(N_BP):
             out[j, i] = r[j]
 
 
@@ -272,7 +273,7 @@ def _g_loop(t, p, g02, out):  # pragma: no cover - trivial loop
 def _bounds_loop(t, s_c, g02_eff, p, out):  # pragma: no cover - trivial loop
     for i in range(t.size):
         r = novel_bounds_p(t[i], s_c, g02_eff, p)
-        for j in range(4):
+        for j in range(N_BP):
             out[j, i] = r[j]
 
 
@@ -332,9 +333,9 @@ def evaluate_g_pair(
         Four arrays with the shape of ``t``.
     """
     tf, shape = _flat(t)
-    out = np.empty((4, tf.size))
+    out = np.empty((N_BP, tf.size))
     _g_loop(tf, params.to_array(), float(params.g02 if g02 is None else g02), out)
-    g1, g1d, g2, g2d = (out[j].reshape(shape) for j in range(4))
+    g1, g1d, g2, g2d = (out[j].reshape(shape) for j in range(N_BP))
     return g1, g1d, g2, g2d
 
 
@@ -385,9 +386,9 @@ def evaluate_novel_bounds(
     s_c = aac_factor(float(e0), p[NP_Z0], p[NP_A])
     g02_eff = aac_initial_bound(float(e0), s_c, p[NP_G02], p[NP_CONTAIN_MARGIN])
     tf, shape = _flat(t)
-    out = np.empty((4, tf.size))
+    out = np.empty((N_BP, tf.size))
     _bounds_loop(tf, s_c, g02_eff, p, out)
-    lo, lod, up, upd = (out[j].reshape(shape) for j in range(4))
+    lo, lod, up, upd = (out[j].reshape(shape) for j in range(N_BP))
     return lo, lod, up, upd
 
 

@@ -323,7 +323,7 @@ def novel_run(
     """
     for i in range(t.size):
         r = novel_step(t[i], e[i], params, state)
-        for j in range(7):
+        for j in range(OUT_SIZE):
             out[i, j] = r[j]
 
 
@@ -346,7 +346,7 @@ def conventional_run(
     """
     for i in range(t.size):
         r = conventional_step(t[i], e[i], params, state)
-        for j in range(7):
+        for j in range(OUT_SIZE):
             out[i, j] = r[j]
 
 

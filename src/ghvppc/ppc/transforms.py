@@ -35,6 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 import ghvppc._jit  # noqa: F401  (kernel disk-cache placement, before the decorators below)
+from ghvppc.ppc.params import N_TO
 
 __all__ = [
     "conventional_gains",
@@ -232,7 +233,7 @@ def t1_inverse(eps: float, rho: float, k_L: float, k_U: float) -> float:
 def _t2_loop(e, lo, lod, up, upd, kmin, out):  # pragma: no cover - trivial loop
     for i in range(e.size):
         r = t2_eval(e[i], lo[i], lod[i], up[i], upd[i], kmin)
-        for j in range(4):
+        for j in range(N_TO):
             out[j, i] = r[j]
 
 
@@ -240,7 +241,7 @@ def _t2_loop(e, lo, lod, up, upd, kmin, out):  # pragma: no cover - trivial loop
 def _t1_loop(e, rho, rhod, kl, ku, kmin, out):  # pragma: no cover - trivial loop
     for i in range(e.size):
         r = t1_eval(e[i], rho[i], rhod[i], kl[i], ku[i], kmin)
-        for j in range(4):
+        for j in range(N_TO):
             out[j, i] = r[j]
 
 
@@ -288,9 +289,9 @@ def evaluate_t2(
         ``(eps, deps_de, deps_dt, outside)``.
     """
     shape, (ef, lo, up, lod, upd) = _bcast(e, rho_L, rho_U, rho_L_dot, rho_U_dot)
-    out = np.empty((4, ef.size))
+    out = np.empty((N_TO, ef.size))
     _t2_loop(ef, lo, lod, up, upd, float(kappa_min), out)
-    eps, de, dt, outside = (out[j].reshape(shape) for j in range(4))
+    eps, de, dt, outside = (out[j].reshape(shape) for j in range(N_TO))
     return eps, de, dt, outside
 
 
@@ -321,9 +322,9 @@ def evaluate_t1(
         ``(eps, deps_de, deps_dt, outside)``.
     """
     shape, (ef, rf, rdf, kl, ku) = _bcast(e, rho, rho_dot, k_L, k_U)
-    out = np.empty((4, ef.size))
+    out = np.empty((N_TO, ef.size))
     _t1_loop(ef, rf, rdf, kl, ku, float(kappa_min), out)
-    eps, de, dt, outside = (out[j].reshape(shape) for j in range(4))
+    eps, de, dt, outside = (out[j].reshape(shape) for j in range(N_TO))
     return eps, de, dt, outside
 
 
