@@ -90,7 +90,7 @@ def coefficients(
     checked = [finite_array(k, v) for k, v in args.items()]
     checked.append(finite_array("velocity (m/s)", velocity, 0.0, low_open=True))
     shape, a = _broadcast(*checked)
-    out = np.empty((a[0].shape[0], 6))
+    out = np.empty((a[0].shape[0], len(TOTAL_NAMES)))
     totals_array(*a, B_SPAN_M, C_MAC_M, alpha_scale_for(variant), out)  # type: ignore[call-arg]
     return {name: out[:, k].reshape(shape) for k, name in enumerate(TOTAL_NAMES)}
 

@@ -16,15 +16,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ghvppc.aero.layout import PIECES, TOTALS
+
 #: Piece names in the fixed order used by every kernel (index = position).
-PIECE_NAMES: tuple[str, ...] = (
-    "CL_alpha", "CL_de", "CL_da",
-    "CD_alpha", "CD_de", "CD_da", "CD_dr",
-    "CY_beta", "CY_de", "CY_da", "CY_dr",
-    "Cl_beta", "Cl_de", "Cl_da", "Cl_dr", "Cl_p", "Cl_r",
-    "Cm_alpha", "Cm_de", "Cm_da", "Cm_dr", "Cm_q",
-    "Cn_beta", "Cn_de", "Cn_da", "Cn_dr", "Cn_p", "Cn_r",
-)  # fmt: skip
+#: the database's polynomials, in the order of the kernels' piece array
+PIECE_NAMES: tuple[str, ...] = PIECES.names
 PIECE_INDEX: dict[str, int] = {n: i for i, n in enumerate(PIECE_NAMES)}
 N_PIECES = len(PIECE_NAMES)
 
@@ -33,7 +29,7 @@ _DELTA_VARS = {"delta_e": 0, "delta_a": 1, "delta_r": 2}
 #: Highest power of any variable in the database (Cm_dr has delta_r^7).
 MAX_POWER = 7
 
-TOTAL_NAMES: tuple[str, ...] = ("CL", "CD", "CY", "Cl", "Cm", "Cn")
+TOTAL_NAMES: tuple[str, ...] = TOTALS.names
 
 
 @dataclass(frozen=True)

@@ -17,24 +17,50 @@ import numpy as np
 from ghvppc._jit import njit
 from ghvppc.aero._kernel_generated import pieces as eval_pieces
 from ghvppc.aero._kernel_generated import pieces_grad as eval_pieces_grad  # noqa: F401  (re-export)
+from ghvppc.aero.layout import CD_ALPHA as CD_ALPHA
+from ghvppc.aero.layout import CD_DA as CD_DA
+from ghvppc.aero.layout import CD_DE as CD_DE
+from ghvppc.aero.layout import CD_DR as CD_DR
+
+# piece and total indices: declared in ghvppc.aero.layout (re-exported here)
+from ghvppc.aero.layout import CL_ALPHA as CL_ALPHA
+from ghvppc.aero.layout import CL_DA as CL_DA
+from ghvppc.aero.layout import CL_DE as CL_DE
+from ghvppc.aero.layout import CLL_BETA as CLL_BETA
+from ghvppc.aero.layout import CLL_DA as CLL_DA
+from ghvppc.aero.layout import CLL_DE as CLL_DE
+from ghvppc.aero.layout import CLL_DR as CLL_DR
+from ghvppc.aero.layout import CLL_P as CLL_P
+from ghvppc.aero.layout import CLL_R as CLL_R
+from ghvppc.aero.layout import CM_ALPHA as CM_ALPHA
+from ghvppc.aero.layout import CM_DA as CM_DA
+from ghvppc.aero.layout import CM_DE as CM_DE
+from ghvppc.aero.layout import CM_DR as CM_DR
+from ghvppc.aero.layout import CM_Q as CM_Q
+from ghvppc.aero.layout import CN_BETA as CN_BETA
+from ghvppc.aero.layout import CN_DA as CN_DA
+from ghvppc.aero.layout import CN_DE as CN_DE
+from ghvppc.aero.layout import CN_DR as CN_DR
+from ghvppc.aero.layout import CN_P as CN_P
+from ghvppc.aero.layout import CN_R as CN_R
+from ghvppc.aero.layout import CY_BETA as CY_BETA
+from ghvppc.aero.layout import CY_DA as CY_DA
+from ghvppc.aero.layout import CY_DE as CY_DE
+from ghvppc.aero.layout import CY_DR as CY_DR
+from ghvppc.aero.layout import N_PIECES as N_PIECES
+from ghvppc.aero.layout import N_TOTALS as N_TOTALS
+from ghvppc.aero.layout import T_CD as T_CD
+from ghvppc.aero.layout import T_CL as T_CL
+from ghvppc.aero.layout import T_CLL as T_CLL
+from ghvppc.aero.layout import T_CM as T_CM
+from ghvppc.aero.layout import T_CN as T_CN
+from ghvppc.aero.layout import T_CY as T_CY
 
 #: alpha enters the polynomials in degrees: alpha_poly = ALPHA_SCALE_DEG * alpha[rad].
 ALPHA_SCALE_DEG = 180.0 / math.pi
 #: The factor of the paper author's published MATLAB code (cal_F_M.m): 5 * alpha[rad].
 ALPHA_SCALE_PAPER = 5.0
 RAD2DEG = 180.0 / math.pi
-
-# Piece indices (must match database.PIECE_NAMES; a unit test checks it).
-CL_ALPHA, CL_DE, CL_DA = 0, 1, 2
-CD_ALPHA, CD_DE, CD_DA, CD_DR = 3, 4, 5, 6
-CY_BETA, CY_DE, CY_DA, CY_DR = 7, 8, 9, 10
-CLL_BETA, CLL_DE, CLL_DA, CLL_DR, CLL_P, CLL_R = 11, 12, 13, 14, 15, 16
-CM_ALPHA, CM_DE, CM_DA, CM_DR, CM_Q = 17, 18, 19, 20, 21
-CN_BETA, CN_DE, CN_DA, CN_DR, CN_P, CN_R = 22, 23, 24, 25, 26, 27
-N_PIECES = 28
-
-# Totals order.
-T_CL, T_CD, T_CY, T_CLL, T_CM, T_CN = 0, 1, 2, 3, 4, 5
 
 
 @njit(cache=True, inline="always")
@@ -69,7 +95,7 @@ def totals_array(
 ):  # fmt: skip
     """Vectorised totals for the public API: inputs are 1-D arrays (SI, rad).
 
-    ``out`` has shape (n, 6) in the order CL, CD, CY, Cl, Cm, Cn.
+    ``out`` has shape (n, N_TOTALS) in the order of ``TOTALS`` (CL, CD, CY, Cl, Cm, Cn).
     """
     pc = np.empty(N_PIECES)
     for j in range(mach.shape[0]):
@@ -78,13 +104,13 @@ def totals_array(
         )  # fmt: skip
         v2 = 2.0 * velocity[j]
         t = assemble_totals(pc, beta[j], p[j] * b / v2, q[j] * c / v2, r[j] * b / v2)
-        for k in range(6):
+        for k in range(N_TOTALS):
             out[j, k] = t[k]
 
 
 @njit(cache=True)
 def pieces_array(mach, alpha, de, da, dr, alpha_scale, out):
-    """Vectorised piece values (inputs in SI/rad), ``out`` shape (n, 28)."""
+    """Vectorised piece values (inputs in SI/rad), ``out`` shape (n, N_PIECES)."""
     pc = np.empty(N_PIECES)
     for j in range(mach.shape[0]):
         eval_pieces(
