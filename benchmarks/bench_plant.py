@@ -61,8 +61,11 @@ def _spec(plant, x0, CP, t_final=100.0):
     ct = np.array([0.0, 1.0])
     cv = np.zeros((2, 3))
     cv[:, 0] = x0[6]
+    from ghvppc.control.builtin.fixed import FixedGain
+
     return RunSpec(plant=plant, x0=x0, t_final=t_final, cmd_times=ct, cmd_values=cv,
-                   controller_kind=0, controller_params=CP, controller_state_size=1)  # fmt: skip
+                   controller=FixedGain, controller_params=CP,
+                   controller_state_size=1)  # fmt: skip
 
 
 def _best(fn, repeat):
@@ -187,8 +190,8 @@ def main() -> None:
         ctl = get_controller(name)
         cspec = RunSpec(
             plant=plant, x0=x0, t_final=spec.t_final, cmd_times=spec.cmd_times,
-            cmd_values=spec.cmd_values, controller_kind=ctl.kind,
-            controller_params=ctl.pack(), controller_state_size=ctl.state_size,
+            cmd_values=spec.cmd_values, controller=ctl,
+            controller_params=ctl().pack(), controller_state_size=ctl.state_size,
             is_ppc=ctl.is_ppc,
         )  # fmt: skip
         r = run(cspec)

@@ -5,7 +5,7 @@ Usage: ``python benchmarks/bench_plugins.py [--repeat 15] [--scenario faithful-p
 Runs, each timed as ``ghvppc.simulate.engine.run(spec)`` after a warm-up (compile
 excluded), interleaved A/B/A/B, best of ``--repeat``:
 
-* ``pid`` (built-in, dispatched by kind inside ``run_loop``);
+* ``pid`` (built-in: registered like a plugin, its loop disk-cached);
 * ``AttitudePD`` (``examples/controllers/attitude_pd.py``, compiled plugin, its
   specialised loop): the ratio the issue asks for (plugin / ``-c pid``);
 * ``WrappedPID``: the built-in PID kernels as a plugin (same work as ``pid``, bit-identical

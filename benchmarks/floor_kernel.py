@@ -986,7 +986,7 @@ def ghvppc_trajectory(
     cv = np.zeros((2, 3))
     cv[:, 0] = x0[6]
     spec = RunSpec(plant=plant, x0=start, t_final=t_final, cmd_times=np.array([0.0, 1.0]),
-                   cmd_values=cv, controller_kind=0, controller_params=CP,
+                   cmd_values=cv, controller_params=CP,
                    controller_state_size=1)  # fmt: skip
     res = gh_run(spec)
     return res.x[:, :15].copy(), res.termination

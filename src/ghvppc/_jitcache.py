@@ -39,7 +39,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-__all__ = ["cache_base", "cache_dir", "install", "prune"]
+__all__ = ["cache_base", "cache_dir", "covers", "install", "prune"]
 
 _ROOT = Path(__file__).resolve().parent
 _state: dict[str, Any] = {"installed": False, "dir": None, "hash": None}
@@ -51,6 +51,16 @@ def _source_hash(root: Path = _ROOT) -> str:
         h.update(str(path.relative_to(root)).encode())
         h.update(path.read_bytes())
     return h.hexdigest()[:16]
+
+
+def covers(py_func: Any) -> bool:
+    """Whether the source of ``py_func`` is one of this package's files (its compiled
+    code may then be disk-cached here: the folder is keyed on those files' hash)."""
+    code = getattr(py_func, "__code__", None)
+    if code is None:
+        return False
+    here = os.path.abspath(code.co_filename)
+    return os.path.commonpath([here, str(_ROOT)]) == str(_ROOT)
 
 
 def cache_base() -> Path:

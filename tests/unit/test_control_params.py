@@ -10,7 +10,7 @@ from pydantic import ValidationError
 
 from ghvppc.control import ismc as I
 from ghvppc.control import pid as Q
-from ghvppc.control.dispatch import KIND_DSMC, KIND_NAMES, KIND_NPPC, KIND_PID, KIND_PPC
+from ghvppc.control.errors import ControllerError
 from ghvppc.control.params import (
     DSMCParams,
     InnerLoopGains,
@@ -20,7 +20,7 @@ from ghvppc.control.params import (
     PPCParams,
 )
 from ghvppc.control.protocol import Controller, FixedGainController
-from ghvppc.control.registry import CONTROLLERS, describe, get_controller, names
+from ghvppc.control.registry import BUILTIN, describe, get_controller, load_controller, names
 
 
 @pytest.mark.parametrize("cls", [NPPCParams, PPCParams, DSMCParams])
@@ -75,24 +75,38 @@ def test_validation():
 
 def test_registry():
     assert names() == ["nppc", "ppc", "dsmc", "pid"]
-    kinds = {n: get_controller(n).kind for n in names()}
-    assert kinds == {"nppc": KIND_NPPC, "ppc": KIND_PPC, "dsmc": KIND_DSMC, "pid": KIND_PID}
-    for n, s in CONTROLLERS.items():
-        assert KIND_NAMES[s.kind] == n
-        assert isinstance(describe()[n], str) and describe()[n]
+    params = {"nppc": NPPCParams, "ppc": PPCParams, "dsmc": DSMCParams, "pid": PIDParams}
+    for n, ref in BUILTIN.items():
+        cls = get_controller(n)
+        # the built-ins are module:Name references, loaded like a plugin's
+        assert f"{cls.__module__}:{cls.__qualname__}" == ref
+        assert cls.name == n and cls.params_cls is params[n]
+        assert describe()[n] == cls.description and cls.description
+        assert cls.style["label"]
+    # the four kernel pairs are distinct functions (one compiled loop each)
+    assert len({(get_controller(n).reset, get_controller(n).step) for n in names()}) == 4
     assert get_controller("pid").state_size == Q.N_PID_STATE
     assert get_controller("nppc").state_size == I.N_ISMC_STATE
-    with pytest.raises(ValueError, match="did you mean 'nppc'"):
+    with pytest.raises(ControllerError, match="did you mean 'nppc'"):
         get_controller("nppx")
+    with pytest.raises(ControllerError, match="did you mean 'nppc'"):
+        load_controller("nppx")
 
 
 def test_registry_overrides_with_close_match():
-    spec = get_controller("nppc")
-    CP = spec.pack({"outer": {"k2": [4.0, 4.0, 4.0]}, "funnel_alpha": {"eta": 2.5}})
+    loaded = load_controller(
+        "nppc", {"outer": {"k2": [4.0, 4.0, 4.0]}, "funnel_alpha": {"eta": 2.5}}
+    )
+    CP = loaded.params()
     assert CP[I.IP_K2] == 4.0
     assert CP[I.IP_PPC + 1] == 2.5  # NP_ETA
-    with pytest.raises(ValueError, match="did you mean 'k2'"):
-        spec.params({"outer": {"k22": [1.0, 1.0, 1.0]}})
+    np.testing.assert_array_equal(CP, get_controller("nppc")(loaded.obj.params).pack())
+    with pytest.raises(ControllerError, match="did you mean 'k2'"):
+        load_controller("nppc", {"outer": {"k22": [1.0, 1.0, 1.0]}})
+    with pytest.raises(ControllerError, match="not both"):
+        get_controller("nppc")(NPPCParams(), outer={"k2": [1.0, 1.0, 1.0]})
+    with pytest.raises(ControllerError, match="expected NPPCParams"):
+        get_controller("nppc")(PIDParams())
 
 
 def test_protocol():

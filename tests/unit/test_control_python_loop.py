@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ghvppc.control.builtin.fixed import FixedGain
 from ghvppc.control.diagnostics import N_DIAG
-from ghvppc.control.dispatch import KIND_FIXED
 from ghvppc.control.fixed import pack_fixed
 from ghvppc.control.protocol import FixedGainController
 from ghvppc.integrate.tableaus import RK4
 from ghvppc.simulate.evaluation import StepScenario
-from ghvppc.simulate.loop import default_health, run_loop
+from ghvppc.simulate.loop import controller_loop, default_health
 from ghvppc.simulate.python_loop import run_python_controller
 from ghvppc.vehicle.params import DisturbanceEvent
 
@@ -48,8 +48,9 @@ def test_python_fixed_controller_is_bit_identical(decim):
     n = int(round(sc.t_final / sc.dt))
     m = n // decim + 3
     b1 = _buffers(m)
-    r1 = run_loop(x0, 0.0, sc.dt, n, P, D, RK4.A, RK4.b, RK4.c, ct, cv, 0.3, KIND_FIXED,
-                  pack_fixed(x0[12:15], GAINS), np.zeros(1), MP, H, decim, *b1)  # fmt: skip
+    r1 = controller_loop(FixedGain)(x0, 0.0, sc.dt, n, P, D, RK4.A, RK4.b, RK4.c, ct, cv, 0.3,
+                                    pack_fixed(x0[12:15], GAINS), np.zeros(1), MP, H, decim,
+                                    *b1)  # fmt: skip
     b2 = _buffers(m)
     ctrl = FixedGainController(x0[12:15], GAINS)
     r2 = run_python_controller(x0, 0.0, sc.dt, n, P, D, RK4, ct, cv, 0.3, ctrl, H, decim, *b2)
@@ -94,7 +95,7 @@ def test_python_controller_through_the_engine_entry_point():
     x0 = sc.initial_state()
     ct, cv = sc.commands()
     common = dict(plant=sc.plant(), x0=x0, t_final=sc.t_final, cmd_times=ct, cmd_values=cv)
-    r1 = run(RunSpec(**common, controller_kind=KIND_FIXED,
+    r1 = run(RunSpec(**common, controller=FixedGain,
                      controller_params=pack_fixed(x0[12:15], GAINS)))  # fmt: skip
     r2 = run(RunSpec(**common, python_controller=FixedGainController(x0[12:15], GAINS)))
     assert r1.termination == r2.termination == "completed"

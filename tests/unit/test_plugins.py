@@ -3,7 +3,9 @@
 The compiled-loop tests compile one specialised loop each (~10 s, once per process):
 the shipped example copied outside the repository, and a wrapper of the built-in PID
 kernels (the specialised loop must reproduce ``-c pid`` bit for bit: same loop code,
-only the controller calls rebound).
+only the controller calls rebound).  Built-ins load through the same path
+(``load_controller``), and the prange executor runs a compiled plugin in its own
+parallel kernel next to a built-in's.
 """
 
 from __future__ import annotations
@@ -21,9 +23,9 @@ import pytest
 import ghvppc
 from ghvppc.cli.main import main
 from ghvppc.control.protocol import FixedGainController
+from ghvppc.control.registry import from_object, load_controller
 from ghvppc.scenarios.controllers import ControllerError, build_controller
 from ghvppc.scenarios.loader import ScenarioError, load_scenario
-from ghvppc.scenarios.plugins import load_plugin, plugin_from_object
 from ghvppc.simulate.api import build_run_spec
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "controllers" / "attitude_pd.py"
@@ -69,7 +71,7 @@ def copied_example(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_example_copied_outside_completes_and_tracks(copied_example: Path) -> None:
-    plugin = load_plugin(f"{copied_example}:AttitudePD")
+    plugin = load_controller(f"{copied_example}:AttitudePD")
     assert plugin.compiled and plugin.name == "attitude-pd"
     res = ghvppc.simulate("faithful-pitch-step", controller=type(plugin.obj)())
     assert res.termination == "completed"
@@ -100,7 +102,7 @@ def test_example_via_cli_spec(
 def test_specialised_loop_reproduces_builtin_bit_for_bit(tmp_path: Path) -> None:
     path = tmp_path / "wrapped_pid.py"
     path.write_text(PID_WRAPPER)
-    plugin = load_plugin(f"{path}:WrappedPID")
+    plugin = load_controller(f"{path}:WrappedPID")
     assert plugin.compiled
     ref = ghvppc.simulate("faithful-pitch-step", "pid", duration=4)
     got = ghvppc.simulate("faithful-pitch-step", controller=plugin.obj, duration=4)
@@ -113,7 +115,7 @@ def test_python_controller_through_the_same_entry_point() -> None:
     spec = build_run_spec("faithful-pitch-step", "lqr", overrides={"duration": 1.0})
     gain = np.array(json.loads(spec.attrs["parameters"])["controller"]["gain"])
     py = FixedGainController(spec.x0[12:15], gain)
-    assert not plugin_from_object(py).compiled
+    assert not from_object(py).compiled
     ref = ghvppc.simulate("faithful-pitch-step", "lqr", duration=1.0)
     got = ghvppc.simulate("faithful-pitch-step", controller=py, duration=1.0)
     np.testing.assert_array_equal(got.x, ref.x)
@@ -122,7 +124,7 @@ def test_python_controller_through_the_same_entry_point() -> None:
 
 
 def test_plugin_pickles_by_its_spec(copied_example: Path) -> None:
-    plugin = load_plugin(f"{copied_example}:AttitudePD")
+    plugin = load_controller(f"{copied_example}:AttitudePD")
     back = pickle.loads(pickle.dumps(plugin))
     assert back.ref == plugin.ref and type(back.obj) is type(plugin.obj)
 
@@ -139,13 +141,13 @@ def _write_dist(root: Path, module: str, body: str, entry: str) -> None:
 def test_entry_point_group(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     _write_dist(tmp_path, "demo_apd", EXAMPLE.read_text(), "apd = demo_apd:AttitudePD")
     monkeypatch.syspath_prepend(str(tmp_path))
-    plugin = load_plugin("apd")
+    plugin = load_controller("apd")
     assert plugin.name == "attitude-pd" and plugin.compiled
     sc = load_scenario("faithful-pitch-step", {"controllers": ["apd", "nppc"]})
     assert sc.controllers[0] == "apd"
     assert "apd" in ghvppc.scenarios.controllers.available_controllers()
     spec = build_run_spec(sc, "apd")  # builds (compiles nothing)
-    assert spec.plugin is not None and spec.attrs["controller"] == "attitude-pd"
+    assert spec.controller.ref == "apd" and spec.attrs["controller"] == "attitude-pd"
 
 
 NOT_A_CONTROLLER = "class Thing:\n    pass\n\nVALUE = 3\n"
@@ -191,7 +193,7 @@ def test_bad_specs_exit_2_with_one_line(
 
 def test_bad_module_spec_and_bad_object() -> None:
     with pytest.raises(ControllerError, match="cannot be imported"):
-        load_plugin("no_such_module_xyz:Thing")
+        load_controller("no_such_module_xyz:Thing")
     with pytest.raises(ScenarioError, match="cannot be imported"):
         load_scenario("faithful-pitch-step", {"controllers": ["no_such_module_xyz:Thing"]})
     sc = load_scenario("faithful-pitch-step")
@@ -209,14 +211,32 @@ class _BadName:
 
 def test_display_name_must_name_a_folder() -> None:
     with pytest.raises(ControllerError, match="names result folders"):
-        plugin_from_object(_BadName())
+        from_object(_BadName())
 
 
-def test_prange_campaign_refuses_a_plugin_up_front(
-    copied_example: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+PYTHON_PD = textwrap.dedent(
+    """
+    import numpy as np
+
+    class PyPD:
+        name = "py-pd"
+
+        def reset(self, t, x, cmd):
+            pass
+
+        def step(self, t, x, cmd, cmd_dot):
+            return x[12:15] - 2.0 * (x[6:9] - cmd), None
+    """
+)
+
+
+def test_prange_campaign_refuses_a_python_controller_up_front(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
+    path = tmp_path / "py_pd.py"
+    path.write_text(PYTHON_PD)
     out = tmp_path / "camp"
-    spec = f"{copied_example}:AttitudePD"
+    spec = f"{path}:PyPD"
     code = main(["campaign", "faithful-pitch-step", "-n", "2", "-c", spec, "--seed", "1",
                  "--executor", "prange", "-o", str(out)])  # fmt: skip
     err = capsys.readouterr().err.strip()
@@ -263,12 +283,43 @@ def test_scenario_controller_params_reach_a_plugin_class(copied_example: Path) -
         {"controllers": [spec], "controller_params": {spec: {"kp_alpha": 50.0}}},
     )
     run = build_run_spec(sc, spec)
-    assert run.plugin.obj.gains["kp_alpha"] == 50.0
+    assert run.controller.obj.gains["kp_alpha"] == 50.0
     assert json.loads(run.attrs["parameters"])["controller"]["kp_alpha"] == 50.0
-    back = pickle.loads(pickle.dumps(run.plugin))  # a worker rebuilds it with the options
+    back = pickle.loads(pickle.dumps(run.controller))  # a worker rebuilds it with the options
     assert back.obj.gains["kp_alpha"] == 50.0
     with pytest.raises(ScenarioError, match="kp_alhpa") as info:
         load_scenario("faithful-pitch-step", {"controller_params": {spec: {"kp_alhpa": 1.0}}})
     assert "\n" not in str(info.value)
     with pytest.raises(ScenarioError, match="must be finite and >= 0"):
         load_scenario("faithful-pitch-step", {"controller_params": {spec: {"kp_alpha": -1.0}}})
+
+
+def test_prange_runs_a_compiled_plugin_next_to_a_builtin(copied_example: Path) -> None:
+    from ghvppc.campaign.prange import run_specs_parallel
+    from ghvppc.simulate.engine import run
+
+    over = {"duration": 1.0}
+    specs = [
+        build_run_spec("faithful-pitch-step", "pid", overrides=over),
+        build_run_spec("faithful-pitch-step", f"{copied_example}:AttitudePD", overrides=over),
+        build_run_spec("faithful-pitch-step", "pid", overrides={"duration": 0.5}),
+    ]
+    got = run_specs_parallel(specs)
+    for spec, res in zip(specs, got, strict=True):
+        ref = run(spec)
+        assert res.attrs["controller"] == spec.attrs["controller"]
+        for name in ("t", "x", "u", "diag"):
+            np.testing.assert_array_equal(getattr(res, name), getattr(ref, name), err_msg=name)
+
+
+def test_builtins_load_like_plugins() -> None:
+    from ghvppc.control.registry import BUILTIN, load_object
+
+    for name, ref in BUILTIN.items():
+        by_name = load_controller(name)
+        by_spec = load_controller(ref)  # the -c package.module:Name form
+        assert by_name.compiled and by_name.name == name == by_spec.name
+        assert load_object(name) is load_object(ref)
+        np.testing.assert_array_equal(by_name.params(), by_spec.params())
+        back = pickle.loads(pickle.dumps(by_name))
+        assert back.ref == name and type(back.obj) is type(by_name.obj)

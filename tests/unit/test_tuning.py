@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from ghvppc.cli.main import main
-from ghvppc.control.registry import CONTROLLERS
+from ghvppc.control.registry import BUILTIN
 from ghvppc.control.search import overrides_from
 from ghvppc.scenarios.controllers import build_controller, search_space
 from ghvppc.scenarios.loader import load_scenario
@@ -120,7 +120,7 @@ def test_existing_study_needs_resume_and_sweeps_are_refused(
     assert rc == 2 and "shock sweep" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("name", [*CONTROLLERS, "lqr"])
+@pytest.mark.parametrize("name", [*BUILTIN, "lqr"])
 def test_search_space_points_are_valid_parameters(name: str) -> None:
     """Every declared dimension names a real field; the corners of the box validate."""
     space = search_space(name)

@@ -3,7 +3,7 @@
 Scenario (paper §4): V0 = 4590 m/s, h0 = 33 km, alpha0 = beta0 = mu0 = 0, zero rates,
 trimmed deflections; raw step of alpha_d at t = 2 s through the 0.3 s prefilter; RK4 at
 0.005 s; ideal rate/amplitude-limited actuators (+-20 deg, 10 rad/s);
-``default_health()``; the compiled ``run_loop`` with the registry controllers.
+``default_health()``; the loop compiled for each registry controller.
 
 * paper-compatible aero: 5 deg step;
 * faithful aero: the largest step holdable with >= 25 % elevon travel to spare, from trim:
@@ -156,12 +156,13 @@ def test_nppc_and_plant_only_100s_runs_complete():
     Cost is not asserted here (no wall-clock asserts in tests): the NPPC / plant-only
     time ratio is the benchmark's output (``python benchmarks/bench_plant.py``).
     """
-    from ghvppc.control.dispatch import KIND_FIXED, KIND_NPPC
+    from ghvppc.control.builtin.fixed import FixedGain
+    from ghvppc.control.builtin.nppc import NPPC
     from ghvppc.control.fixed import pack_fixed
     from ghvppc.control.ismc import N_ISMC_STATE
     from ghvppc.control.params import NPPCParams
     from ghvppc.integrate.tableaus import RK4
-    from ghvppc.simulate.loop import default_health, run_loop
+    from ghvppc.simulate.loop import controller_loop, default_health
 
     sc = StepScenario(variant="faithful", step_deg=(1.0, 0.0, 0.0), t_final=100.0)
     plant = sc.plant()
@@ -184,10 +185,10 @@ def test_nppc_and_plant_only_100s_runs_complete():
     )
     gains = -(B[idx].T @ S)
 
-    def go(kind, CP, ns):
-        return run_loop(x0, 0.0, sc.dt, n, P, D, RK4.A, RK4.b, RK4.c, ct, cv, 0.3, kind, CP,
-                        np.zeros(ns), MP, H, 1, *bufs)  # fmt: skip
+    def go(controller, CP, ns):
+        return controller_loop(controller)(x0, 0.0, sc.dt, n, P, D, RK4.A, RK4.b, RK4.c, ct, cv,
+                                           0.3, CP, np.zeros(ns), MP, H, 1, *bufs)  # fmt: skip
 
     cp_fixed = pack_fixed(x0[12:15], gains)
-    assert go(KIND_FIXED, cp_fixed, 1)[1] == 0
-    assert go(KIND_NPPC, NPPCParams().pack(), N_ISMC_STATE)[1] == 0
+    assert go(FixedGain, cp_fixed, 1)[1] == 0
+    assert go(NPPC, NPPCParams().pack(), N_ISMC_STATE)[1] == 0

@@ -29,6 +29,7 @@ from ghvppc.campaign.dispersions import (
     DispersionSet,
     check_keys,
 )
+from ghvppc.control.builtin.fixed import FixedGain
 from ghvppc.control.fixed import FIXED_PARAMS
 from ghvppc.scenarios.loader import apply_overrides
 from ghvppc.simulate.engine import RunSpec
@@ -294,7 +295,7 @@ class FixedGainCase:
         cv = np.zeros((2, 3))
         cv[:, 0] = x0[S_ALPHA]
         return RunSpec(plant=plant, x0=x0, t_final=float(data["duration"]), cmd_times=ct,
-                       cmd_values=cv, controller_kind=0, controller_params=cp,
+                       cmd_values=cv, controller=FixedGain, controller_params=cp,
                        controller_state_size=1, decimation=self.decimation,
                        model_plant=self.plant.nominal(),
                        attrs={"scenario": self.label, "controller": controller})  # fmt: skip

@@ -157,12 +157,13 @@ def _check_controllers(
 ) -> None:
     """Build each controller on the base scenario, so that a bad name fails before any run."""
     from ghvppc.simulate.api import build_run_spec
+    from ghvppc.simulate.engine import python_part
 
     for c in controllers:
         spec = build_run_spec(case.scenario, c, case.sweep_value)
-        if executor_kind == "prange" and spec.plugin is not None:
+        if executor_kind == "prange" and python_part(spec) is not None:
             _fail(
-                f"--executor prange runs built-in controllers only; {c!r} is a third-party "
+                f"--executor prange runs compiled controllers only; {c!r} is a Python "
                 "controller (use --executor processes)"
             )
 

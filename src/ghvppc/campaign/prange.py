@@ -1,9 +1,11 @@
-"""Threaded executor: numba ``prange`` over runs, calling the compiled ``run_loop``.
+"""Threaded executor: numba ``prange`` over runs, calling the loop compiled per controller.
 
 The alternative to the process pool that the benchmark compares
 (``benchmarks/bench_campaign.py``): one process; the specs of a chunk of runs
 are built in Python, packed into stacked arrays, simulated in parallel threads
-by one ``njit(parallel=True)`` kernel, and post-processed (result, metrics,
+by one ``njit(parallel=True)`` kernel per controller (a copy of :func:`_run_many`
+calling that controller's loop, :func:`ghvppc.simulate.loop.controller_loop`; disk-cached
+for the built-ins like the loop), and post-processed (result, metrics,
 series) in the calling thread with exactly the code of
 :func:`~ghvppc.campaign.worker.run_batch`, so the rows are identical.
 
@@ -21,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from ghvppc._jit import njit, prange
+from ghvppc._jit import prange
 from ghvppc.campaign.base import Executor, Outcome, cpu_count
 from ghvppc.campaign.worker import (
     BatchOutput,
@@ -30,25 +32,50 @@ from ghvppc.campaign.worker import (
     error_row,
     result_row,
 )
-from ghvppc.simulate.loop import run_loop
+from ghvppc.simulate.loop import controller_loop, kernels_cacheable, specialise
 
 __all__ = ["PrangeExecutor", "run_specs_parallel"]
 
 
-@njit(parallel=True, nogil=True, cache=True)
+#: the controller's compiled loop, bound per controller in each copy of :func:`_run_many`
+run_loop: Any = None
+
+
 def _run_many(
-    x0s, t0s, dts, nsteps, Ps, Ds, A, b, c, cts, cvs, taus, kinds, CPs, CSs, MPs, Hs, decims,
+    x0s, t0s, dts, nsteps, Ps, Ds, A, b, c, cts, cvs, taus, CPs, CSs, MPs, Hs, decims,
     out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag, saved, codes, t_ends,
 ):  # fmt: skip
+    """Template: ``run_loop`` (one controller's) over the stacked runs, in parallel."""
     for i in prange(x0s.shape[0]):
         s, code, te = run_loop(
             x0s[i], t0s[i], dts[i], nsteps[i], Ps[i], Ds[i], A, b, c, cts[i], cvs[i], taus[i],
-            kinds[i], CPs[i], CSs[i], MPs[i], Hs[i], decims[i],
+            CPs[i], CSs[i], MPs[i], Hs[i], decims[i],
             out_t[i], out_x[i], out_cmd[i], out_cmd_dot[i], out_u[i], out_diag[i], out_flag[i],
         )  # fmt: skip
         saved[i] = s
         codes[i] = code
         t_ends[i] = te
+
+
+#: parallel kernels, one per controller loop (and per process)
+_MANY: dict[Any, Any] = {}
+
+
+def parallel_loop(kernels: Any) -> Any:
+    """:func:`_run_many` compiled for one controller (``parallel=True``, ``nogil``).
+
+    ``kernels`` holds the compiled ``reset``/``step`` (a built-in's class, a plugin's
+    object).  Disk-cached when the controller's loop is (the built-ins).
+    """
+    loop = controller_loop(kernels)
+    many = _MANY.get(loop)
+    if many is None:
+        many = specialise(
+            _run_many, "_run_many", {"run_loop": loop}, loop.py_func.__qualname__,
+            parallel=True, nogil=True, cache=kernels_cacheable(kernels.reset, kernels.step),
+        )  # fmt: skip
+        _MANY[loop] = many
+    return many
 
 
 def _pad_rows(arrays: list[np.ndarray], fill_last: bool = False) -> np.ndarray:
@@ -67,25 +94,44 @@ def run_specs_parallel(specs: list[Any]) -> list[Any]:
     """Simulate ``specs`` (same integrator, compiled controllers) in parallel threads.
 
     Returns one :class:`~ghvppc.results.result.SimulationResult` per spec,
-    equal to :func:`ghvppc.simulate.engine.run` of it.
+    equal to :func:`ghvppc.simulate.engine.run` of it.  Specs of several controllers
+    run as one parallel call per controller (each its own compiled code).
     """
+    from ghvppc.simulate.engine import compiled_kernels, python_part
+
+    if any(python_part(s) is not None for s in specs):
+        raise ValueError(
+            "the prange executor runs compiled controllers only "
+            "(a Python controller: use --executor processes)"
+        )
+    groups: dict[Any, list[int]] = {}
+    for i, s in enumerate(specs):
+        k = compiled_kernels(s.controller)
+        groups.setdefault((k.reset, k.step), []).append(i)
+    if len(groups) > 1:
+        out: list[Any] = [None] * len(specs)
+        for idx in groups.values():
+            for i, res in zip(idx, run_specs_parallel([specs[i] for i in idx]), strict=True):
+                out[i] = res
+        return out
+    return _run_group(specs)
+
+
+def _run_group(specs: list[Any]) -> list[Any]:
+    """:func:`run_specs_parallel` of specs that share one controller."""
     from ghvppc.control.diagnostics import N_DIAG
     from ghvppc.integrate.tableaus import get_tableau
     from ghvppc.results.result import SimulationResult, step_time
     from ghvppc.simulate.engine import _recompute_air_data as air_data
+    from ghvppc.simulate.engine import compiled_kernels
     from ghvppc.simulate.loop import TERMINATION_REASONS, default_health
     from ghvppc.vehicle.layout import N_STATE
 
     if not specs:
         return []
     integrators = {s.integrator for s in specs}
-    if len(integrators) != 1 or any(
-        s.python_controller is not None or getattr(s, "plugin", None) is not None for s in specs
-    ):
-        raise ValueError(
-            "the prange executor needs one integrator and built-in controllers only "
-            "(third-party controllers: use --executor processes)"
-        )
+    if len(integrators) != 1:
+        raise ValueError("the prange executor needs one integrator for a chunk of runs")
     tab = get_tableau(specs[0].integrator)
     k = len(specs)
     x0s = np.stack([np.ascontiguousarray(s.x0, dtype=np.float64) for s in specs])
@@ -101,7 +147,6 @@ def run_specs_parallel(specs: list[Any]) -> list[Any]:
             cts[i, n0:] = cts[i, n0 - 1] + 1.0 + np.arange(cts.shape[1] - n0)
     cvs = _pad_rows([np.asarray(s.cmd_values, dtype=np.float64) for s in specs], fill_last=True)
     taus = np.array([s.tau_prefilter for s in specs], dtype=np.float64)
-    kinds = np.array([int(s.controller_kind) for s in specs], dtype=np.int64)
     CPs = _pad_rows([np.asarray(s.controller_params, dtype=np.float64) for s in specs])
     CSs = np.zeros((k, max(max(int(s.controller_state_size), 1) for s in specs)))
     MPs = np.stack([(s.model_plant or s.plant.nominal()).pack() for s in specs])
@@ -118,9 +163,10 @@ def run_specs_parallel(specs: list[Any]) -> list[Any]:
     saved = np.zeros(k, dtype=np.int64)
     codes = np.zeros(k, dtype=np.int64)
     t_ends = np.zeros(k)
-    _run_many(x0s, t0s, dts, nsteps, Ps, Ds, tab.A, tab.b, tab.c, cts, cvs, taus, kinds, CPs,
-              CSs, MPs, Hs, decims, out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag,
-              out_flag, saved, codes, t_ends)  # fmt: skip
+    many = parallel_loop(compiled_kernels(specs[0].controller))
+    many(x0s, t0s, dts, nsteps, Ps, Ds, tab.A, tab.b, tab.c, cts, cvs, taus, CPs,
+         CSs, MPs, Hs, decims, out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag,
+         out_flag, saved, codes, t_ends)  # fmt: skip
     results = []
     for i, s in enumerate(specs):
         sl = slice(0, int(saved[i]))
@@ -225,6 +271,9 @@ class PrangeExecutor(Executor):
                     todo.append((i * n_c + j, base, task.case.build(ctrl, draw, run)))
                 except Exception as exc:
                     rows[i * n_c + j] = error_row(base, exc)
+        # one controller per chunk where possible: each controller has its own compiled
+        # parallel kernel (rows go back to their slots, so the order is free)
+        todo.sort(key=lambda item: item[0] % n_c)
         chunks = [todo[k : k + self.chunk] for k in range(0, len(todo), self.chunk)]
 
         def post(part: list[tuple[int, dict[str, Any], Any]], fut: Any) -> None:

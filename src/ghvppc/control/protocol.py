@@ -1,24 +1,36 @@
-"""Protocol for user-written Python controllers, and a reference implementation.
+"""What a controller provides: the protocols every controller follows, built-in or not.
 
-A Python controller runs through the same simulation entry point as the compiled
-ones (:func:`ghvppc.simulate.engine.run` with ``python_controller=...``, or
-:func:`ghvppc.simulate.python_loop.run_python_controller` directly): the loop is the
-same step sequence as :func:`ghvppc.simulate.loop.run_loop`, only the controller
-sample is a Python call (slower, ~tens of microseconds per step).
+A controller is one module.  Two kinds run in the same closed loop:
 
-The controller sees the measured state and the *prefiltered* command; it returns
-the three deflection commands (rad) and optionally a diagnostics vector in the
-layout of :mod:`ghvppc.control.diagnostics` (shorter vectors are zero-padded).
+* :class:`CompiledController` -- ``reset``/``step`` are numba kernels; the loop is
+  compiled for exactly that controller (:func:`ghvppc.simulate.loop.controller_loop`).
+  The built-ins (``nppc``, ``ppc``, ``dsmc``, ``pid``; :mod:`ghvppc.control.builtin`)
+  are such controllers, registered in :mod:`ghvppc.control.registry` and loaded by the
+  same code as a third-party one.  :class:`ParametrisedController` is their common base
+  (validated parameters -> packed ``CP``, settings, search space, plant defaults); a
+  third-party controller may use it or not.
+* :class:`Controller` -- a plain-Python ``reset``/``step``; it runs through the same step
+  sequence as the compiled loop, one Python call per sample
+  (:mod:`ghvppc.simulate.python_loop`, ~tens of microseconds per step).
+
+The controller sees the measured state and the *prefiltered* command; it returns the
+three deflection commands (rad) and the diagnostics in the layout of
+:mod:`ghvppc.control.diagnostics` (a Python controller may return a shorter vector,
+zero-padded).
 """
 
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from pydantic import ValidationError
 
+from ghvppc._validation import StrictModel, format_validation_error, merge_nested
 from ghvppc.control.diagnostics import G_E
+from ghvppc.control.errors import ControllerError
 from ghvppc.control.fixed import (
     FP_GAIN,
     FP_U0,
@@ -33,9 +45,129 @@ from ghvppc.control.fixed import (
 )
 from ghvppc.vehicle.layout import S_ALPHA, S_BETA, S_MU, S_P, S_Q, S_R
 
-__all__ = ["Controller", "FixedGainController"]
+if TYPE_CHECKING:
+    from ghvppc.vehicle.params import PlantParams
+
+__all__ = [
+    "CompiledController",
+    "Controller",
+    "FixedGainController",
+    "ParametrisedController",
+]
 
 FloatArray = NDArray[np.float64]
+
+
+@runtime_checkable
+class CompiledController(Protocol):
+    """What a compiled controller provides (built-in or third-party).
+
+    ``reset(t, x, cmd, dt, CP, CS, MP)`` and ``step(t, x, cmd, cmd_dot, dt, CP, CS, MP,
+    u_out, diag)`` are numba-compiled functions (``@njit``; static methods of the
+    class): ``CP`` is :meth:`pack`'s array, ``CS`` the controller state
+    (``state_size`` long, zeroed and owned by the loop, one per run), ``MP`` the
+    nominal packed plant parameters (the controller's model); ``step`` writes the
+    deflection commands (rad) into ``u_out`` and its diagnostics into ``diag``.
+
+    Optional: ``description`` (one line), ``settings()`` (JSON-compatible parameters
+    stored with the result), ``is_ppc`` (its diagnostics hold PPC bounds and virtual
+    errors), ``style`` (plot line properties: ``label``, ``color``, ``linestyle``,
+    ``linewidth``), ``plant_defaults(model)`` (a classmethod: parameter overrides the
+    class takes from the model plant, e.g. its actuator limits), ``search_space()``
+    (tunable parameters, :class:`ghvppc.control.search.SearchDim`).
+    """
+
+    name: str
+    state_size: int
+    reset: Any
+    step: Any
+
+    def pack(self) -> FloatArray:
+        """The float64 parameter array ``CP``."""
+        ...
+
+
+class ParametrisedController:
+    """Base of a compiled controller whose parameters are a validated pydantic model.
+
+    Subclasses set the class attributes and the two kernels; the constructor takes
+    either a complete parameter object or nested overrides of the defaults (the
+    scenario's ``controller_params``), validated with one readable line per problem.
+
+    Parameters
+    ----------
+    params : StrictModel, optional
+        A complete parameter object of ``params_cls``.
+    **overrides
+        Nested overrides of the defaults (not with ``params``).
+
+    Raises
+    ------
+    ControllerError
+        Unknown key (with the closest match), wrong type or out of range.
+    """
+
+    #: registry / display name (result folders, legends, ``attrs["controller"]``)
+    name: ClassVar[str]
+    #: one line
+    description: ClassVar[str]
+    #: the validated parameter class (``.pack()`` gives ``CP``)
+    params_cls: ClassVar[type[StrictModel]]
+    #: length of the controller state ``CS``
+    state_size: ClassVar[int]
+    #: whether the diagnostics hold performance bounds and virtual errors
+    is_ppc: ClassVar[bool] = False
+    #: plot line properties (``label``, ``color``, ``linestyle``, ``linewidth``)
+    style: ClassVar[dict[str, Any]] = {}
+    reset: ClassVar[Any]
+    step: ClassVar[Any]
+
+    def __init__(self, params: StrictModel | None = None, **overrides: Any) -> None:
+        if params is not None:
+            if overrides:
+                raise ControllerError(
+                    f"controller {self.name!r}: give a parameter object or overrides, not both"
+                )
+            if not isinstance(params, self.params_cls):
+                raise ControllerError(
+                    f"controller {self.name!r}: expected {self.params_cls.__name__}, "
+                    f"got {type(params).__name__}"
+                )
+            self.params = params
+        else:
+            self.params = self.validate(overrides)
+
+    @classmethod
+    def validate(cls, overrides: Mapping[str, Any] | None = None) -> StrictModel:
+        """The defaults updated (recursively) with ``overrides``, validated."""
+        base = merge_nested(cls.params_cls().model_dump(), overrides or {})
+        try:
+            return cls.params_cls(**base)
+        except ValidationError as exc:
+            msg = format_validation_error(exc, cls.params_cls)
+            raise ControllerError(f"controller {cls.name!r}: {msg}") from None
+
+    @classmethod
+    def plant_defaults(cls, model: PlantParams) -> dict[str, Any]:
+        """Overrides taken from the model plant before the user's (none by default)."""
+        return {}
+
+    @classmethod
+    def search_space(cls) -> tuple[Any, ...]:
+        """Tunable parameters (declared by the parameter class)."""
+        return tuple(cls.params_cls.search_space())  # type: ignore[attr-defined]
+
+    def pack(self) -> FloatArray:
+        """The packed parameters ``CP``."""
+        packed: FloatArray = self.params.pack()  # type: ignore[attr-defined]
+        return packed
+
+    def settings(self) -> dict[str, Any]:
+        """The parameters as JSON-compatible data (the result's ``parameters``)."""
+        return dict(self.params.model_dump(mode="json"))
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.params!r})"
 
 
 @runtime_checkable
@@ -64,7 +196,7 @@ class Controller(Protocol):
 
 
 class FixedGainController:
-    """Python re-implementation of the compiled fixed-gain controller (``KIND_FIXED``).
+    """Python re-implementation of the compiled fixed-gain law (:mod:`~ghvppc.control.fixed`).
 
     ``u = u0 + G z`` with ``z = [e_alpha, e_beta, e_mu, p, q, r]``; evaluated in the
     same order of operations as :func:`ghvppc.control.fixed.fixed_step`, so its results

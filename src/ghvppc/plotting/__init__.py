@@ -21,10 +21,9 @@ from __future__ import annotations
 
 from ghvppc.plotting.figures import plot_shock_study, plot_step_family
 from ghvppc.plotting.reentry import plot_reentry
-from ghvppc.plotting.style import CONTROLLER_STYLES, controller_style, save_figure
+from ghvppc.plotting.style import controller_style, save_figure
 
 __all__ = [
-    "CONTROLLER_STYLES",
     "controller_style",
     "plot_reentry",
     "plot_shock_study",

@@ -26,7 +26,6 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "CHANNEL_SYMBOL",
-    "CONTROLLER_STYLES",
     "DEFAULT_DPI",
     "DEFAULT_FORMATS",
     "RAD2DEG",
@@ -56,13 +55,6 @@ CHANNEL_SYMBOL: dict[str, str] = {
     "delta_r": r"\delta_r",
 }
 
-#: label, colour, line style and width per controller name
-CONTROLLER_STYLES: dict[str, dict[str, Any]] = {
-    "nppc": {"label": "NPPC", "color": "#d62728", "linestyle": "-", "linewidth": 1.6},
-    "ppc": {"label": "conventional PPC", "color": "#9467bd", "linestyle": "-", "linewidth": 1.4},
-    "dsmc": {"label": "DSMC", "color": "#1f77b4", "linestyle": "--", "linewidth": 1.4},
-    "pid": {"label": "PID", "color": "#2ca02c", "linestyle": "-.", "linewidth": 1.4},
-}
 _FALLBACK_COLORS = ("#ff7f0e", "#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f")
 
 _RC: dict[str, Any] = {
@@ -96,17 +88,23 @@ def rc_style() -> Iterator[None]:
 def controller_style(name: str, index: int = 0) -> dict[str, Any]:
     """Line properties (``label``, ``color``, ``linestyle``, ``linewidth``) of a controller.
 
+    Each controller declares its own (``style`` in its module,
+    :func:`ghvppc.control.registry.style_of`); a controller that declares none gets a
+    fallback colour and its own name as label.
+
     Parameters
     ----------
     name : str
-        Controller key (``nppc``, ``ppc``, ``dsmc``, ``pid``; other names get a
-        fallback colour and their own name as label).
+        Controller name (a built-in's, or a loaded third-party controller's).
     index : int
         Position of the controller in its figure, used to pick a fallback colour.
     """
-    key = name.lower()
-    if key in CONTROLLER_STYLES:
-        return dict(CONTROLLER_STYLES[key])
+    from ghvppc.control.registry import style_of
+
+    declared = style_of(name.lower())
+    if declared:
+        return {"label": name, "linestyle": "-", "linewidth": 1.3,
+                "color": _FALLBACK_COLORS[index % len(_FALLBACK_COLORS)], **declared}  # fmt: skip
     return {
         "label": name,
         "color": _FALLBACK_COLORS[index % len(_FALLBACK_COLORS)],

@@ -337,8 +337,8 @@ class Scenario(StrictModel):
         if self.dt * 10 > self.duration:
             raise ValueError(f"duration ({self.duration} s) must be at least 10 steps of dt")
         from ghvppc._validation import closest
+        from ghvppc.control.registry import entry_point_names
         from ghvppc.scenarios.controllers import check_controller_ref, known_controller_names
-        from ghvppc.scenarios.plugins import entry_point_names
 
         known = known_controller_names()
         builtin = set(known) - set(entry_point_names())

@@ -1,12 +1,12 @@
-"""Adapter from controller names to the compiled loop's controller inputs.
+"""Adapter from a scenario's controller names to loaded controllers for the loop.
 
-The controllers live in :mod:`ghvppc.control` (registry
-:mod:`ghvppc.control.registry`); this module is the one place where the
-scenario layer talks to them.  It turns a name, the scenario's parameter
-overrides and the plant's actuator limits into a :class:`BuiltController`
-(kind, packed parameters, state size), with errors as one-line
-:class:`ControllerError`.  It also provides ``lqr``, a fixed-gain LQR on the
-linearisation at the initial trim (not in the paper; a cheap baseline for
+The controllers live in :mod:`ghvppc.control` (the registry and loader,
+:mod:`ghvppc.control.registry`, treats built-ins and third-party controllers alike);
+this module is the one place where the scenario layer talks to them.  It turns a
+name, the scenario's parameter overrides and the model plant (its actuator limits,
+through the controller's ``plant_defaults``) into a :class:`BuiltController`, with
+errors as one-line :class:`ControllerError`.  It also provides ``lqr``, a fixed-gain
+LQR on the linearisation at the initial trim (not in the paper; a cheap baseline for
 tests and campaigns).
 """
 
@@ -22,15 +22,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ghvppc._validation import merge_nested
-from ghvppc.scenarios.errors import ControllerError
-from ghvppc.scenarios.plugins import (
+from ghvppc.control.registry import (
+    BUILTIN,
     ENTRY_POINT_GROUP,
-    Plugin,
+    LoadedController,
+    describe,
     entry_point_names,
+    from_object,
     is_spec,
-    load_plugin,
-    plugin_from_object,
+    load_object,
 )
+from ghvppc.scenarios.errors import ControllerError
 from ghvppc.vehicle.params import PlantParams
 
 __all__ = [
@@ -46,49 +48,39 @@ __all__ = [
 
 @dataclass(frozen=True)
 class BuiltController:
-    """What the compiled loop needs from a controller.
+    """A controller ready for one run.
 
     Attributes
     ----------
     name : str
-        Registry name.
-    kind : int
-        Compiled controller kind (:mod:`ghvppc.control.dispatch`).
+        Display name (registry name for the built-ins).
     params : ndarray
         Packed parameters ``CP``.
     state_size : int
         Length of the controller state ``CS``.
     is_ppc : bool
         Whether the controller produces performance bounds and virtual errors.
-    plugin : Plugin or None
-        The third-party controller (``kind`` is then -1; its own kernels run).
     settings : dict
         The controller parameters as plain JSON-compatible data (for the
         result's ``parameters`` attribute).
+    controller : LoadedController
+        The loaded controller (its kernels run in a loop compiled for it).
     """
 
     name: str
-    kind: int
     params: NDArray[np.float64]
     state_size: int
     is_ppc: bool
     settings: dict[str, Any] = field(default_factory=dict)
-    #: a third-party controller (:class:`ghvppc.scenarios.plugins.Plugin`), else None
-    plugin: Any = None
+    controller: Any = None
 
 
 _LQR_DESC = "fixed-gain LQR on the linearisation at the initial trim (not in the paper)"
 
 
-def _registry() -> Any:
-    import importlib
-
-    return importlib.import_module("ghvppc.control.registry")
-
-
 def available_controllers() -> dict[str, str]:
     """``{name: one-line description}`` of the registered controllers and ``lqr``."""
-    out = {str(k): str(v) for k, v in _registry().describe().items()}
+    out = {str(k): str(v) for k, v in describe().items()}
     out["lqr"] = _LQR_DESC
     for name in entry_point_names():
         out.setdefault(name, f"entry point ({ENTRY_POINT_GROUP})")
@@ -97,7 +89,20 @@ def available_controllers() -> dict[str, str]:
 
 def known_controller_names() -> list[str]:
     """Registry names a scenario may list (plus installed entry points; specs are checked apart)."""
-    return [*_registry().names(), "lqr", *entry_point_names()]
+    return [*BUILTIN, "lqr", *entry_point_names()]
+
+
+def _load(ref: str, model: PlantParams | None, overrides: Mapping[str, Any] | None) -> Any:
+    """Load ``ref`` with its plant defaults (``plant_defaults(model)``) under ``overrides``."""
+    obj = load_object(ref)
+    defaults = getattr(obj, "plant_defaults", None)
+    base = (
+        defaults(model)
+        if model is not None and isinstance(obj, type) and callable(defaults)
+        else {}
+    )
+    options = merge_nested(base, overrides or {}) if base else dict(overrides or {})
+    return from_object(obj, ref, options)
 
 
 def check_controller_ref(name: str, options: Mapping[str, Any] | None = None) -> str | None:
@@ -105,38 +110,27 @@ def check_controller_ref(name: str, options: Mapping[str, Any] | None = None) ->
 
     ``options``: a plugin's constructor arguments (checked by constructing it).
     """
-    if name in _registry().names() or name == "lqr":
+    if name in BUILTIN or name == "lqr":
         return None
     if is_spec(name) or name in entry_point_names():
         try:
-            load_plugin(name, options)
+            _load(name, None, options)
         except ControllerError as exc:
             return str(exc)
         return None
     return f"unknown controller {name!r}"
 
 
-def _build_plugin(plugin: Plugin) -> BuiltController:
+def built(loaded: LoadedController) -> BuiltController:
+    """The run inputs of a loaded controller (packed ``CP``, state size, settings)."""
     return BuiltController(
-        name=plugin.name,
-        kind=-1,
-        params=plugin.params(),
-        state_size=plugin.state_size,
-        is_ppc=False,
-        settings=json.loads(json.dumps(plugin.settings(), default=str)),
-        plugin=plugin,
+        name=loaded.name,
+        params=loaded.params(),
+        state_size=loaded.state_size,
+        is_ppc=loaded.is_ppc,
+        settings=json.loads(json.dumps(loaded.settings(), default=str)),
+        controller=loaded,
     )
-
-
-def _actuator_defaults(params_cls: Any, plant: PlantParams) -> dict[str, Any]:
-    """The plant's actuator limits as controller parameters (the controller knows them)."""
-    limits = {"limit": plant.actuators.limit, "rate_limit": plant.actuators.rate_limit}
-    fields = getattr(params_cls, "model_fields", {})
-    if "common" in fields:
-        return {"common": limits}
-    if "limit" in fields and "rate_limit" in fields:
-        return limits
-    return {}
 
 
 def build_controller(
@@ -145,17 +139,17 @@ def build_controller(
     x0: NDArray[np.float64],
     overrides: Mapping[str, Any] | None = None,
 ) -> BuiltController:
-    """Build the compiled inputs of controller ``name`` for one run.
+    """Build the inputs of controller ``name`` for one run.
 
     Parameters
     ----------
     name : str or object
         Controller name (``nppc``, ``ppc``, ``dsmc``, ``pid``, ``lqr``), an entry-point
         name, a spec ``file.py:Name`` / ``module:Name``, or a controller object
-        (:mod:`ghvppc.scenarios.plugins`; parameter overrides do not apply to those).
+        (:mod:`ghvppc.control.registry`; parameter overrides do not apply to those).
     model_plant : PlantParams
-        The controller's nominal model (its actuator limits become the
-        controller's ``limit``/``rate_limit`` unless ``overrides`` set them).
+        The controller's nominal model (a controller's ``plant_defaults`` take its
+        actuator limits unless ``overrides`` set them).
     x0 : ndarray (18,)
         Initial (trimmed) state (``lqr`` linearises there).
     overrides : mapping, optional
@@ -167,32 +161,20 @@ def build_controller(
     ControllerError
         Unknown name (with the closest one) or invalid parameters.
     """
-    if isinstance(name, Plugin):
-        return _build_plugin(name)
+    if isinstance(name, LoadedController):
+        return built(name)
     if not isinstance(name, str):
-        return _build_plugin(plugin_from_object(name))
+        return built(from_object(name))
     if name == "lqr":
         return _build_lqr(model_plant, x0, dict(overrides or {}))
-    if is_spec(name) or (name not in _registry().names() and name in entry_point_names()):
-        return _build_plugin(load_plugin(name, overrides))
     try:
-        spec = _registry().get_controller(name)
-        merged = merge_nested(_actuator_defaults(spec.params_cls, model_plant), overrides or {})
-        params = spec.params(merged)
-        packed = np.ascontiguousarray(spec.pack(params), dtype=np.float64)
-    except (ValueError, TypeError) as exc:
+        loaded = _load(name, model_plant, overrides)
+    except ControllerError as exc:
         msg = str(exc).splitlines()[0]
-        if msg.startswith("unknown controller"):
-            msg = msg.replace(")", ", lqr)") if msg.endswith(")") else msg
+        if msg.startswith("unknown controller") and msg.endswith(")"):
+            msg = msg[:-1] + ", lqr)"
         raise ControllerError(msg) from None
-    return BuiltController(
-        name=name,
-        kind=int(spec.kind),
-        params=packed,
-        state_size=int(spec.state_size),
-        is_ppc=bool(spec.is_ppc),
-        settings=params.model_dump(mode="json"),
-    )
+    return built(loaded)
 
 
 #: tunable LQR weights (only the ratios to r_input matter, so r_input stays at 1)
@@ -218,11 +200,16 @@ def search_space(name: str) -> tuple[Any, ...]:
     """
     if name == "lqr":
         return _lqr_search_space()
-    try:
-        spec = _registry().get_controller(name)
-    except ValueError as exc:
-        raise ControllerError(str(exc).splitlines()[0].replace(")", ", lqr)")) from None
-    return tuple(spec.params_cls.search_space())
+    if name not in BUILTIN:
+        try:
+            load_object(name)
+        except ControllerError as exc:
+            msg = str(exc).splitlines()[0]
+            raise ControllerError(msg[:-1] + ", lqr)" if msg.endswith(")") else msg) from None
+    space = getattr(load_object(name), "search_space", None)
+    if not callable(space):
+        raise ControllerError(f"controller {name!r} declares no search_space()")
+    return tuple(space())
 
 
 def _build_lqr(
@@ -230,8 +217,7 @@ def _build_lqr(
 ) -> BuiltController:
     import scipy.linalg
 
-    from ghvppc.control.dispatch import KIND_FIXED
-    from ghvppc.control.fixed import pack_fixed
+    from ghvppc.control.builtin.fixed import FixedGain
     from ghvppc.vehicle.linearize import jacobians
 
     allowed = {"q_angle", "q_rate", "r_input"}
@@ -267,11 +253,12 @@ def _build_lqr(
     K = np.linalg.solve(R, Bs.T @ Pm)
     u0 = np.asarray(x0[12:15], dtype=np.float64)
     settings = {"q_angle": q_angle, "q_rate": q_rate, "r_input": r_input, "gain": (-K).tolist()}
+    law = FixedGain(u0, -K, name="lqr")
     return BuiltController(
         name="lqr",
-        kind=KIND_FIXED,
-        params=pack_fixed(u0, -K),
+        params=law.pack(),
         state_size=1,
         is_ppc=False,
         settings=json.loads(json.dumps(settings)),
+        controller=from_object(law),
     )

@@ -1,11 +1,12 @@
-"""The error a scenario lookup, parse or validation raises (lowest module of the package)."""
+"""The errors of the scenario layer: :class:`ScenarioError`, and the control layer's
+:class:`~ghvppc.control.errors.ControllerError` (re-exported: a scenario names controllers)."""
 
 from __future__ import annotations
+
+from ghvppc.control.errors import ControllerError
+
+__all__ = ["ControllerError", "ScenarioError"]
 
 
 class ScenarioError(ValueError):
     """A scenario could not be found, parsed or validated (the message is one line)."""
-
-
-class ControllerError(ValueError):
-    """Unknown controller, invalid controller parameters or a bad plugin spec (one line)."""

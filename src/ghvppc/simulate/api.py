@@ -257,8 +257,10 @@ def _health(scenario: Scenario) -> NDArray[np.float64]:
 
 def _spec_of(built: BuiltController) -> dict[str, str]:
     """``{"spec": ...}`` of a third-party controller loaded from a spec (provenance)."""
-    ref = getattr(built.plugin, "ref", None)
-    return {"spec": ref} if ref else {}
+    from ghvppc.control.registry import BUILTIN
+
+    ref = getattr(built.controller, "ref", None)
+    return {"spec": ref} if ref and ref not in BUILTIN else {}
 
 
 def build_run_spec(
@@ -323,7 +325,7 @@ def build_run_spec(
         t_final=sc.duration,
         cmd_times=cmd_times,
         cmd_values=cmd_values,
-        controller_kind=built.kind,
+        controller=built.controller,
         controller_params=built.params,
         controller_state_size=built.state_size,
         model_plant=model,
@@ -333,7 +335,6 @@ def build_run_spec(
         health=_health(sc),
         decimation=sc.output_decimation,
         is_ppc=built.is_ppc,
-        plugin=built.plugin,
         attrs=attrs,
     )
 

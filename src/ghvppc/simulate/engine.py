@@ -17,10 +17,12 @@ from numpy.typing import NDArray
 
 from ghvppc.atmosphere.us76 import atmosphere
 from ghvppc.control.diagnostics import N_DIAG
+from ghvppc.control.errors import ControllerError
 from ghvppc.control.fixed import N_FIXED_PARAMS
+from ghvppc.control.registry import LoadedController
 from ghvppc.integrate.tableaus import get_tableau
 from ghvppc.results.result import SimulationResult, step_time
-from ghvppc.simulate.loop import TERMINATION_REASONS, controller_loop, default_health, run_loop
+from ghvppc.simulate.loop import TERMINATION_REASONS, controller_loop, default_health
 from ghvppc.vehicle.layout import N_STATE, S_H, S_V
 from ghvppc.vehicle.params import PlantParams
 
@@ -86,9 +88,14 @@ class RunSpec:
         Final time, s (the run starts at ``t0``).
     cmd_times, cmd_values : ndarray
         Raw command breakpoints: times (n,) and alpha, beta, mu values (n, 3), rad.
-    controller_kind : int
-        Built-in controller kind (:mod:`ghvppc.control.dispatch`); ignored when
-        ``python_controller`` is given.
+    controller : object, optional
+        The controller: a :class:`~ghvppc.control.registry.LoadedController` (built-in
+        or third-party, compiled or Python) or a compiled controller object
+        (:class:`~ghvppc.control.protocol.CompiledController`; its class will do).  A
+        compiled one runs in the loop compiled for it
+        (:func:`~ghvppc.simulate.loop.controller_loop`) with ``controller_params`` and
+        ``controller_state_size``.  Default: fixed zero gains (the surfaces hold zero;
+        plant-only runs).
     controller_params : ndarray
         Packed controller parameters ``CP``.
     controller_state_size : int
@@ -106,12 +113,8 @@ class RunSpec:
     decimation : int
         Keep every ``decimation``-th sample.
     python_controller : object, optional
-        A user controller following :class:`ghvppc.control.protocol.Controller`.
-    plugin : Plugin, optional
-        A third-party controller (:class:`ghvppc.scenarios.plugins.Plugin`): a compiled
-        one runs in :func:`~ghvppc.simulate.loop.controller_loop` with
-        ``controller_params``/``controller_state_size``, a Python one as
-        ``python_controller``.
+        A user controller following :class:`ghvppc.control.protocol.Controller`
+        (takes precedence over ``controller``).
     attrs : dict
         Metadata copied into the result.
     """
@@ -121,7 +124,7 @@ class RunSpec:
     t_final: float
     cmd_times: NDArray[np.float64]
     cmd_values: NDArray[np.float64]
-    controller_kind: int = 0
+    controller: Any = None
     controller_params: NDArray[np.float64] = field(default_factory=lambda: np.zeros(N_FIXED_PARAMS))
     controller_state_size: int = 1
     model_plant: PlantParams | None = None
@@ -133,7 +136,6 @@ class RunSpec:
     decimation: int = 1
     is_ppc: bool = False
     python_controller: Any = None
-    plugin: Any = None
     attrs: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -185,22 +187,49 @@ def _trimmed(a: NDArray[Any], n: int) -> NDArray[Any]:
     return a[: int(n)].copy()
 
 
-def _run_plugin_loop(plugin: Any, args: tuple[Any, ...]) -> Any:
-    """The loop specialised to a compiled plugin; a kernel numba cannot type is one line."""
+def compiled_kernels(controller: Any) -> Any:
+    """The object holding the compiled ``reset``/``step`` of ``controller`` (None: fixed
+    zero gains), or None when it is a Python controller (the per-step loop runs it)."""
+    if controller is None:
+        from ghvppc.control.builtin.fixed import FixedGain
+
+        return FixedGain
+    if isinstance(controller, LoadedController):
+        return controller.obj if controller.compiled else None
+    return controller
+
+
+def python_part(spec: RunSpec) -> Any:
+    """The Python controller ``spec`` runs (None when it runs compiled)."""
+    if spec.python_controller is not None:
+        return spec.python_controller
+    ctl = spec.controller
+    if isinstance(ctl, LoadedController) and not ctl.compiled:
+        return ctl.obj
+    return None
+
+
+def compiled_loop(controller: Any) -> Any:
+    """:func:`~ghvppc.simulate.loop.controller_loop` of ``controller`` (a spec's), with a
+    third-party kernel numba cannot type reported as one line (:class:`ControllerError`)."""
     from numba.core.errors import TypingError
 
-    from ghvppc.scenarios.errors import ControllerError
+    kernels = compiled_kernels(controller)
+    loop = controller_loop(kernels)
+    name = getattr(controller, "name", None) or getattr(kernels, "name", "controller")
 
-    loop = controller_loop(plugin.obj.reset, plugin.obj.step)
-    try:
-        return loop(*args)
-    except TypingError as exc:
-        lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
-        why = next((ln for ln in lines if not ln.startswith("Failed in")), "typing error")
-        raise ControllerError(
-            f"controller {plugin.name!r}: its reset/step do not compile in the loop "
-            f"(signatures in docs/extending.md): {why[:200]}"
-        ) from None
+    def run_compiled(*args: Any) -> Any:
+        try:
+            return loop(*args)
+        except TypingError as exc:
+            lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+            why = next((ln for ln in lines if not ln.startswith("Failed in")), "typing error")
+            raise ControllerError(
+                f"controller {name!r}: its reset/step do not compile in the loop "
+                f"(signatures in docs/extending.md): {why[:200]}"
+            ) from None
+
+    return run_compiled
 
 
 def run(spec: RunSpec) -> SimulationResult:
@@ -222,10 +251,7 @@ def run(spec: RunSpec) -> SimulationResult:
     x0 = np.ascontiguousarray(spec.x0, dtype=np.float64)
     ct = np.ascontiguousarray(spec.cmd_times, dtype=np.float64)
     cv = np.ascontiguousarray(spec.cmd_values, dtype=np.float64)
-    plugin = spec.plugin
-    python_controller = spec.python_controller
-    if plugin is not None and not plugin.compiled:
-        python_controller = plugin.obj
+    python_controller = python_part(spec)
     if python_controller is not None:
         from ghvppc.simulate.python_loop import run_python_controller
 
@@ -239,13 +265,10 @@ def run(spec: RunSpec) -> SimulationResult:
         CP = np.ascontiguousarray(spec.controller_params, dtype=np.float64)
         args = (
             x0, spec.t0, spec.dt, n, P, D, tab.A, tab.b, tab.c, ct, cv, spec.tau_prefilter,
-            int(spec.controller_kind), CP, CS, MP, H, spec.decimation,
+            CP, CS, MP, H, spec.decimation,
             out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag,
         )  # fmt: skip
-        if plugin is None:
-            saved, code, t_end = run_loop(*args)
-        else:
-            saved, code, t_end = _run_plugin_loop(plugin, args)
+        saved, code, t_end = compiled_loop(spec.controller)(*args)
     k_end = int(round((float(t_end) - spec.t0) / spec.dt))
     # the buffers hold n // decimation + 3 rows: a completed run fills all but one or
     # two, so the result keeps views of them (a copy of ~10 MB per 100 s run cost more

@@ -1,6 +1,6 @@
 """Closed-loop step scenarios for the controllers (tests, PID tuning, step metrics).
 
-A thin layer over :func:`ghvppc.simulate.loop.run_loop` (in ``simulate``: it runs the loop
+A thin layer over :func:`ghvppc.simulate.loop.controller_loop` (in ``simulate``: it runs the loop
 and computes step metrics, which the ``control`` layer below may not): the paper's initial
 condition (V0 = 4590 m/s, h0 = 33 km, alpha0 = beta0 = mu0 = 0, zero rates,
 trimmed deflections), a raw step command at ``t_step`` through the 0.3 s
@@ -20,7 +20,7 @@ from ghvppc.control.diagnostics import G_SAT, N_DIAG
 from ghvppc.control.registry import get_controller
 from ghvppc.integrate.tableaus import RK4
 from ghvppc.metrics.step import step_metrics
-from ghvppc.simulate.loop import TERMINATION_REASONS, default_health, run_loop
+from ghvppc.simulate.loop import TERMINATION_REASONS, controller_loop, default_health
 from ghvppc.vehicle.params import DisturbanceEvent, PlantParams
 from ghvppc.vehicle.trim import trim
 
@@ -153,8 +153,9 @@ def run_step(
     params : parameter object, optional
         A complete parameter object instead of ``overrides``.
     """
-    spec = get_controller(controller)
-    CP = spec.pack(params if params is not None else overrides)
+    cls = get_controller(controller)
+    law = cls(params) if params is not None else cls(**(overrides or {}))
+    CP = law.pack()
     plant = scenario.plant()
     P = plant.pack()
     D = plant.disturbance_table()
@@ -170,10 +171,10 @@ def run_step(
     ou = np.zeros((m, 3))
     od = np.zeros((m, N_DIAG))
     of = np.zeros(m, dtype=np.int64)
-    CS = np.zeros(spec.state_size)
-    saved, code, _t = run_loop(
+    CS = np.zeros(cls.state_size)
+    saved, code, _t = controller_loop(cls)(
         x0, 0.0, scenario.dt, n, P, D, RK4.A, RK4.b, RK4.c, ct, cv, scenario.tau_prefilter,
-        spec.kind, CP, CS, MP, default_health(), 1, out_t, out_x, oc, ocd, ou, od, of,
+        CP, CS, MP, default_health(), 1, out_t, out_x, oc, ocd, ou, od, of,
     )  # fmt: skip
     s = slice(0, int(saved))
     return ClosedLoopRun(

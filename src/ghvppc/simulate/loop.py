@@ -15,6 +15,7 @@ A numerical failure stops the loop with a named termination code (see
 
 from __future__ import annotations
 
+import hashlib
 import math
 import types
 from typing import Any
@@ -23,10 +24,10 @@ import numpy as np
 
 from ghvppc._borrow import borrow, keep_alive
 from ghvppc._jit import njit
+from ghvppc._jitcache import covers
 from ghvppc.actuators.servo import actuator_sample
 from ghvppc.aero.kernels import N_PIECES
 from ghvppc.control.diagnostics import N_DIAG
-from ghvppc.control.dispatch import controller_reset, controller_step
 from ghvppc.control.prefilter import prefilter_step
 from ghvppc.integrate.rk import make_rk_step
 from ghvppc.scenarios.commands import command_at
@@ -144,14 +145,21 @@ def advance(t, x, u, P, D, dt, A, b, c, K, xs, pc, xn, yf, raw, tau_f, yf_next, 
     return _health(x, H)
 
 
-@njit(cache=True)
+#: the controller's kernels, bound per controller in each copy of :func:`run_loop`
+#: (:func:`controller_loop`); the template itself is never compiled
+controller_reset: Any = None
+controller_step: Any = None
+
+
 def run_loop(
     x0, t0, dt, n_steps, P, D, A, b, c, cmd_times, cmd_values, tau_f,
-    kind, CP, CS, MP, H, decim,
+    CP, CS, MP, H, decim,
     out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag,
 ):  # fmt: skip
     """Run ``n_steps`` steps; fill the ``out_*`` arrays every ``decim`` steps.
 
+    The template of every compiled loop: :func:`controller_loop` compiles a copy with
+    ``controller_reset``/``controller_step`` bound to one controller's kernels.
     Returns ``(n_saved, termination_code, last_time)``.  ``out_*`` need room for
     ``n_steps // decim + 2`` samples.
     """
@@ -202,7 +210,7 @@ def run_loop(
     command_at(t0, cmd_times, cmd_values, raw)
     for k in range(3):
         yf[k] = raw[k]
-    controller_reset(kind, t0, x, yf, dt, CP, CS, MP)
+    controller_reset(t0, x, yf, dt, CP, CS, MP)
     saved = 0
     code = TERM_COMPLETED
     t = t0
@@ -211,7 +219,7 @@ def run_loop(
         begin_step(t, cmd_times, cmd_values, tau_f, raw, yf, ydot)
         for k in range(diag.shape[0]):
             diag[k] = 0.0
-        controller_step(kind, t, x, yf, ydot, dt, CP, CS, MP, u, diag)
+        controller_step(t, x, yf, ydot, dt, CP, CS, MP, u, diag)
         code = apply_control(x, u, P, dt)
         if step % decim == 0 or step == n_steps or code != TERM_COMPLETED:
             record(saved, t, x, yf, ydot, u, diag, _validity(x, P, H),
@@ -231,40 +239,69 @@ def run_loop(
     return saved, code, t
 
 
-#: specialised loops, one per (reset, step) pair of a third-party controller
-_PLUGIN_LOOPS: dict[tuple[Any, Any], Any] = {}
+#: compiled loops, one per controller kernel pair (and per process)
+_LOOPS: dict[tuple[Any, Any], Any] = {}
 
 
-def controller_loop(reset: Any, step: Any) -> Any:
-    """``run_loop`` specialised to a compiled third-party controller's ``reset``/``step``.
+def _tag(reset: Any, step: Any) -> str:
+    """A file-name-safe tag unique to the kernel pair (``<module>_<step>_<hash>``)."""
+    names = [f"{getattr(k, 'py_func', k).__module__}.{getattr(k, 'py_func', k).__qualname__}"
+             for k in (reset, step)]  # fmt: skip
+    digest = hashlib.sha1("|".join(names).encode()).hexdigest()[:8]
+    short = names[1].rsplit(".", 2)[-2:]
+    return "_".join("".join(ch if ch.isalnum() else "_" for ch in part) for part in short) + (
+        f"_{digest}"
+    )
 
-    The loop is the same code as :func:`run_loop` (same step sequence, same kernels);
-    only its two controller calls are bound to ``reset(t, x, cmd, dt, CP, CS, MP)``
-    and ``step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag)`` (the ``kind``
-    argument is ignored), so numba compiles and inlines the user's kernels into the
-    loop.  One compilation per pair per process (not disk-cached: numba would not
-    notice an edited plugin file).
+
+def specialise(template: Any, name: str, bindings: dict[str, Any], tag: str, **options: Any) -> Any:
+    """Compile a copy of the Python function ``template`` with some globals rebound.
+
+    The copy shares the template's code (and file: the disk cache of ghvppc's kernels
+    keys it on the package sources) and gets the qualified name
+    ``<template>__<tag>``, so each binding has its own cache entry.  ``options`` are
+    numba's (``cache``, ``parallel``, ``nogil``).
     """
+    scope = dict(template.__globals__)
+    scope.update(bindings)
+    fn = types.FunctionType(template.__code__, scope, name, template.__defaults__)
+    fn.__qualname__ = f"{template.__qualname__}__{tag}"
+    fn.__doc__ = template.__doc__
+    return njit(**options)(fn)
+
+
+def kernels_cacheable(*kernels: Any) -> bool:
+    """Whether compiled code of ``kernels`` may live in the disk cache.
+
+    True when every kernel is defined in ghvppc's own files: the cache folder is keyed
+    on a hash of those (:mod:`ghvppc._jitcache`), so an edit cannot hit stale machine
+    code.  A third-party kernel's file is not covered (numba would not notice an edited
+    plugin), so its loop compiles once per process.
+    """
+    return all(covers(getattr(k, "py_func", k)) for k in kernels)
+
+
+def controller_loop(controller: Any) -> Any:
+    """:func:`run_loop` compiled for one controller's ``reset``/``step`` kernels.
+
+    ``controller`` is anything with the compiled-controller attributes ``reset(t, x,
+    cmd, dt, CP, CS, MP)`` and ``step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out,
+    diag)`` (:class:`ghvppc.control.protocol.CompiledController`): a built-in or a
+    third-party controller, its class or an instance.  numba compiles (and inlines)
+    exactly that controller's kernels into the loop, nothing else.  The built-ins'
+    loops are disk-cached (:func:`kernels_cacheable`); a third-party controller's
+    compiles once per process.  Returns the same object for the same kernels.
+
+    The compiled loop's signature is :func:`run_loop`'s.
+    """
+    reset, step = controller.reset, controller.step
     key = (reset, step)
-    loop = _PLUGIN_LOOPS.get(key)
-    if loop is not None:
-        return loop
-
-    @njit(inline="always")
-    def plugin_reset(kind, t, x, cmd, dt, CP, CS, MP):  # noqa: ARG001 - loop's signature
-        reset(t, x, cmd, dt, CP, CS, MP)
-
-    @njit(inline="always")
-    def plugin_step(kind, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):  # noqa: ARG001
-        step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag)
-
-    py = run_loop.py_func
-    scope = dict(py.__globals__)
-    scope["controller_reset"] = plugin_reset
-    scope["controller_step"] = plugin_step
-    fn = types.FunctionType(py.__code__, scope, py.__name__, py.__defaults__)
-    fn.__qualname__ = f"run_loop[{getattr(step, '__qualname__', 'step')}]"
-    fn.__doc__ = py.__doc__
-    loop = njit(fn)
-    _PLUGIN_LOOPS[key] = loop
+    loop = _LOOPS.get(key)
+    if loop is None:
+        loop = specialise(
+            run_loop, "run_loop",
+            {"controller_reset": reset, "controller_step": step},
+            _tag(reset, step), cache=kernels_cacheable(reset, step),
+        )  # fmt: skip
+        _LOOPS[key] = loop
     return loop

@@ -1,0 +1,51 @@
+"""DSMC: the dual-loop integral sliding-mode controller on the raw errors (no PPC).
+
+The kernel of :mod:`ghvppc.control.ismc` in its ``MODE_RAW``; parameters
+:class:`ghvppc.control.params.DSMCParams` (``docs/controllers.md``).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+from ghvppc._jit import njit
+from ghvppc.control.ismc import MODE_RAW, N_ISMC_STATE, ismc_reset, ismc_step
+from ghvppc.control.params import DSMCParams
+from ghvppc.control.protocol import ParametrisedController
+
+if TYPE_CHECKING:
+    from ghvppc.vehicle.params import PlantParams
+
+__all__ = ["DSMC"]
+
+
+@njit(cache=True, inline="always")
+def reset(t, x, cmd, dt, CP, CS, MP):
+    """Zero the integrators."""
+    ismc_reset(MODE_RAW, t, x, cmd, CP, CS)
+
+
+@njit(cache=True, inline="always")
+def step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
+    """One sample of the ISMC on the raw tracking errors."""
+    ismc_step(MODE_RAW, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag)
+
+
+class DSMC(ParametrisedController):
+    """Dual-loop integral sliding-mode controller without a funnel."""
+
+    name = "dsmc"
+    description = "dual-loop integral sliding-mode controller on the raw errors (no PPC)"
+    params_cls = DSMCParams
+    state_size = N_ISMC_STATE
+    is_ppc = False
+    style = {"label": "DSMC", "color": "#1f77b4", "linestyle": "--", "linewidth": 1.4}
+    reset = staticmethod(reset)
+    step = staticmethod(step)
+
+    @classmethod
+    def plant_defaults(cls, model: PlantParams) -> dict[str, Any]:
+        """The model's actuator limits are the controller's (``common.limit``, ``rate_limit``)."""
+        return {
+            "common": {"limit": model.actuators.limit, "rate_limit": model.actuators.rate_limit}
+        }

@@ -1,0 +1,54 @@
+"""NPPC: the novel prescribed-performance controller of the paper (AAC funnel, PCR, T2).
+
+The dual-loop integral sliding-mode kernel of :mod:`ghvppc.control.ismc` in its
+``MODE_NOVEL``; parameters :class:`ghvppc.control.params.NPPCParams`
+(``docs/controllers.md``).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+from ghvppc._jit import njit
+from ghvppc.control.ismc import MODE_NOVEL, N_ISMC_STATE, ismc_reset, ismc_step
+from ghvppc.control.params import NPPCParams
+from ghvppc.control.protocol import ParametrisedController
+
+if TYPE_CHECKING:
+    from ghvppc.vehicle.params import PlantParams
+
+__all__ = ["NPPC"]
+
+
+@njit(cache=True, inline="always")
+def reset(t, x, cmd, dt, CP, CS, MP):
+    """Zero the integrators; start each channel's funnel period at ``(t, e(t))``."""
+    ismc_reset(MODE_NOVEL, t, x, cmd, CP, CS)
+
+
+@njit(cache=True, inline="always")
+def step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
+    """One sample of the ISMC on the novel funnel's transformed errors."""
+    ismc_step(MODE_NOVEL, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag)
+
+
+class NPPC(ParametrisedController):
+    """Novel PPC in the dual-loop ISMC (the paper's controller)."""
+
+    name = "nppc"
+    description = (
+        "novel PPC (AAC funnel, PCR, T2) in the dual-loop integral sliding-mode controller"
+    )
+    params_cls = NPPCParams
+    state_size = N_ISMC_STATE
+    is_ppc = True
+    style = {"label": "NPPC", "color": "#d62728", "linestyle": "-", "linewidth": 1.6}
+    reset = staticmethod(reset)
+    step = staticmethod(step)
+
+    @classmethod
+    def plant_defaults(cls, model: PlantParams) -> dict[str, Any]:
+        """The model's actuator limits are the controller's (``common.limit``, ``rate_limit``)."""
+        return {
+            "common": {"limit": model.actuators.limit, "rate_limit": model.actuators.rate_limit}
+        }

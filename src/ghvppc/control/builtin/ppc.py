@@ -1,0 +1,52 @@
+"""PPC: the conventional prescribed-performance controller (eq. 8 funnel, T1, no reset).
+
+The dual-loop integral sliding-mode kernel of :mod:`ghvppc.control.ismc` in its
+``MODE_CONVENTIONAL``; parameters :class:`ghvppc.control.params.PPCParams`
+(``docs/controllers.md``).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+from ghvppc._jit import njit
+from ghvppc.control.ismc import MODE_CONVENTIONAL, N_ISMC_STATE, ismc_reset, ismc_step
+from ghvppc.control.params import PPCParams
+from ghvppc.control.protocol import ParametrisedController
+
+if TYPE_CHECKING:
+    from ghvppc.vehicle.params import PlantParams
+
+__all__ = ["PPC"]
+
+
+@njit(cache=True, inline="always")
+def reset(t, x, cmd, dt, CP, CS, MP):
+    """Zero the integrators; start each channel's funnel at ``(t, e(t))``."""
+    ismc_reset(MODE_CONVENTIONAL, t, x, cmd, CP, CS)
+
+
+@njit(cache=True, inline="always")
+def step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
+    """One sample of the ISMC on the conventional funnel's transformed errors."""
+    ismc_step(MODE_CONVENTIONAL, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag)
+
+
+class PPC(ParametrisedController):
+    """Conventional PPC in the same dual-loop ISMC (the paper's comparison)."""
+
+    name = "ppc"
+    description = "conventional PPC (eq. 8 funnel, T1, no reset) in the same dual-loop ISMC"
+    params_cls = PPCParams
+    state_size = N_ISMC_STATE
+    is_ppc = True
+    style = {"label": "conventional PPC", "color": "#9467bd", "linestyle": "-", "linewidth": 1.4}
+    reset = staticmethod(reset)
+    step = staticmethod(step)
+
+    @classmethod
+    def plant_defaults(cls, model: PlantParams) -> dict[str, Any]:
+        """The model's actuator limits are the controller's (``common.limit``, ``rate_limit``)."""
+        return {
+            "common": {"limit": model.actuators.limit, "rate_limit": model.actuators.rate_limit}
+        }
