@@ -59,19 +59,6 @@ class AeroTable:
     delta_sel: NDArray[np.int64]
     raw: dict[str, Any]
 
-    def kernel_args(
-        self,
-    ) -> tuple[
-        NDArray[np.float64],
-        NDArray[np.int64],
-        NDArray[np.int64],
-        NDArray[np.int64],
-        NDArray[np.int64],
-        NDArray[np.int64],
-    ]:
-        """Arrays in the order the compiled kernels take them."""
-        return (self.coef, self.p_mach, self.p_alpha, self.p_delta, self.offsets, self.delta_sel)
-
     @property
     def n_terms(self) -> int:
         """Total number of polynomial terms."""
