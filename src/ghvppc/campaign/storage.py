@@ -663,9 +663,3 @@ def _long_name(v: str) -> str:
         side, ch = v.split("_")[1], v.rsplit("_", 1)[1]
         return f"{side} performance bound of the {ch} error"
     return v
-
-
-def iter_batches(n_runs: int, batch_size: int) -> Iterable[tuple[int, range]]:
-    """``(batch index, run range)`` of a campaign."""
-    for b, start in enumerate(range(0, n_runs, batch_size)):
-        yield b, range(start, min(n_runs, start + batch_size))

@@ -321,10 +321,3 @@ def _markdown(
         )
     L.append("")
     return "\n".join(L)
-
-
-def load_params(path: str | Path) -> dict[str, Any]:
-    """The tuned parameters of a benchmark folder or its ``benchmark.json``."""
-    from ghvppc.reproduce.tuned import read_tuned_file
-
-    return read_tuned_file(path)

@@ -21,7 +21,6 @@ import contextlib
 import hashlib
 import json
 import logging
-import math
 import os
 import signal
 import sys
@@ -541,8 +540,3 @@ def tune(
         elapsed=time.perf_counter() - t0,
         files=files,
     )
-
-
-def finite_or_none(v: Any) -> Any:
-    """``None`` for non-finite floats (JSON/Parquet friendly)."""
-    return None if isinstance(v, float) and not math.isfinite(v) else v
