@@ -16,6 +16,7 @@ from ghvppc.scenarios.loader import (
     load_scenario,
     parse_assignments,
     parse_value,
+    tuned_scenario,
 )
 from ghvppc.scenarios.registry import PAPER_ORDER, load_all, packaged_path, scenario_names
 
@@ -159,3 +160,28 @@ def test_scenario_model_is_frozen_and_strict() -> None:
         sc.duration = 3.0  # type: ignore[misc]
     data = sc.model_dump(mode="json")
     assert Scenario.model_validate(data) == sc
+
+
+def test_tuned_scenario_merges_per_controller_and_revalidates() -> None:
+    base = load_scenario("faithful-pitch-step", {"controller_params.pid.kp_angle": [1.0, 2.0, 3.0]})
+    tuned = tuned_scenario(
+        base,
+        {"pid": {"ki_angle": [4.0, 5.0, 6.0]}, "dsmc": {}},
+        controllers=["pid"],
+        name="pid-tuned",
+    )
+    # nested merge: the scenario's own pid override survives next to the tuned one
+    assert tuned.controller_params["pid"] == {
+        "kp_angle": [1.0, 2.0, 3.0],
+        "ki_angle": [4.0, 5.0, 6.0],
+    }
+    assert tuned.controllers == ("pid",) and tuned.name == "pid-tuned"
+    assert tuned.model_dump(
+        exclude={"controller_params", "controllers", "name"}
+    ) == base.model_dump(exclude={"controller_params", "controllers", "name"})
+    assert tuned_scenario(base, {}) == base
+    # the result is validated again (built-in parameters themselves are checked
+    # when the run is built; an unknown controller is a scenario error)
+    with pytest.raises(ScenarioError, match="did you mean 'pid'") as err:
+        tuned_scenario(base, {"pidd": {"kp_angle": [1.0, 1.0, 1.0]}})
+    assert "\n" not in str(err.value)

@@ -15,7 +15,6 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from ghvppc._validation import merge_nested
 from ghvppc.scenarios.config import Scenario
 
 __all__ = [
@@ -82,25 +81,16 @@ def tuned_scenarios(scenarios: Sequence[Scenario], doc: Mapping[str, Any]) -> li
     Raises
     ------
     TunedFileError
-        Tuned parameters that the controllers do not accept.
+        Tuned parameters the scenario does not accept (an unknown controller;
+        a built-in controller's parameter values are checked when its run is built).
     """
-    from ghvppc.scenarios.loader import ScenarioError, scenario_from_dict
+    from ghvppc.scenarios.loader import ScenarioError, tuned_scenario
 
-    out: list[Scenario] = []
     params = {c: p for c, p in doc["params"].items() if c != PAPER_CONTROLLER}
-    for sc in scenarios:
-        if sc.name != doc["scenario"]:
-            continue
-        data = sc.model_dump(mode="json")
-        cp = dict(data.get("controller_params") or {})
-        for c, p in params.items():
-            cp[c] = merge_nested(cp.get(c, {}), p)
-        data["controller_params"] = cp
-        try:
-            out.append(scenario_from_dict(data, repr(sc.name)))
-        except ScenarioError as exc:
-            raise TunedFileError(f"--tuned: {exc}") from None
-    return out
+    try:
+        return [tuned_scenario(sc, params) for sc in scenarios if sc.name == doc["scenario"]]
+    except ScenarioError as exc:
+        raise TunedFileError(f"--tuned: {exc}") from None
 
 
 def _key(c: Any) -> tuple[str, str, str, str]:

@@ -12,14 +12,14 @@ from __future__ import annotations
 
 import copy
 import tomllib
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from pydantic import ValidationError
 
 from ghvppc._validation import closest as closest  # re-exported (callers import it here)
-from ghvppc._validation import format_validation_error
+from ghvppc._validation import format_validation_error, merge_nested
 from ghvppc.scenarios.config import Scenario
 from ghvppc.scenarios.errors import ScenarioError as ScenarioError
 
@@ -30,6 +30,7 @@ __all__ = [
     "parse_assignments",
     "parse_value",
     "scenario_from_dict",
+    "tuned_scenario",
 ]
 
 
@@ -154,6 +155,41 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
         return Scenario.model_validate(dict(data))
     except ValidationError as exc:
         raise ScenarioError(f"invalid scenario {source}: {_format(exc)}") from None
+
+
+def tuned_scenario(
+    scenario: Scenario,
+    params: Mapping[str, Mapping[str, Any]],
+    *,
+    controllers: Sequence[str] | None = None,
+    name: str | None = None,
+    description: str | None = None,
+    notes: str | None = None,
+) -> Scenario:
+    """``scenario`` with ``params[controller]`` merged into its ``controller_params``.
+
+    Each controller's overrides are merged recursively
+    (:func:`ghvppc._validation.merge_nested`) into the scenario's own parameters
+    for it; ``controllers``, ``name``, ``description`` and ``notes`` replace the
+    scenario's when given.  The result is validated again: a parameter the
+    controller does not accept raises :class:`ScenarioError` (one line).  Used by
+    ``ghvppc tune`` / ``benchmark`` (the scenario files they write) and
+    ``ghvppc reproduce --tuned`` (the tuned baselines).
+    """
+    data = scenario.model_dump(mode="json")
+    cp = dict(data.get("controller_params") or {})
+    for ctrl, over in params.items():
+        cp[ctrl] = merge_nested(cp.get(ctrl, {}), over)
+    data["controller_params"] = cp
+    if controllers is not None:
+        data["controllers"] = list(controllers)
+    if name is not None:
+        data["name"] = name
+    if description is not None:
+        data["description"] = description
+    if notes is not None:
+        data["notes"] = notes
+    return scenario_from_dict(data, repr(data["name"]))
 
 
 def _format(exc: ValidationError) -> str:

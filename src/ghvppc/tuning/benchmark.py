@@ -119,7 +119,8 @@ def benchmark(
     from ghvppc.reproduce.runner import run_jobs
     from ghvppc.reproduce.tuned import TUNED_FILE, write_tuned_file
     from ghvppc.results.io import write_text_atomic
-    from ghvppc.tuning.overrides import scenario_toml, tuned_scenario
+    from ghvppc.scenarios.loader import tuned_scenario
+    from ghvppc.tuning.overrides import scenario_toml
     from ghvppc.tuning.plots import pareto_figure
 
     t0 = time.perf_counter()

@@ -1,58 +1,22 @@
 """Scenario files with tuned controller parameters (``ghvppc run --config`` reads them).
 
-:func:`tuned_scenario` puts tuned parameters into a scenario's
-``controller_params``; :func:`scenario_toml` writes a whole scenario as TOML (a
-small writer for the plain data of ``Scenario.model_dump(mode="json")``: tables,
-arrays, inline tables inside arrays, strings, numbers, booleans; ``None`` fields
-are left out, which restores their defaults).
+:func:`scenario_toml` writes a whole scenario as TOML (a small writer for the
+plain data of ``Scenario.model_dump(mode="json")``: tables, arrays, inline tables
+inside arrays, strings, numbers, booleans; ``None`` fields are left out, which
+restores their defaults).  The tuned scenario itself is built by
+:func:`ghvppc.scenarios.loader.tuned_scenario`.
 """
 
 from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from typing import Any
 
-from ghvppc._validation import merge_nested
 from ghvppc.scenarios.config import Scenario
 
-__all__ = ["dumps_toml", "merge_params", "scenario_toml", "tuned_scenario"]
-
-
-#: ``base`` updated recursively with ``over`` (the package's one nested merge)
-merge_params = merge_nested
-
-
-def tuned_scenario(
-    scenario: Scenario,
-    params: Mapping[str, Mapping[str, Any]],
-    *,
-    controllers: Sequence[str] | None = None,
-    name: str | None = None,
-    description: str | None = None,
-    notes: str | None = None,
-) -> Scenario:
-    """``scenario`` with ``params[controller]`` merged into its ``controller_params``.
-
-    The result is validated again (a bad parameter raises ``ScenarioError``).
-    """
-    from ghvppc.scenarios.loader import scenario_from_dict
-
-    data = scenario.model_dump(mode="json")
-    cp = dict(data.get("controller_params") or {})
-    for ctrl, over in params.items():
-        cp[ctrl] = merge_params(cp.get(ctrl, {}), over)
-    data["controller_params"] = cp
-    if controllers is not None:
-        data["controllers"] = list(controllers)
-    if name is not None:
-        data["name"] = name
-    if description is not None:
-        data["description"] = description
-    if notes is not None:
-        data["notes"] = notes
-    return scenario_from_dict(data, repr(data["name"]))
+__all__ = ["dumps_toml", "scenario_toml"]
 
 
 def _key(k: str) -> str:

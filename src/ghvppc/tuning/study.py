@@ -185,9 +185,9 @@ def evaluate_point(spec: TuneSpec, values: Mapping[str, float]) -> tuple[float, 
     terms : dict
         The terms of every scenario (prefixed ``<scenario>/`` when there are several).
     """
+    from ghvppc.scenarios.loader import tuned_scenario
     from ghvppc.simulate.api import build_run_spec
     from ghvppc.simulate.engine import run
-    from ghvppc.tuning.overrides import tuned_scenario
 
     over = overrides_from(spec.space, values)
     total = 0.0
@@ -418,7 +418,8 @@ def trials_frame(study: Any) -> Any:
 
 def _write_outputs(spec: TuneSpec, study: Any, out: Path, command: str) -> dict[str, Any]:
     from ghvppc.results.io import write_atomic, write_text_atomic
-    from ghvppc.tuning.overrides import scenario_toml, tuned_scenario
+    from ghvppc.scenarios.loader import tuned_scenario
+    from ghvppc.tuning.overrides import scenario_toml
     from ghvppc.tuning.plots import history_figure
 
     best = study.best_trial
