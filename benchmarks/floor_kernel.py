@@ -629,7 +629,8 @@ def _rebind(fn, scope: dict, name: str, **jit) -> object:
 
 
 #: the switches of :func:`build` and the floor's setting of each
-OPTIONS = {"fold": True, "matvec": True, "slp": True, "pointer": True, "hoist": True}
+OPTIONS = {"fold": True, "matvec": True, "slp": True, "pointer": True, "hoist": True,
+           "fastmath": False, "inline": False}  # fmt: skip
 
 
 def build(**options: bool) -> SimpleNamespace:
@@ -643,7 +644,11 @@ def build(**options: bool) -> SimpleNamespace:
       accumulators into AVX2 vectors);
     * ``pointer``: the matrix reaches the helpers as a bare pointer (else as a numpy
       array: one reference-count pair per call);
-    * ``hoist``: 1/V, 1/(m V), 1/cos(beta) and the constants' reciprocals once.
+    * ``hoist``: 1/V, 1/(m V), 1/cos(beta) and the constants' reciprocals once;
+    * ``fastmath`` (off in the floor): ``fastmath=True`` on every function (NaN/inf
+      checks are then no longer guaranteed);
+    * ``inline`` (off in the floor): numba-level ``inline="always"`` for the
+      atmosphere, polynomial, fold and derivative (one big function).
 
     Returns a namespace with ``run``, ``run_many``, ``derivative``, ``fold``, ``poly``
     and the generated ``sources``.  Compiles eagerly (about 2 s).
@@ -661,13 +666,17 @@ def build(**options: bool) -> SimpleNamespace:
         psrc = pieces_source()
         fsrc = ""
     dsrc = derivative_source(hoist=opt["hoist"])
+    jit: dict[str, Any] = {"fastmath": True} if opt["fastmath"] else {}
+    helper = {**jit, "inline": "always"} if opt["inline"] else jit
     with _slp_vectorize(opt["slp"]):
-        poly = _compile(psrc, "poly", scope)
-        fold = _compile(fsrc, "fold", scope) if fsrc else _no_fold
+        if jit or helper:
+            _rebind(us76.py_func, scope, "us76", **helper)
+        poly = _compile(psrc, "poly", scope, **helper)
+        fold = _compile(fsrc, "fold", scope, **helper) if fsrc else _no_fold
         scope["_fold"] = fold
-        deriv = _compile(dsrc, "derivative", scope)
+        deriv = _compile(dsrc, "derivative", scope, **helper)
         scope["_derivative"] = deriv
-        run = _rebind(_run, scope, "run")
+        run = _rebind(_run, scope, "run", **jit)
         scope["_run_one"] = run
         out = np.zeros((2, 15))
         x0 = np.zeros(15)
@@ -675,6 +684,7 @@ def build(**options: bool) -> SimpleNamespace:
         run(x0, np.zeros(3), np.zeros((3, 6)), 0.0, 1, out)
     ns = SimpleNamespace(run=run, derivative=deriv, fold=fold, poly=poly, options=opt,
                          sources={"poly": psrc, "fold": fsrc, "derivative": dsrc})  # fmt: skip
+    scope["_fastmath"] = opt["fastmath"]
     ns.run_many = _lazy_many(scope, opt["slp"])
     return ns
 
@@ -685,7 +695,8 @@ def _lazy_many(scope: dict, slp: bool):
     def run_many(x0s, u0, G, alpha_cmd, n_steps, final):
         if "f" not in holder:
             with _slp_vectorize(slp):
-                holder["f"] = _rebind(_run_many, scope, "run_many", parallel=True)
+                holder["f"] = _rebind(_run_many, scope, "run_many", parallel=True,
+                                      fastmath=bool(scope["_fastmath"]))  # fmt: skip
                 holder["f"](x0s[:1], u0, G, alpha_cmd, 1, final[:1])
         return holder["f"](x0s, u0, G, alpha_cmd, n_steps, final)
 
@@ -750,12 +761,12 @@ def floor_trajectory(
     return out[: done + 1], TERMINATION[code]
 
 
-def _best(fn, repeat: int) -> float:
+def _best(fn, repeat: int, clock=time.perf_counter) -> float:
     ts: list[float] = []
     for _ in range(repeat):
-        t = time.perf_counter()
+        t = clock()
         fn()
-        ts.append(time.perf_counter() - t)
+        ts.append(clock() - t)
     return min(ts)
 
 
@@ -806,15 +817,15 @@ def _derivative_loop(kernel: SimpleNamespace):
     return many
 
 
-def floor_derivative_seconds(n_calls: int = 500_000, kernel: SimpleNamespace | None = None
-                             ) -> float:  # fmt: skip
+def floor_derivative_seconds(n_calls: int = 500_000, kernel: SimpleNamespace | None = None,
+                             clock=time.perf_counter) -> float:  # fmt: skip
     """Best-of-3 seconds per derivative call at the initial state (folded once)."""
     k = kernel or floor()
     x0, _u0, _G = setup()
     with _slp_vectorize(k.options["slp"]):
         many = _derivative_loop(k)
         many(10, x0)
-    return _best(lambda: many(n_calls, x0), 3) / n_calls
+    return _best(lambda: many(n_calls, x0), 3, clock) / n_calls
 
 
 def floor_prange_seconds(n_runs: int = 1000, threads: int = 2) -> float:
@@ -1056,11 +1067,127 @@ def validate() -> None:
     print("  " + ", ".join(f"{n} {w:.1e}" for n, w in zip(NAMES, worst, strict=False)))
 
 
+VARIANTS: tuple[tuple[str, dict[str, bool]], ...] = (
+    ("floor (every technique on)", {}),
+    ("no folding: 28 pieces, 298 terms per derivative", {"fold": False}),
+    ("no zero-padded mat-vec: 170 sparse terms", {"matvec": False}),
+    ("no SLP vectoriser (numba's default)", {"slp": False}),
+    ("matrix passed as a numpy array (refcounts)", {"pointer": False}),
+    ("no hoisting (divisions, math.tan)", {"hoist": False}),
+    ("+ fastmath=True", {"fastmath": True}),
+    ('+ inline="always" helpers', {"inline": True}),
+)
+
+
+def techniques(repeat: int = 9) -> None:
+    """Switch each technique off (or fastmath / inlining on) and time it against the floor.
+
+    Every variant is compiled in this process; the runs are interleaved (round ``i``
+    times each variant once), best of ``repeat`` rounds, so a busy machine slows all
+    alike.  Run time is the thread's CPU time (``time.thread_time``: a descheduled
+    thread does not count; wall time is printed too).  Also prints each variant's
+    isolated derivative cost and how far its 100 s trajectory is from the floor's.
+    """
+    x0, u0, G = setup()
+    built = []
+    for label, opt in VARIANTS:
+        t = time.perf_counter()
+        k = build(**opt)
+        built.append((label, k, time.perf_counter() - t))
+    out = np.zeros((N_STEPS + 1, 15))
+    cpu: list[list[float]] = [[] for _ in built]
+    wall: list[list[float]] = [[] for _ in built]
+    for _ in range(repeat):
+        for i, (_label, k, _c) in enumerate(built):
+            t, c = time.perf_counter(), time.thread_time()
+            k.run(x0, u0, G, x0[6], N_STEPS, out)
+            cpu[i].append(time.thread_time() - c)
+            wall[i].append(time.perf_counter() - t)
+    ref, _ = floor_trajectory(kernel=built[0][1])
+    base = min(cpu[0])
+    print(f"{'variant':50s} {'cpu ms':>7s} {'x floor':>7s} {'wall ms':>7s} {'deriv ns':>8s} "
+          f"{'compile s':>9s}  traj. diff")  # fmt: skip
+    for i, (label, k, c) in enumerate(built):
+        traj, term = floor_trajectory(kernel=k)
+        d = floor_derivative_seconds(300_000, k, time.thread_time)
+        if traj.shape == ref.shape:
+            diff = compare(traj, ref)["scaled"][[0, 1, 3, 4, 6, 10, 12, 13]].max()
+            dtxt = f"{diff:.1e}"
+        else:
+            dtxt = f"{term} after {traj.shape[0] - 1} steps"
+        print(f"{label:50s} {min(cpu[i]) * 1e3:7.2f} {min(cpu[i]) / base:7.2f} "
+              f"{min(wall[i]) * 1e3:7.2f} {d * 1e9:8.0f} {c:9.2f}  {dtxt}")  # fmt: skip
+    print("(traj. diff: max over V, gamma, h, x, alpha, q, de, da of max_t |diff| / max_t |floor|)")
+
+
+def _exact_columns(m1: float, a1: float, de: float, da: float, dr: float) -> list:
+    """The 14 column sums in exact rational arithmetic (inputs and coefficients as doubles)."""
+    from fractions import Fraction as F
+
+    d = (F(de * RAD2DEG), F(da * RAD2DEG), F(dr * RAD2DEG))
+    m, a = F(m1), F(a1)
+    cols = [F(0)] * len(COLUMNS)
+    absum = [F(0)] * len(COLUMNS)
+    for _name, col, sel, terms in PIECES:
+        for i, j, ell, c in terms:
+            t = F(c) * m**i * a**j * (d[sel] ** ell if sel >= 0 else 1)
+            cols[col] += t
+            absum[col] += abs(t)
+    return [cols, absum]
+
+
+def roundoff(n_points: int = 300) -> None:
+    """Folded vs unfolded polynomial stage against exact rational arithmetic.
+
+    At random points of the fit range (Mach 4-24, alpha 0-12 deg, deflections +-20 deg)
+    each of the 14 column sums is evaluated (a) folded (per-step coefficients, then the
+    22 x 16 product) and (b) term by term (28 pieces, 298 terms), both in double, and
+    compared with the exact sum of the same double inputs.  Errors are given in units
+    of eps * sum |terms| (the sum's own round-off scale) and relative to |exact|.
+    """
+    folded = build(pointer=False)
+    pieces = build(pointer=False, fold=False)
+    rng = np.random.default_rng(1)
+    eps = np.finfo(float).eps
+    worst = {"folded": np.zeros(len(COLUMNS)), "pieces": np.zeros(len(COLUMNS))}
+    worst_rel = {"folded": np.zeros(len(COLUMNS)), "pieces": np.zeros(len(COLUMNS))}
+    mean = {"folded": np.zeros(len(COLUMNS)), "pieces": np.zeros(len(COLUMNS))}
+    for _ in range(n_points):
+        m1 = rng.uniform(4.0, 24.0)
+        a1 = rng.uniform(0.0, 12.0)
+        de, da, dr = rng.uniform(-LIMIT, LIMIT, 3)
+        exact, absum = _exact_columns(m1, a1, de, da, dr)
+        W = W0.copy()
+        folded.fold(W, de, da, dr)
+        got = {"folded": folded.poly(W, m1, a1, de, da, dr),
+               "pieces": pieces.poly(W0, m1, a1, de, da, dr)}  # fmt: skip
+        for key, vals in got.items():
+            for c in range(len(COLUMNS)):
+                err = abs(float(vals[c] - exact[c]))  # exact: Fraction minus float
+                scale = float(absum[c]) * eps
+                e_u = err / scale if scale else 0.0
+                worst[key][c] = max(worst[key][c], e_u)
+                mean[key][c] += e_u / n_points
+                if exact[c] != 0:
+                    worst_rel[key][c] = max(worst_rel[key][c], err / abs(float(exact[c])))
+    print(f"polynomial stage vs exact rational arithmetic, {n_points} random points of the fit "
+          "range; error in eps * sum|terms| (mean / max) and max relative error:")  # fmt: skip
+    print(f"  {'column':8s} {'folded mean':>11s} {'max':>6s} {'max rel':>8s}   "
+          f"{'28 pieces mean':>14s} {'max':>6s} {'max rel':>8s}")  # fmt: skip
+    for c, name in enumerate(COLUMNS):
+        print(f"  {name:8s} {mean['folded'][c]:11.2f} {worst['folded'][c]:6.2f} "
+              f"{worst_rel['folded'][c]:8.1e}   {mean['pieces'][c]:14.2f} "
+              f"{worst['pieces'][c]:6.2f} {worst_rel['pieces'][c]:8.1e}")  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--validate", action="store_true")
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--techniques", action="store_true", help="each technique switched off")
+    ap.add_argument("--roundoff", action="store_true", help="folded vs 28 pieces vs exact")
+    ap.add_argument("--source", action="store_true", help="print the generated kernels")
     ap.add_argument("--child-compile", action="store_true")
     args = ap.parse_args()
     if args.child_compile:
@@ -1068,6 +1195,16 @@ def main() -> None:
         return
     if args.validate:
         validate()
+        return
+    if args.techniques:
+        techniques(args.repeat)
+        return
+    if args.roundoff:
+        roundoff()
+        return
+    if args.source:
+        for name, src in floor().sources.items():
+            print(f"# ---- {name} ----\n{src}")
         return
     ts = floor_run_times(args.repeat)
     print(f"floor 100 s run (20,000 RK4 steps): best {min(ts) * 1e3:.2f} ms, median "
