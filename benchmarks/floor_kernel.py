@@ -315,6 +315,50 @@ def poly_source(sparse: bool = False) -> str:
     return "\n".join(out) + "\n"
 
 
+#: the 17 deflection pieces, in the database's order: the columns of the Jacobian matrix
+JAC_PIECES: tuple[str, ...] = tuple(name for name, _col, sel, _t in PIECES if sel >= 0)
+N_JCOL = 20  # 17 used, zero-padded to five AVX2 vectors
+
+
+def jacobian_fold_source() -> str:
+    """Source of ``fold_jac(j, de, da, dr)``: d(piece)/d(own deflection, per deg), folded.
+
+    ``J[m, p] = sum_t c_t l_t delta^(l_t - 1)`` over the terms of deflection piece ``p``
+    with monomial ``m`` (22 x 20 flat, every entry written).  With the deflections held
+    over the step this is, once per step, the exact deflection Jacobian of every piece
+    as polynomials in (Mach, alpha): the ``g_f`` of the affine controller model.
+    """
+    mono = {m: k for k, m in enumerate(MONOMIALS)}
+    out = ["def fold_jac(j, de, da, dr):"]
+    for d, arg in zip(_DNAME, ("de", "da", "dr"), strict=True):
+        out.append(_powers_of(d, f"{arg} * RAD2DEG").rstrip("\n"))
+    entries: dict[int, list[str]] = {}
+    for p, name in enumerate(JAC_PIECES):
+        _n, _col, sel, terms = PIECES[[q[0] for q in PIECES].index(name)]
+        for i, jj, ell, c in terms:
+            if ell == 0:
+                continue
+            k = mono[(i, jj)] * N_JCOL + p
+            coef = c * ell  # exact for ell <= 7 (a small integer times a double: one rounding)
+            entries.setdefault(k, []).append(repr(coef) if ell == 1 else
+                                             f"{coef!r} * {_dpow(sel, ell - 1)}")  # fmt: skip
+    for k in range(N_MONO * N_JCOL):
+        out.append(f"    j[{k}] = " + (" + ".join(entries[k]) if k in entries else "0.0"))
+    return "\n".join(out) + "\n"
+
+
+def jacobian_poly_source() -> str:
+    """Source of ``poly_jac(j, m1, a1)``: the 17 piece derivatives, one 22 x 20 product."""
+    out = ["def poly_jac(j, m1, a1):", _POWERS + _MIXED.rstrip("\n")]
+    for c in range(N_JCOL):
+        out.append(f"    s{c} = 0.0")
+    for k, name in enumerate(_MONO_NAMES):
+        for c in range(N_JCOL):
+            out.append(f"    s{c} = s{c} + j[{k * N_JCOL + c}] * {name}")
+    out.append("    return (" + ", ".join(f"s{c}" for c in range(len(JAC_PIECES))) + ")")
+    return "\n".join(out) + "\n"
+
+
 def pieces_source() -> str:
     """Source of the unfolded ``poly``: all 28 pieces, 298 terms, every derivative.
 
@@ -701,6 +745,55 @@ def _lazy_many(scope: dict, slp: bool):
         return holder["f"](x0s, u0, G, alpha_cmd, n_steps, final)
 
     return run_many
+
+
+_JAC: dict[str, Any] = {}
+
+
+def deflection_jacobian(mach: float, alpha: float, de: float, da: float, dr: float
+                        ) -> np.ndarray:  # fmt: skip
+    """d(piece)/d(own deflection) per degree of the 17 deflection pieces (:data:`JAC_PIECES`).
+
+    Folded once (``fold_jac``) and evaluated by one 22 x 20 product (``poly_jac``), as a
+    controller would at each sample; alpha and the deflections in rad.
+    """
+    if not _JAC:
+        scope = dict(globals())
+        with _slp_vectorize(True):
+            fj = _compile(jacobian_fold_source(), "fold_jac", scope)
+            pj = _compile(jacobian_poly_source(), "poly_jac", scope)
+
+            @njit
+            def jac(jbuf, m1, a1, de, da, dr):
+                fj(jbuf, de, da, dr)
+                return pj(jbuf, m1, a1)
+
+            jac(np.zeros(N_MONO * N_JCOL), 10.0, 1.0, 0.0, 0.0, 0.0)
+        _JAC["f"] = jac
+        _JAC["buf"] = np.zeros(N_MONO * N_JCOL)
+    vals = _JAC["f"](_JAC["buf"], mach, alpha * RAD2DEG, de, da, dr)
+    return np.array(vals)
+
+
+def floor_jacobian_seconds(n_calls: int = 200_000) -> float:
+    """Seconds per fold_jac + poly_jac (one controller sample's deflection Jacobian)."""
+    deflection_jacobian(15.0, 0.02, 0.0, 0.0, 0.0)
+    jac = _JAC["f"]
+
+    @njit
+    def many(n, buf):
+        s = 0.0
+        m = 15.0
+        for _ in range(n):
+            v = jac(buf, m, 1.0, -0.14, -0.14, 0.0)
+            s += v[0]
+            m += 1e-30 * v[3]
+        return s
+
+    buf = np.zeros(N_MONO * N_JCOL)
+    with _slp_vectorize(True):
+        many(10, buf)
+    return _best(lambda: many(n_calls, buf), 3, time.thread_time) / n_calls
 
 
 _FLOOR: SimpleNamespace | None = None

@@ -13,7 +13,9 @@ together:
 * the floor's compiled derivative equals a term-by-term NumPy evaluation (28
   pieces, 298 terms, the wind-angle rates from a 3x3 linear solve of the body-rate
   relation) at random states;
-* its US76 equals :func:`ghvppc.atmosphere.atmosphere`.
+* its US76 equals :func:`ghvppc.atmosphere.atmosphere`;
+* its folded deflection Jacobian (17 pieces, coefficients folded once, one 22 x 20
+  product) equals ghvppc's generated ``pieces_grad``.
 """
 
 from __future__ import annotations
@@ -121,3 +123,32 @@ def test_us76_matches_ghvppc_atmosphere(fk):
     # a few ulp (measured: bit-identical)
     np.testing.assert_allclose(mine[:, 0], ref.density, rtol=4e-16, atol=0.0)
     np.testing.assert_allclose(mine[:, 1], ref.speed_of_sound, rtol=4e-16, atol=0.0)
+
+
+#: Folded deflection Jacobian vs ghvppc's generated ``pieces_grad``: same real numbers,
+#: different operation order (folded coefficients c*l*delta^(l-1) times monomials vs
+#: term by term); relative round-off is eps times the cancellation of the high-Mach
+#: terms, measured worst 3.2e-13 over 200 points.  1e-10 keeps a 300x margin; a wrong
+#: power or factor l is an O(1) difference.
+JAC_TOL = 1e-10
+
+
+def test_folded_deflection_jacobian_matches_pieces_grad(fk):
+    from ghvppc.aero._kernel_generated import pieces_grad
+    from ghvppc.aero.database import PIECE_NAMES
+
+    rng = np.random.default_rng(3)
+    lim = math.radians(20.0)
+    worst = 0.0
+    for _ in range(50):
+        mach = rng.uniform(4.0, 24.0)
+        alpha = rng.uniform(0.0, math.radians(12.0))
+        d = rng.uniform(-lim, lim, 3)
+        got = fk.deflection_jacobian(mach, alpha, *d)
+        val, d_alpha, d_delta = np.empty(28), np.empty(28), np.empty(28)
+        deg = fk.RAD2DEG
+        pieces_grad(mach, alpha * deg, d[0] * deg, d[1] * deg, d[2] * deg, val, d_alpha, d_delta)
+        ref = np.array([d_delta[PIECE_NAMES.index(n)] for n in fk.JAC_PIECES])
+        worst = max(worst, float(np.max(np.abs(got - ref) / np.abs(ref))))
+    assert len(fk.JAC_PIECES) == 17
+    assert worst <= JAC_TOL
