@@ -210,6 +210,11 @@ class Layout:
         return self.size
 
     @property
+    def span(self) -> slice:
+        """``slice(start, stop)``: where the layout sits in the enclosing array."""
+        return slice(self.start, self.stop)
+
+    @property
     def names(self) -> tuple[str, ...]:
         """Entry names in array order."""
         return tuple(e.name for e in self.entries)

@@ -16,10 +16,8 @@ _STATE_START = 12
 #: the actuator parameters follow the twelve rigid-body parameters of the plant block
 _PARAM_START = 12
 
-_SURFACES = ("left elevon", "right elevon", "rudder")
-
-ACTUATOR_STATE = Layout(
-    "actuator states",
+DEFLECTIONS = Layout(
+    "deflections",
     [
         entry(
             "S_DE",
@@ -42,6 +40,12 @@ ACTUATOR_STATE = Layout(
             "rudder deflection (actual)",
             long_name="rudder deflection (actual, trailing edge left positive)",
         ),
+    ],
+    start=_STATE_START,
+)
+DEFLECTION_RATES = Layout(
+    "deflection rates",
+    [
         entry(
             "S_DE_DOT",
             "delta_e_dot",
@@ -64,8 +68,10 @@ ACTUATOR_STATE = Layout(
             long_name="rudder rate (second-order servo state)",
         ),
     ],
-    start=_STATE_START,
-    size_const="N_ACT_STATE",
+    start=DEFLECTIONS.stop,
+)
+ACTUATOR_STATE = Layout.concat(
+    "actuator states", [DEFLECTIONS, DEFLECTION_RATES], size_const="N_ACT_STATE"
 )
 
 ACTUATOR_PARAMS = Layout(
@@ -87,13 +93,17 @@ ACTUATOR_PARAMS = Layout(
     size_const="N_ACT_PARAMS",
 )
 
-# <layout ACTUATOR_STATE>
+# <layout DEFLECTIONS>
 S_DE = 12  # delta_e [rad]
 S_DA = 13  # delta_a [rad]
 S_DR = 14  # delta_r [rad]
+# </layout>
+# <layout DEFLECTION_RATES>
 S_DE_DOT = 15  # delta_e_dot [rad/s]
 S_DA_DOT = 16  # delta_a_dot [rad/s]
 S_DR_DOT = 17  # delta_r_dot [rad/s]
+# </layout>
+# <layout ACTUATOR_STATE>
 N_ACT_STATE = 6  # floats in actuator states
 # </layout>
 ACTUATOR_STATE.verify(globals())

@@ -60,9 +60,9 @@ COEFFICIENTS = ("CD", "CY", "CL", "Cl", "Cm", "Cn")
 RHO0, RHO_INF, RHO_L = math.radians(5.0), math.radians(2.0), 1.0
 PAPER_POINT = (20.0, 1.0)  # (limit deg, amplitude fraction)
 #: rows of the map: every 0.5 deg where the boundary lies (20-24), then every 1 deg to 35
-DEFAULT_LIMITS_DEG: tuple[float, ...] = tuple(
-    [20.0 + 0.5 * k for k in range(9)] + [float(x) for x in range(25, 36)]
-)
+_FINE = [20.0 + 0.5 * k for k in range(9)]  # literal-index: not a layout
+_COARSE = [float(x) for x in range(25, 36)]  # literal-index: not a layout
+DEFAULT_LIMITS_DEG: tuple[float, ...] = tuple(_FINE + _COARSE)
 
 
 class FeasibilityError(ValueError):

@@ -189,6 +189,7 @@ def _series_of(
 ) -> dict[str, NDArray[np.float32]]:
     """The result sampled at the integration steps of ``t_grid`` (NaN where absent)."""
     from ghvppc.control.diagnostics import G_RHO_L, G_RHO_U
+    from ghvppc.vehicle.layout import S_ALPHA
 
     n = t_grid.size
     t = np.asarray(result.t, dtype=np.float64)
@@ -206,7 +207,7 @@ def _series_of(
         if step_idx.size:
             if name.startswith("e_"):
                 ch = ("alpha", "beta", "mu").index(name[2:])
-                col = result.x[:, 6 + ch] - result.cmd[:, ch]
+                col = result.x[:, S_ALPHA + ch] - result.cmd[:, ch]
             elif name.startswith("rho_"):
                 if not spec.is_ppc:
                     out[name] = v
@@ -233,13 +234,14 @@ def in_database_range(result: Any, spec: Any) -> bool:
     angle of attack (a hair-thin dip below alpha = 0 while tracking a zero
     command is not an excursion).  Non-finite samples count as outside.
     """
-    from ghvppc.simulate.loop import (
+    from ghvppc.simulate.health import (
         H_ALPHA_POLY_HI,
         H_ALPHA_POLY_LO,
         H_MACH_HI,
         H_MACH_LO,
         default_health,
     )
+    from ghvppc.vehicle.layout import S_ALPHA
 
     H = spec.health if spec.health is not None else default_health()
     mach = np.asarray(result.mach, dtype=np.float64)
@@ -247,7 +249,7 @@ def in_database_range(result: Any, spec: Any) -> bool:
         return False
     scale = float(spec.plant.alpha_factor)
     tol = scale * math.radians(ALPHA_RANGE_TOLERANCE_DEG)
-    ap = np.asarray(result.x, dtype=np.float64)[:, 6] * scale
+    ap = np.asarray(result.x, dtype=np.float64)[:, S_ALPHA] * scale
     with np.errstate(invalid="ignore"):
         ok_m = (mach >= H[H_MACH_LO]) & (mach <= H[H_MACH_HI])
         ok_a = (ap >= H[H_ALPHA_POLY_LO] - tol) & (ap <= H[H_ALPHA_POLY_HI] + tol)

@@ -25,8 +25,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ghvppc._jit import njit
+from ghvppc.aero.layout import N_PIECES
 from ghvppc.vehicle.eom import derivative
-from ghvppc.vehicle.layout import N_STATE, S_ALPHA, S_BETA, S_MU, S_P, S_Q, S_R
+from ghvppc.vehicle.layout import N_DCOL, N_STATE, S_ALPHA, S_BETA, S_MU, S_P, S_Q, S_R
 
 __all__ = ["model_deviations"]
 
@@ -35,7 +36,7 @@ FloatArray = NDArray[np.float64]
 
 @njit(cache=True)
 def _deviations(t, x, u, P, D, MP, MD, ds, df):  # pragma: no cover - compiled
-    pc = np.zeros(28)
+    pc = np.zeros(N_PIECES)
     xt = np.zeros(N_STATE)
     xn = np.zeros(N_STATE)
     for k in range(t.shape[0]):
@@ -90,10 +91,10 @@ def model_deviations(
     if ok.size:
         ds_ok = np.zeros((ok.size, 3))
         df_ok = np.zeros((ok.size, 3))
-        D = np.ascontiguousarray(disturbances, dtype=np.float64).reshape(-1, 7)
+        D = np.ascontiguousarray(disturbances, dtype=np.float64).reshape(-1, N_DCOL)
         _deviations(
             ta[ok], xa[ok], ua[ok], np.ascontiguousarray(plant, dtype=np.float64), D,
-            np.ascontiguousarray(model, dtype=np.float64), np.zeros((0, 7)), ds_ok, df_ok,
+            np.ascontiguousarray(model, dtype=np.float64), np.zeros((0, N_DCOL)), ds_ok, df_ok,
         )  # fmt: skip
         ds[ok] = ds_ok
         df[ok] = df_ok

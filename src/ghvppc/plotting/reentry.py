@@ -130,18 +130,18 @@ def plot_reentry(
 
             # ---- Fig 12(b): trajectory
             fig, ax = new_figure(1, 2, figsize=(11.0, 4.2), sharex=False)
-            h, x, yy = series(traj, "h"), series(traj, "x"), series(traj, "y")
+            h, xx, yy = series(traj, "h"), series(traj, "x"), series(traj, "y")
             if h is not None:
                 plot_line(ax[0, 0], h[0], h[1] / 1e3, {"color": "k", "lw": 1.4},
                           termination=termination(traj))  # fmt: skip
             ax[0, 0].set_xlabel("time (s)")
             ax[0, 0].set_ylabel("altitude h (km)")
             ax[0, 0].set_title("altitude")
-            if x is not None and yy is not None:
-                ok = np.isfinite(x[1]) & np.isfinite(yy[1])
-                ax[0, 1].plot(x[1][ok] / 1e3, yy[1][ok] / 1e3, color="k", lw=1.4)
+            if xx is not None and yy is not None:
+                ok = np.isfinite(xx[1]) & np.isfinite(yy[1])
+                ax[0, 1].plot(xx[1][ok] / 1e3, yy[1][ok] / 1e3, color="k", lw=1.4)
                 if np.any(ok):
-                    ax[0, 1].plot(x[1][ok][0] / 1e3, yy[1][ok][0] / 1e3, "o", color="k",
+                    ax[0, 1].plot(xx[1][ok][0] / 1e3, yy[1][ok][0] / 1e3, "o", color="k",
                                   ms=4, label="start")  # fmt: skip
             ax[0, 1].set_xlabel("north x (km)")
             ax[0, 1].set_ylabel("east y (km)")

@@ -166,14 +166,14 @@ def extra_metrics(ds: Any, info: Mapping[str, Any]) -> dict[str, Any]:
     t = np.asarray(ds["time"].values, dtype=np.float64)
     out: dict[str, Any] = {}
     h = np.asarray(ds["h"].values, dtype=np.float64)
-    x = np.asarray(ds["x"].values, dtype=np.float64)
+    north = np.asarray(ds["x"].values, dtype=np.float64)
     y = np.asarray(ds["y"].values, dtype=np.float64)
-    ok = np.isfinite(h) & np.isfinite(x) & np.isfinite(y)
+    ok = np.isfinite(h) & np.isfinite(north) & np.isfinite(y)
     if np.any(ok):
         last = np.flatnonzero(ok)[-1]
         out["traj.altitude_drop_m"] = float(h[0] - h[last])
         out["traj.lateral_m"] = float(abs(y[last] - y[0]))
-        out["traj.downrange_m"] = float(x[last] - x[0])
+        out["traj.downrange_m"] = float(north[last] - north[0])
     t_tail = t[-1] - 0.1 * (t[-1] - t[0])
     t_step = info.get("step_time")
     for ch in ("alpha", "beta", "mu"):

@@ -218,6 +218,7 @@ def _build_lqr(
     import scipy.linalg
 
     from ghvppc.control.builtin.fixed import FixedGain
+    from ghvppc.vehicle.layout import DEFLECTIONS
     from ghvppc.vehicle.linearize import jacobians
 
     allowed = {"q_angle", "q_rate", "r_input"}
@@ -251,7 +252,7 @@ def _build_lqr(
             f"lqr: no stabilising solution of the Riccati equation ({exc})"
         ) from None
     K = np.linalg.solve(R, Bs.T @ Pm)
-    u0 = np.asarray(x0[12:15], dtype=np.float64)
+    u0 = np.asarray(x0[DEFLECTIONS.span], dtype=np.float64)
     settings = {"q_angle": q_angle, "q_rate": q_rate, "r_input": r_input, "gain": (-K).tolist()}
     law = FixedGain(u0, -K, name="lqr")
     return BuiltController(

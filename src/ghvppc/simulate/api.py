@@ -181,7 +181,19 @@ def true_plant(scenario: Scenario, sweep_value: float | None = None) -> PlantPar
 
 def initial_state(scenario: Scenario) -> NDArray[np.float64]:
     """Initial state: the initial condition trimmed on the nominal model."""
-    from ghvppc.vehicle.layout import N_STATE, S_CHI, S_P, S_Q, S_R
+    from ghvppc.vehicle.layout import (
+        N_STATE,
+        S_ALPHA,
+        S_BETA,
+        S_CHI,
+        S_GAMMA,
+        S_H,
+        S_MU,
+        S_P,
+        S_Q,
+        S_R,
+        S_V,
+    )
     from ghvppc.vehicle.trim import trim
 
     ic = scenario.initial
@@ -198,7 +210,7 @@ def initial_state(scenario: Scenario) -> NDArray[np.float64]:
         x0 = tr.state(ic.V, ic.h, alpha, beta, mu, gamma)
     else:
         x0 = np.zeros(N_STATE)
-        x0[[0, 1, 3, 6, 7, 8]] = ic.V, gamma, ic.h, alpha, beta, mu
+        x0[[S_V, S_GAMMA, S_H, S_ALPHA, S_BETA, S_MU]] = ic.V, gamma, ic.h, alpha, beta, mu
     x0[S_CHI] = math.radians(ic.chi_deg)
     x0[S_P], x0[S_Q], x0[S_R] = ic.p, ic.q, ic.r
     return x0

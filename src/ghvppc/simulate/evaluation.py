@@ -21,6 +21,7 @@ from ghvppc.control.registry import get_controller
 from ghvppc.integrate.tableaus import RK4
 from ghvppc.metrics.step import step_metrics
 from ghvppc.simulate.loop import TERMINATION_REASONS, controller_loop, default_health
+from ghvppc.vehicle.layout import S_ALPHA
 from ghvppc.vehicle.params import DisturbanceEvent, PlantParams
 from ghvppc.vehicle.trim import trim
 
@@ -186,5 +187,9 @@ def step_response(run: ClosedLoopRun, scenario: StepScenario, channel: int = 0) 
     """Step metrics of ``channel`` (:func:`ghvppc.metrics.step.step_metrics`, 2 % band)."""
     amp = math.radians(scenario.step_deg[channel])
     return step_metrics(
-        run.t, run.x[:, 6 + channel], run.cmd[:, channel], t_step=scenario.t_step, amplitude=amp
+        run.t,
+        run.x[:, S_ALPHA + channel],
+        run.cmd[:, channel],
+        t_step=scenario.t_step,
+        amplitude=amp,
     )

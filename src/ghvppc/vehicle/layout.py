@@ -15,6 +15,7 @@ from ghvppc._layout import Layout, entry
 
 # the actuator entries are declared by the actuator package (its kernels index them)
 from ghvppc.actuators.layout import ACTUATOR_PARAMS, ACTUATOR_STATE
+from ghvppc.actuators.layout import DEFLECTIONS as DEFLECTIONS
 from ghvppc.actuators.layout import N_ACT_PARAMS as N_ACT_PARAMS
 from ghvppc.actuators.layout import N_ACT_STATE as N_ACT_STATE
 from ghvppc.actuators.layout import P_ACT_LIMIT as P_ACT_LIMIT

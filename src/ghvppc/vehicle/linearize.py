@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ghvppc.aero.layout import N_PIECES
 from ghvppc.vehicle import layout as L
 from ghvppc.vehicle.params import PlantParams
 
@@ -141,9 +142,9 @@ def _derivative_c() -> Callable[..., Any]:
 
 def _rates(f, x: NDArray[Any], P: NDArray[np.float64], t: float) -> NDArray[Any]:
     out = np.zeros(L.N_STATE, dtype=x.dtype)
-    pc = np.zeros(28, dtype=x.dtype)
+    pc = np.zeros(N_PIECES, dtype=x.dtype)
     D = np.zeros((0, L.N_DCOL))
-    f(t, x, x[12:15].copy(), P, D, pc, out)
+    f(t, x, x[L.DEFLECTIONS.span].copy(), P, D, pc, out)
     return out
 
 
@@ -181,13 +182,15 @@ def jacobians(
     P = plant.nominal().pack()
     P[L.P_ACT_ORDER] = 0.0  # inputs are the actual deflections
     f = _derivative_c()
-    J = np.zeros((L.N_PLANT, 15))
-    for k in range(15):
+    # columns: the rigid-body states, then the deflections (they follow them)
+    n_in = L.DEFLECTIONS.stop
+    J = np.zeros((L.N_PLANT, n_in))
+    for k in range(n_in):
         h = _CS_STEP * max(abs(x[k]), 1.0)
         xc = x.astype(np.complex128)
         xc[k] += 1j * h
         J[:, k] = _rates(f, xc, P, t)[: L.N_PLANT].imag / h
-    return J[:, : L.N_PLANT].copy(), J[:, L.N_PLANT : L.N_PLANT + 3].copy()
+    return J[:, : L.N_PLANT].copy(), J[:, L.DEFLECTIONS.span].copy()
 
 
 def state_derivative(x: NDArray[np.float64], plant: PlantParams, t: float = 0.0) -> NDArray:
@@ -198,7 +201,9 @@ def state_derivative(x: NDArray[np.float64], plant: PlantParams, t: float = 0.0)
     P = plant.nominal().pack()
     P[L.P_ACT_ORDER] = 0.0
     out = np.zeros(L.N_STATE)
-    derivative(t, x, x[12:15].copy(), P, np.zeros((0, L.N_DCOL)), np.empty(28), out)
+    derivative(
+        t, x, x[L.DEFLECTIONS.span].copy(), P, np.zeros((0, L.N_DCOL)), np.empty(N_PIECES), out
+    )
     return out[: L.N_PLANT]
 
 

@@ -9,8 +9,20 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ghvppc._args import integer, real
+from ghvppc.aero.layout import N_PIECES
 from ghvppc.atmosphere.us76 import density_and_sound_speed
-from ghvppc.vehicle.layout import N_STATE, S_ALPHA, S_BETA, S_DA, S_DE, S_DR, S_H, S_MU, S_V
+from ghvppc.vehicle.layout import (
+    N_STATE,
+    S_ALPHA,
+    S_BETA,
+    S_DA,
+    S_DE,
+    S_DR,
+    S_GAMMA,
+    S_H,
+    S_MU,
+    S_V,
+)
 from ghvppc.vehicle.moments import cg_moment_coefficients
 from ghvppc.vehicle.params import PlantParams
 
@@ -58,7 +70,7 @@ class TrimResult:
         """Full initial state vector at this trim (zero rates, x = y = chi = 0)."""
         x = np.zeros(N_STATE)
         x[S_V], x[S_H], x[S_ALPHA], x[S_BETA], x[S_MU] = velocity, altitude, alpha, beta, mu
-        x[1] = gamma
+        x[S_GAMMA] = gamma
         x[S_DE], x[S_DA], x[S_DR] = self.delta_e, self.delta_a, self.delta_r
         return x
 
@@ -121,9 +133,9 @@ def trim(
     mach = velocity / a
     qbar = 0.5 * rho * velocity**2
     scale = plant.alpha_factor
-    val = np.empty(28)
-    dal = np.empty(28)
-    dde = np.empty(28)
+    val = np.empty(N_PIECES)
+    dal = np.empty(N_PIECES)
+    dde = np.empty(N_PIECES)
     jac = np.empty((3, 3))
     d = np.zeros(3)
     it = 0
