@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ghvppc._jit import njit
-from ghvppc.control.fixed import N_FIXED_PARAMS, fixed_step, pack_fixed
+from ghvppc.control.fixed import N_FIXED_PARAMS, N_Z, fixed_step, pack_fixed
 
 __all__ = ["FixedGain"]
 
@@ -55,7 +55,7 @@ class FixedGain:
         self, u0: ArrayLike | None = None, gains: ArrayLike | None = None, name: str = "fixed"
     ) -> None:
         u = np.zeros(3) if u0 is None else np.asarray(u0, dtype=np.float64)
-        g = np.zeros((3, 6)) if gains is None else np.asarray(gains, dtype=np.float64)
+        g = np.zeros((3, N_Z)) if gains is None else np.asarray(gains, dtype=np.float64)
         self.CP = pack_fixed(u, g)
         self.name = name
 
