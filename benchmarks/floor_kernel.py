@@ -324,7 +324,8 @@ def jacobian_fold_source() -> str:
     """Source of ``fold_jac(j, de, da, dr)``: d(piece)/d(own deflection, per deg), folded.
 
     ``J[m, p] = sum_t c_t l_t delta^(l_t - 1)`` over the terms of deflection piece ``p``
-    with monomial ``m`` (22 x 20 flat, every entry written).  With the deflections held
+    with monomial ``m`` (22 x 20 flat; only the entries a term reaches are written, the
+    buffer starts as zeros).  With the deflections held
     over the step this is, once per step, the exact deflection Jacobian of every piece
     as polynomials in (Mach, alpha): the ``g_f`` of the affine controller model.
     """
@@ -342,8 +343,8 @@ def jacobian_fold_source() -> str:
             coef = c * ell  # exact for ell <= 7 (a small integer times a double: one rounding)
             entries.setdefault(k, []).append(repr(coef) if ell == 1 else
                                              f"{coef!r} * {_dpow(sel, ell - 1)}")  # fmt: skip
-    for k in range(N_MONO * N_JCOL):
-        out.append(f"    j[{k}] = " + (" + ".join(entries[k]) if k in entries else "0.0"))
+    for k, parts in sorted(entries.items()):
+        out.append(f"    j[{k}] = " + " + ".join(parts))
     return "\n".join(out) + "\n"
 
 
@@ -1273,6 +1274,101 @@ def roundoff(n_points: int = 300) -> None:
               f"{worst['pieces'][c]:6.2f} {worst_rel['pieces'][c]:8.1e}")  # fmt: skip
 
 
+def write_perf_map(kernel: SimpleNamespace | None = None) -> Path:
+    """Name the kernel's JIT code for ``perf``: write ``/tmp/perf-<pid>.map``.
+
+    Every function of the compiled libraries (``run``, ``derivative``, ``poly``, ``fold``,
+    ``us76``) with its address; each extends to the next known address.  ``perf
+    report`` reads the file at report time, so profile with ``perf record python
+    benchmarks/floor_kernel.py --perf 400`` and report while the map still exists.
+    """
+    k = kernel or floor()
+    syms: dict[int, str] = {}
+    for disp in (k.run, k.derivative, k.poly, k.fold, us76):
+        for cres in disp.overloads.values():
+            lib = cres.library
+            for fn in lib._final_module.functions:
+                if fn.is_declaration:
+                    continue
+                addr = lib.get_pointer_to_function(fn.name)
+                if addr:
+                    syms[addr] = fn.name
+    starts = sorted(syms)
+    path = Path(f"/tmp/perf-{os.getpid()}.map")
+    with path.open("w") as f:
+        for i, a in enumerate(starts):
+            size = min(starts[i + 1] - a if i + 1 < len(starts) else 65536, 65536)
+            name = syms[a].split("floor_kernel")[-1][:60]
+            f.write(f"{a:x} {size:x} {name}\n")
+    return path
+
+
+def aero_micro(n: int = 500_000) -> None:
+    """ns per call (CPU time) of ghvppc's aero kernels and the floor's polynomial stages."""
+    from ghvppc.aero._kernel_generated import pieces_grad, pieces_tuple
+
+    k = floor()
+    poly, fold_ = k.poly, k.fold
+
+    @njit
+    def gh_pieces(n):
+        s, m = 0.0, 15.0
+        for _ in range(n):
+            v = pieces_tuple(m, 1.0, -8.0, -8.0, 0.0)
+            s += v[0]
+            m += 1e-30 * v[5]
+        return s
+
+    @njit
+    def gh_grad(n, a, b, c):
+        s, m = 0.0, 15.0
+        for _ in range(n):
+            pieces_grad(m, 1.0, -8.0, -8.0, 0.0, a, b, c)
+            s += c[1]
+            m += 1e-30 * c[5]
+        return s
+
+    @njit
+    def fl_poly(n, W):
+        w = _address(W)
+        s, m = 0.0, 15.0
+        for _ in range(n):
+            v = poly(w, m, 1.0, 0.0, 0.0, 0.0)
+            s += v[0]
+            m += 1e-30 * v[5]
+        W[0] = W[0]
+        return s
+
+    @njit
+    def fl_fold(n, W):
+        w = _address(W)
+        s, d = 0.0, -0.14
+        for _ in range(n):
+            fold_(w, d, d, 0.0)
+            s += W[0]
+            d += 1e-30 * W[17]
+        W[0] = W[0]
+        return s
+
+    W = W0.copy()
+    a, b, c = np.empty(28), np.empty(28), np.empty(28)
+    with _slp_vectorize(True):
+        fl_poly(10, W)
+        fl_fold(10, W)
+    gh_pieces(10)
+    gh_grad(10, a, b, c)
+    rows = (
+        ("ghvppc pieces_tuple (28 pieces, 298 terms, fastmath)", lambda: gh_pieces(n)),
+        ("ghvppc pieces_grad (values, d/dalpha, d/ddelta; arrays)", lambda: gh_grad(n, a, b, c)),
+        ("floor poly (22 x 16 folded product, SLP)", lambda: fl_poly(n, W)),
+        ("floor fold (48 entries, once per step)", lambda: fl_fold(n, W)),
+    )
+    for label, fn in rows:
+        print(f"{label:58s} {_best(fn, 5, time.thread_time) / n * 1e9:6.1f} ns")
+    j = floor_jacobian_seconds(n)
+    print(f"{'floor fold_jac + poly_jac (17 d/ddelta, one 22 x 20 product)':58s} {j * 1e9:6.1f} ns")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=7)
@@ -1281,6 +1377,9 @@ def main() -> None:
     ap.add_argument("--techniques", action="store_true", help="each technique switched off")
     ap.add_argument("--roundoff", action="store_true", help="folded vs 28 pieces vs exact")
     ap.add_argument("--source", action="store_true", help="print the generated kernels")
+    ap.add_argument("--aero", action="store_true", help="ns of the aero stages vs ghvppc's")
+    ap.add_argument("--perf", type=int, default=0, metavar="N",
+                    help="write a perf map, then N runs (for perf record)")  # fmt: skip
     ap.add_argument("--child-compile", action="store_true")
     args = ap.parse_args()
     if args.child_compile:
@@ -1294,6 +1393,19 @@ def main() -> None:
         return
     if args.roundoff:
         roundoff()
+        return
+    if args.aero:
+        aero_micro()
+        return
+    if args.perf:
+        x0, u0, G = setup()
+        k = floor()
+        out = np.zeros((N_STEPS + 1, 15))
+        print(f"perf map: {write_perf_map(k)}", flush=True)
+        t = time.perf_counter()
+        for _ in range(args.perf):
+            k.run(x0, u0, G, x0[6], N_STEPS, out)
+        print(f"{(time.perf_counter() - t) / args.perf * 1e3:.2f} ms per run")
         return
     if args.source:
         for name, src in floor().sources.items():
