@@ -13,6 +13,13 @@ commit and says why in the commit message::
 
     python tools/golden.py            # rewrite tests/validation/golden/golden.json
     python tools/golden.py --check    # compare only, print every difference, exit 1 if any
+    python tools/golden.py --bound    # compare only, print the size of the differences
+
+``--bound`` is the number a round-off-level change quotes: the largest relative
+difference ``|a - b| / max(|a|, |b|)`` of the final states and of the metrics over all
+runs, counting only values above ``--floor`` in magnitude (below it a value is itself
+round-off, e.g. a 1e-17 rad error of an untouched channel, and its absolute difference
+is reported instead), and whether any run's termination or sample count changed.
 """
 
 from __future__ import annotations
@@ -113,6 +120,56 @@ def compare(expected: Mapping[str, Any], actual: Mapping[str, Any]) -> list[str]
     return diffs
 
 
+def _num(v: Any) -> float | None:
+    if isinstance(v, str) and v.startswith(("0x", "-0x")):
+        return float.fromhex(v)
+    if isinstance(v, float | int) and not isinstance(v, bool):
+        return float(v)
+    return None
+
+
+def bound(recorded: Mapping[str, Any], now: Mapping[str, Any], floor: float) -> dict[str, Any]:
+    """Size of the differences between two golden sets (see the module docstring)."""
+    out: dict[str, Any] = {
+        "runs": 0, "termination_changed": [], "state_rel": (0.0, ""), "state_abs_small": 0.0,
+        "metric_rel": (0.0, ""), "metric_abs_small": (0.0, ""),
+    }  # fmt: skip
+
+    def rel(a: float, b: float) -> float:
+        m = max(abs(a), abs(b))
+        return 0.0 if m == 0.0 or a == b else abs(a - b) / m
+
+    for k in sorted(set(recorded) & set(now)):
+        e, a = recorded[k], now[k]
+        out["runs"] += 1
+        if any(e[f] != a[f] for f in ("termination", "termination_time", "n_samples")):
+            out["termination_changed"].append(k)
+            continue
+        for i, (x, y) in enumerate(zip(e["final_state"], a["final_state"], strict=True)):
+            fx, fy = _num(x), _num(y)
+            if fx is None or fy is None or not (math.isfinite(fx) and math.isfinite(fy)):
+                continue
+            if max(abs(fx), abs(fy)) > floor:
+                r = rel(fx, fy)
+                if r > out["state_rel"][0]:
+                    out["state_rel"] = (r, f"{k} final_state[{i}]")
+            else:
+                out["state_abs_small"] = max(out["state_abs_small"], abs(fx - fy))
+        for m, v in e["metrics"].items():
+            fx, fy = _num(v), _num(a["metrics"].get(m))
+            if fx is None or fy is None or not (math.isfinite(fx) and math.isfinite(fy)):
+                if v != a["metrics"].get(m):
+                    out["termination_changed"].append(f"{k} metric {m}")
+                continue
+            if max(abs(fx), abs(fy)) > floor:
+                r = rel(fx, fy)
+                if r > out["metric_rel"][0]:
+                    out["metric_rel"] = (r, f"{k} {m}")
+            elif abs(fx - fy) > out["metric_abs_small"][0]:
+                out["metric_abs_small"] = (abs(fx - fy), f"{k} {m}")
+    return out
+
+
 def _show(v: Any) -> str:
     if isinstance(v, str) and v.startswith(("0x", "-0x")):
         return f"{float.fromhex(v)!r} ({v})"
@@ -155,9 +212,34 @@ def dump(records: list[dict[str, Any]], path: Path = GOLDEN) -> None:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--check", action="store_true", help="compare with the file, do not write")
+    ap.add_argument("--bound", action="store_true", help="print the size of the differences")
+    ap.add_argument(
+        "--floor",
+        type=float,
+        default=1e-9,
+        help="magnitude below which a value "
+        "counts as round-off (absolute difference reported; default %(default)g)",
+    )
     ap.add_argument("--path", type=Path, default=GOLDEN, help="golden file (default: %(default)s)")
     args = ap.parse_args(argv)
     records = list(iter_records())
+    if args.bound:
+        b = bound(load(args.path)["runs"], {key_of(r): r for r in records}, args.floor)
+        print(
+            f"{b['runs']} runs compared; termination/sample count/non-finite metric changed: "
+            f"{b['termination_changed'] or 'none'}"
+        )
+        print(
+            f"final state, |value| > {args.floor:g}: max relative difference "
+            f"{b['state_rel'][0]:.3g} ({b['state_rel'][1]}); below: max absolute "
+            f"{b['state_abs_small']:.3g}"
+        )
+        print(
+            f"metrics, |value| > {args.floor:g}: max relative difference "
+            f"{b['metric_rel'][0]:.3g} ({b['metric_rel'][1]}); below: max absolute "
+            f"{b['metric_abs_small'][0]:.3g} ({b['metric_abs_small'][1]})"
+        )
+        return 0
     if not args.check:
         dump(records, args.path)
         print(f"wrote {len(records)} runs to {args.path}")

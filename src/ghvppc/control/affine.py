@@ -50,7 +50,14 @@ from numpy.typing import NDArray
 from ghvppc._jit import njit
 from ghvppc._layout import Layout, entry
 from ghvppc.aero.kernels import N_PIECES
-from ghvppc.vehicle.eom import air_data
+from ghvppc.vehicle.eom import (
+    air_data,
+    attitude_drift,
+    attitude_gs,
+    euler_rates,
+    gravity_at,
+    wind_axis_terms,
+)
 from ghvppc.vehicle.layout import (
     P_ALPHA_SCALE,
     P_B,
@@ -139,19 +146,18 @@ def gs_matrix(alpha, beta, gs):
     gs : ndarray, shape (3, 3)
         Output.
     """
-    sa = math.sin(alpha)
-    ca = math.cos(alpha)
-    tb = math.tan(beta)
-    sec = 1.0 / math.cos(beta)
+    g01, g02, g11, g12, g21, g22 = attitude_gs(
+        math.sin(alpha), math.cos(alpha), math.sin(beta), 1.0 / math.cos(beta)
+    )
     gs[0, 0] = 1.0
-    gs[0, 1] = -sa * tb
-    gs[0, 2] = -ca * tb
+    gs[0, 1] = g01
+    gs[0, 2] = g02
     gs[1, 0] = 0.0
-    gs[1, 1] = -ca
-    gs[1, 2] = sa
+    gs[1, 1] = g11
+    gs[1, 2] = g12
     gs[2, 0] = 0.0
-    gs[2, 1] = sa * sec
-    gs[2, 2] = ca * sec
+    gs[2, 1] = g21
+    gs[2, 2] = g22
 
 
 @njit(cache=True, inline="always")
@@ -229,10 +235,10 @@ def affine_model(x, MP, scratch, gs, fs, gf, ff):
     kq = qs * c / jy
     kr = qs * b / jz
     kp = qs * b / jx
-    # nominal angular accelerations at the current deflections
-    qdot = (jz - jx) * p * r / jy + kq * cm_cg
-    rdot = (jx - jy) * p * q / jz + kr * cn_cg
-    pdot = (jy - jz) * q * r / jx + kp * cll
+    # nominal angular accelerations at the current deflections (the plant's equations)
+    pdot, qdot, rdot = euler_rates(
+        jx, jy, jz, p, q, r, qs * b * cll, qs * c * cm_cg, qs * b * cn_cg
+    )
     for j in range(3):
         gf[0, j] = kq * jac[1, j]
         gf[1, j] = kr * jac[2, j]
@@ -245,38 +251,30 @@ def affine_model(x, MP, scratch, gs, fs, gf, ff):
     ca = math.cos(alpha)
     sb = math.sin(beta)
     cb = math.cos(beta)
-    tb = sb / cb
+    inv_cb = 1.0 / cb
+    g01, g02, g11, g12, g21, g22 = attitude_gs(sa, ca, sb, inv_cb)
     gs[0, 0] = 1.0
-    gs[0, 1] = -sa * tb
-    gs[0, 2] = -ca * tb
+    gs[0, 1] = g01
+    gs[0, 2] = g02
     gs[1, 0] = 0.0
-    gs[1, 1] = -ca
-    gs[1, 2] = sa
+    gs[1, 1] = g11
+    gs[1, 2] = g12
     gs[2, 0] = 0.0
-    gs[2, 1] = sa / cb
-    gs[2, 2] = ca / cb
+    gs[2, 1] = g21
+    gs[2, 2] = g22
     scratch[AS_SIN_ALPHA] = sa
     scratch[AS_COS_ALPHA] = ca
     scratch[AS_SIN_BETA] = sb
     scratch[AS_COS_BETA] = cb
-    # nominal force and gravity drift of the wind angles (mirrors eom.derivative)
-    m = MP[P_MASS]
-    rad = MP[P_RE] + x[S_H]
-    g = MP[P_GM] / (rad * rad)
-    lift = qs * cl_
-    drag = qs * cd
-    side = qs * cy
-    smu = math.sin(mu)
-    cmu = math.cos(mu)
-    cg = math.cos(gamma)
-    c_w = drag * sb + side * cb
-    mv = m * v
-    qw = (lift - m * g * cg * cmu) / mv
-    rw = (c_w + m * g * cg * smu) / mv
-    chi_force = (lift * smu + c_w * cmu) / (mv * cg)
-    fs[0] = -qw / cb
-    fs[1] = rw
-    fs[2] = qw * sb / cb + chi_force * math.sin(gamma)
+    # nominal force and gravity drift of the wind angles: the plant's own functions
+    inv_v = 1.0 / v
+    inv_mv = inv_v / MP[P_MASS]
+    g, _rad = gravity_at(MP[P_GM], MP[P_RE], x[S_H])
+    _dw, _cw, _lw, qw, rw, chi_force = wind_axis_terms(
+        qs * cl_, qs * cd, qs * cy, 0.0, 0.0, 0.0, g, inv_v, inv_mv,
+        math.cos(gamma), sb, cb, math.sin(mu), math.cos(mu),
+    )  # fmt: skip
+    fs[0], fs[1], fs[2] = attitude_drift(qw, rw, chi_force, sb, inv_cb, math.sin(gamma))
     return mach, qbar
 
 

@@ -200,6 +200,94 @@ def air_data(x):
 
 
 @njit(cache=True, inline="always")
+def cg_transfer(cm, cn, cl_, cd, cy, sa, ca, kx_c, kx_b):
+    """Pitch and yaw moment coefficients about the c.g. from those about the m.r.c.
+
+    ``Cm_cg = Cm + (x_cg / c) (CD sin(alpha) + CL cos(alpha))`` and
+    ``Cn_cg = Cn + (x_cg / b) CY`` (x_cg positive aft; K2005, TM-102610 -- the paper
+    prints ``- x_cg Y``), with ``kx_c = x_cg / c`` and ``kx_b = x_cg / b``.  The map is
+    linear, so the same function transfers the deflection derivatives of the
+    coefficients (:func:`ghvppc.vehicle.moments.cg_moment_coefficients`).  The one
+    place the moment transfer is written.
+    """
+    return cm + kx_c * (cd * sa + cl_ * ca), cn + kx_b * cy
+
+
+@njit(cache=True, inline="always")
+def gravity_at(gm, re, h):
+    """Inverse-square gravity ``GM / (R_E + h)^2`` and the radius ``R_E + h``.
+
+    The one place the plant and the controllers' model compute gravity (the same
+    law as :func:`ghvppc.atmosphere.gravity.gravity`, with the constants taken from
+    the packed parameters).
+    """
+    rad = re + h
+    return gm / (rad * rad), rad
+
+
+@njit(cache=True, inline="always")
+def wind_axis_terms(lift, drag, side, fdd, fdy, fdl, g, inv_v, inv_mv, cg, sb, cb, smu, cmu):
+    """Wind-axis forces and the force/gravity rates of the flight-path frame.
+
+    Stability-axis drag and body side force rotated exactly into wind axes
+    (``D_w = D cos(beta) - Y sin(beta) + F_D``, cross-wind ``C_w = D sin(beta) +
+    Y cos(beta) + F_Y``, ``L_w = L + F_L``), then ``q_w = (L_w - m g cos(gamma)
+    cos(mu)) / (m V)``, ``r_w = (C_w + m g cos(gamma) sin(mu)) / (m V)`` and the
+    heading rate from the forces ``chi_dot_F = (L_w sin(mu) + C_w cos(mu)) / (m V
+    cos(gamma))`` (docs/model.md).  Used by the plant and by the controllers'
+    nominal drift ``f_s`` (:mod:`ghvppc.control.affine`): written once.
+
+    Returns ``(D_w, C_w, L_w, q_w, r_w, chi_dot_F)``.
+    """
+    d_w = drag * cb - side * sb + fdd
+    c_w = drag * sb + side * cb + fdy
+    l_w = lift + fdl
+    g_v = g * inv_v
+    qw = l_w * inv_mv - g_v * cg * cmu
+    rw = c_w * inv_mv + g_v * cg * smu
+    chi_force = (l_w * smu + c_w * cmu) * inv_mv / cg
+    return d_w, c_w, l_w, qw, rw, chi_force
+
+
+@njit(cache=True, inline="always")
+def attitude_drift(qw, rw, chi_force, sb, inv_cb, sg):
+    """The drift ``f_s`` of the wind angles ``[alpha, beta, mu]`` (paper eq. 18).
+
+    ``Theta_dot = g_s [q, r, p] + f_s`` with ``f_s = [-q_w / cos(beta), r_w,
+    q_w tan(beta) + chi_dot_F sin(gamma)]``: the plant's attitude equations and the
+    controllers' model both take it from here.
+    """
+    return -qw * inv_cb, rw, qw * sb * inv_cb + chi_force * sg
+
+
+@njit(cache=True, inline="always")
+def attitude_gs(sa, ca, sb, inv_cb):
+    """The six non-trivial entries of ``g_s`` (eq. A.3) for ``omega = [q, r, p]``.
+
+    ``g_s = [[1, -sin(alpha) tan(beta), -cos(alpha) tan(beta)], [0, -cos(alpha),
+    sin(alpha)], [0, sin(alpha)/cos(beta), cos(alpha)/cos(beta)]]``; returns
+    ``(g01, g02, g11, g12, g21, g22)``.  The plant's attitude kinematics and the
+    controllers' model both use these entries (written once).
+    """
+    tb = sb * inv_cb
+    return -sa * tb, -ca * tb, -ca, sa, sa * inv_cb, ca * inv_cb
+
+
+@njit(cache=True, inline="always")
+def euler_rates(jx, jy, jz, p, q, r, l_roll, m_pitch, n_yaw):
+    """Body-axis Euler equations with a diagonal inertia tensor: ``(p_dot, q_dot, r_dot)``.
+
+    ``J_x p_dot = (J_y - J_z) q r + L`` and cyclic, with ``L, M, N`` the total body
+    moments about the c.g.; the plant and the controllers' model share it.
+    """
+    return (
+        ((jy - jz) * q * r + l_roll) / jx,
+        ((jz - jx) * p * r + m_pitch) / jy,
+        ((jx - jy) * p * q + n_yaw) / jz,
+    )
+
+
+@njit(cache=True, inline="always")
 def aero_forces(
     v, h, alpha, beta, p, q, r, de, da, dr, alpha_scale, b, c, s, xcg,
     f_qbar, f_cl, f_cd, f_cy, f_cll, f_cm, f_cn,
@@ -207,9 +295,7 @@ def aero_forces(
     """Aerodynamic forces and moments about the c.g. from scalars only.
 
     The hot-path core of :func:`forces_moments`: it takes no arrays, so nothing
-    is reference-counted when it is inlined into the RK stages (an array bound to
-    an inlined helper's argument costs atomic reference-count operations that
-    numba cannot always prune; ``benchmarks/bench_floor.py``).  ``f_*`` are the
+    is reference-counted when it is inlined into the RK stages.  ``f_*`` are the
     multiplicative uncertainty factors ``1 + Delta_i``.  Angles and deflections
     in rad.  Returns ``(L, D, Y, Lroll, M, N, mach, qbar)``.
     """
@@ -218,22 +304,21 @@ def aero_forces(
     qbar = 0.5 * rho * v * v
     qbar *= f_qbar
     vals = _pieces(mach, alpha * alpha_scale, de * RAD2DEG, da * RAD2DEG, dr * RAD2DEG)
-    v2 = 2.0 * v
-    cl_, cd, cy, cll, cm, cn = assemble_totals(vals, beta, p * b / v2, q * c / v2, r * b / v2)
+    half_inv_v = 0.5 / v
+    cl_, cd, cy, cll, cm, cn = assemble_totals(
+        vals, beta, p * b * half_inv_v, q * c * half_inv_v, r * b * half_inv_v
+    )
     cl_ *= f_cl
     cd *= f_cd
     cy *= f_cy
     cll *= f_cll
     cm *= f_cm
     cn *= f_cn
+    cm_cg, cn_cg = cg_transfer(
+        cm, cn, cl_, cd, cy, math.sin(alpha), math.cos(alpha), xcg / c, xcg / b
+    )
     qs = qbar * s
-    lift = qs * cl_
-    drag = qs * cd
-    side = qs * cy
-    l_roll = qs * b * cll
-    m_pitch = qs * c * cm + xcg * (drag * math.sin(alpha) + lift * math.cos(alpha))
-    n_yaw = qs * b * cn + xcg * side
-    return lift, drag, side, l_roll, m_pitch, n_yaw, mach, qbar
+    return qs * cl_, qs * cd, qs * cy, qs * b * cll, qs * c * cm_cg, qs * b * cn_cg, mach, qbar
 
 
 @njit(cache=True, inline="always")
@@ -376,20 +461,18 @@ def rigid_body_rates(
     cmu = math.cos(mu)
     sg = math.sin(gamma)
     cg = math.cos(gamma)
+    inv_v = 1.0 / v
+    inv_m = 1.0 / m
+    inv_mv = inv_m * inv_v
+    inv_cb = 1.0 / cb
 
-    # exact rotation of stability-axis drag and body side force into wind axes
-    d_w = drag * cb - side * sb + fdd
-    c_w = drag * sb + side * cb + fdy
-    l_w = lift + fdl
-
-    rad = re + h
-    g = gm / (rad * rad)
-    mv = m * v
-
-    v_dot = -d_w / m - g * sg
-    gam_dot = (l_w * cmu - c_w * smu) / mv - g * cg / v
-    chi_dot = (l_w * smu + c_w * cmu) / (mv * cg)
-    chi_force = chi_dot
+    g, rad = gravity_at(gm, re, h)
+    d_w, c_w, l_w, qw, rw, chi_force = wind_axis_terms(
+        lift, drag, side, fdd, fdy, fdl, g, inv_v, inv_mv, cg, sb, cb, smu, cmu
+    )
+    v_dot = -d_w * inv_m - g * sg
+    gam_dot = (l_w * cmu - c_w * smu) * inv_mv - g * cg * inv_v
+    chi_dot = chi_force
     if flat:
         h_dot = v * sg
         x_dot = v * cg * math.cos(chi)
@@ -403,18 +486,15 @@ def rigid_body_rates(
         x_dot = re * v * cg * math.cos(chi) / rad
         y_dot = re * v * cg * math.sin(chi) / (rad * math.cos(lat))
 
-    # wind-axis attitude kinematics (docs/model.md, section "Attitude equations")
-    qw = (l_w - m * g * cg * cmu) / mv
-    rw = (c_w + m * g * cg * smu) / mv
-    pr = p * ca + r * sa
-    alpha_dot = q - pr * sb / cb - qw / cb
-    beta_dot = p * sa - r * ca + rw
-    mu_dot = pr / cb + qw * sb / cb + chi_force * sg
+    # wind-axis attitude kinematics: Theta_dot = g_s [q, r, p] + f_s (docs/model.md)
+    g01, g02, g11, g12, g21, g22 = attitude_gs(sa, ca, sb, inv_cb)
+    fs0, fs1, fs2 = attitude_drift(qw, rw, chi_force, sb, inv_cb, sg)
+    alpha_dot = q + g01 * r + g02 * p + fs0
+    beta_dot = g11 * r + g12 * p + fs1
+    mu_dot = g21 * r + g22 * p + fs2
 
     # body-axis Euler equations with a diagonal inertia tensor
-    p_dot = ((jy - jz) * q * r + l_roll + mdx) / jx
-    q_dot = ((jz - jx) * p * r + m_pitch + mdy) / jy
-    r_dot = ((jx - jy) * p * q + n_yaw + mdz) / jz
+    p_dot, q_dot, r_dot = euler_rates(jx, jy, jz, p, q, r, l_roll + mdx, m_pitch + mdy, n_yaw + mdz)
     return (
         v_dot, gam_dot, chi_dot, h_dot, x_dot, y_dot,
         alpha_dot, beta_dot, mu_dot, p_dot, q_dot, r_dot,
@@ -425,6 +505,12 @@ __all__ = [
     "actuator_sample",
     "aero_forces",
     "air_data",
+    "attitude_drift",
+    "attitude_gs",
+    "cg_transfer",
+    "euler_rates",
+    "gravity_at",
+    "wind_axis_terms",
     "derivative",
     "disturbances",
     "forces_moments",

@@ -30,6 +30,7 @@ from ghvppc.aero.kernels import (
     RAD2DEG,
     assemble_totals,
 )
+from ghvppc.vehicle.eom import cg_transfer
 
 
 @njit(cache=True)
@@ -66,8 +67,10 @@ def cg_moment_coefficients(
             il, idr, iy, ir, ip, iw = -1, CD_DR, CY_DR, CLL_DR, CM_DR, CN_DR
         dcl = d_delta[il] if il >= 0 else 0.0
         jac[0, j] = d_delta[ir] * RAD2DEG
-        jac[1, j] = (d_delta[ip] + kx_c * (d_delta[idr] * sa + dcl * ca)) * RAD2DEG
-        jac[2, j] = (d_delta[iw] + kx_b * d_delta[iy]) * RAD2DEG
-    cm_cg = cm + kx_c * (cd * sa + cl_ * ca)
-    cn_cg = cn + kx_b * cy
+        # the transfer to the c.g. is linear: the same function maps the derivatives
+        jm, jn = cg_transfer(d_delta[ip], d_delta[iw], dcl, d_delta[idr], d_delta[iy],
+                             sa, ca, kx_c, kx_b)  # fmt: skip
+        jac[1, j] = jm * RAD2DEG
+        jac[2, j] = jn * RAD2DEG
+    cm_cg, cn_cg = cg_transfer(cm, cn, cl_, cd, cy, sa, ca, kx_c, kx_b)
     return cll, cm_cg, cn_cg, cl_, cd, cy
