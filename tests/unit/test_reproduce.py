@@ -60,7 +60,7 @@ def test_reduced_reproduce_writes_expected_files(tmp_path: Path) -> None:
     assert all(r["rule"] and r["verdict"] for r in claims)
     assert "NPPC does not overshoot" in report and "8 km" in report
     assert summary.figures and all((out / f).is_file() for f in summary.figures)
-    assert any(f.suffix == ".pdf" for f in summary.figures)
+    assert {f.suffix for f in summary.figures} == {".png"}  # PDF and SVG only on request
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
 
 

@@ -202,6 +202,24 @@ Float32Option = Annotated[
 NoCompressOption = Annotated[
     bool, typer.Option("--no-compress", help="Write uncompressed netCDF (default: zlib+shuffle).")
 ]
+FigureFormatsOption = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--figure-formats", metavar="FMT,...",
+        help="Figure file formats, comma-separated: png (default), pdf, svg.",
+    ),
+]  # fmt: skip
+
+
+def _figure_formats(values: list[str] | None) -> tuple[str, ...]:
+    from ghvppc.reproduce.figures import FORMATS, check_formats
+
+    if values is None:
+        return FORMATS
+    try:
+        return check_formats(split_names(values) or [], name="--figure-formats")
+    except ValueError as exc:
+        _fail(str(exc))
 
 
 def _output(decimate: int, float32: bool, no_compress: bool) -> Any:
@@ -219,6 +237,7 @@ def _command_line() -> str:
 def _run_with_progress(
     scenarios: list[Any], out: Path, jobs: int, figures: bool, label: str, subdir: str | None,
     tuned: Any = None, output: Any = None, provenance: dict[str, Any] | None = None,
+    figure_formats: tuple[str, ...] = ("png",),
 ) -> Any:  # fmt: skip
     from ghvppc.reproduce.jobs import plan
     from ghvppc.reproduce.runner import reproduce
@@ -236,6 +255,7 @@ def _run_with_progress(
             tuned=tuned,
             output=output,
             provenance=provenance,
+            figure_formats=figure_formats,
         )
     return summary
 
@@ -260,18 +280,21 @@ def reproduce_cmd(
     decimate: DecimateOption = 1,
     float32: Float32Option = False,
     no_compress: NoCompressOption = False,
+    figure_formats: FigureFormatsOption = None,
     verbose: VerboseOption = False,
 ) -> None:
     """Run every scenario with its controllers; write results, metrics.csv, figures, report.md."""
     from ghvppc.reproduce.runner import resolve_scenarios
 
     _setup_logging(verbose)
+    fmts = _figure_formats(figure_formats)
     scs = resolve_scenarios(split_names(scenario) or None, set_ or None)
     doc = _read_tuned(tuned, scs) if tuned is not None else None
     prov = {"command": "ghvppc reproduce", "command_line": _command_line(),
             "overrides": list(set_ or [])}  # fmt: skip
     summary = _run_with_progress(scs, out, jobs, not no_figures, "reproduce", None, doc,
-                                 _output(decimate, float32, no_compress), prov)  # fmt: skip
+                                 _output(decimate, float32, no_compress), prov,
+                                 fmts)  # fmt: skip
     _out.print(_summary_table(summary.outcomes, plural(len(summary.outcomes), "run")))
     _out.print(_tracking_note())
     _out.print(_claims_table(summary.claims))
@@ -321,12 +344,14 @@ def run_cmd(
     decimate: DecimateOption = 1,
     float32: Float32Option = False,
     no_compress: NoCompressOption = False,
+    figure_formats: FigureFormatsOption = None,
     verbose: VerboseOption = False,
 ) -> None:
     """Run one scenario into OUT/<scenario>/ (runs, metrics.csv, figures, report.md)."""
     from ghvppc.scenarios.loader import load_scenario
 
     _setup_logging(verbose)
+    fmts = _figure_formats(figure_formats)
     if scenario is not None and config is not None:
         _fail("give either SCENARIO or --config FILE, not both")
     ref: str | Path | None = config if config is not None else scenario
@@ -349,7 +374,8 @@ def run_cmd(
         "resolved": sc.model_dump(mode="json"),
     }
     summary = _run_with_progress([sc], out, jobs, not no_figures, sc.name, sc.name, None,
-                                 _output(decimate, float32, no_compress), prov)  # fmt: skip
+                                 _output(decimate, float32, no_compress), prov,
+                                 fmts)  # fmt: skip
     _out.print(_summary_table(summary.outcomes, sc.name))
     _out.print(_tracking_note())
     _out.print(f"Results in {out / sc.name}; report: {out / sc.name / 'report.md'}")

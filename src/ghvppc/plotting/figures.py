@@ -9,7 +9,7 @@ sample) are drawn up to their last finite sample and marked with an ``x``.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -36,7 +36,12 @@ from ghvppc.plotting.style import (
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
 
-__all__ = ["plot_shock_study", "plot_step_family"]
+__all__ = ["STEP_FIGURES", "plot_shock_study", "plot_step_family"]
+
+#: the figures of :func:`plot_step_family` (file-name parts after the prefix)
+STEP_FIGURES: tuple[str, ...] = (
+    "fig06_response", "fig07_error", "fig08_elevons", "fig09_virtual_error",
+)  # fmt: skip
 
 FloatArray = NDArray[np.float64]
 
@@ -112,6 +117,23 @@ def _finish(ax: Axes, ylabel: str, *, xlabel: bool = True) -> None:
         ax.set_xlabel("time (s)")
 
 
+def select_figures(only: Collection[str] | None, names: Sequence[str]) -> frozenset[str]:
+    """The figures to draw: ``names`` (all), or ``only`` (each of them one of ``names``).
+
+    Raises
+    ------
+    ValueError
+        For a name not in ``names`` (one line naming the valid ones).
+    """
+    if only is None:
+        return frozenset(names)
+    chosen = [only] if isinstance(only, str) else list(only)
+    bad = [n for n in chosen if n not in names]
+    if bad:
+        raise ValueError(f"only: unknown figure {bad[0]!r}; valid: {', '.join(names)}")
+    return frozenset(chosen)
+
+
 def termination_note(ds: Any) -> str:
     """``""`` for a completed run, else ``" [<reason> at <t> s]"``."""
     reason = termination(ds)
@@ -134,6 +156,7 @@ def plot_step_family(
     primary: str = "nppc",
     formats: Sequence[str] = DEFAULT_FORMATS,
     dpi: int = DEFAULT_DPI,
+    only: Collection[str] | None = None,
 ) -> list[Path]:
     """Figs 6-9 of the step test: responses, errors with bounds, elevons, virtual error.
 
@@ -158,61 +181,28 @@ def plot_step_family(
         Controller whose bounds rho_L, rho_U are drawn in Fig 7 (``nppc``).
     formats, dpi
         Output formats and raster resolution.
+    only : collection of str, optional
+        Draw only these figures (names in :data:`STEP_FIGURES`, e.g. ``"fig07_error"``);
+        default all.  The figures are independent of each other: drawing them in
+        separate calls (or processes) gives the same files.
 
     Returns
     -------
     list of Path
         Written files.  Fig 9 is skipped when no run has ``eps_<channel>``.
     """
+    want = select_figures(only, STEP_FIGURES)
     res = as_datasets(results)
     keys = ordered(res, primary)
     sym = CHANNEL_SYMBOL.get(channel, channel)
     paths: list[Path] = []
     with rc_style():
         # ---- Fig 6: responses with the command
-        fig, ax = new_figure(figsize=(7.0, 4.2))
-        a = ax[0, 0]
-        for i, k in enumerate(keys):
-            s = series(res[k], channel)
-            if s is not None:
-                plot_line(
-                    a, s[0], RAD2DEG * s[1], controller_style(k, i), termination=termination(res[k])
-                )
-        ref = res.get(primary) if primary in res else next(iter(res.values()), None)
-        cmd = series(ref, f"{channel}_cmd") if ref is not None else None
-        if cmd is not None:
-            a.plot(cmd[0], RAD2DEG * cmd[1], color="k", linestyle=":", lw=1.3, label="command")
-        fig.suptitle(figure_title(f"Fig. 6  Step responses of ${sym}$", title, res))
-        _finish(a, f"${sym}$ (deg)")
-        figure_legend(fig, ax)
-        paths += save_figure(fig, out_dir, stem(prefix, "fig06_response"), formats=formats, dpi=dpi)
-
-        # ---- Fig 7: errors with the primary's bounds
-        fig, ax = new_figure(figsize=(7.0, 4.2))
-        a = ax[0, 0]
-        for i, k in enumerate(keys):
-            s = series(res[k], f"e_{channel}")
-            if s is not None:
-                plot_line(
-                    a, s[0], RAD2DEG * s[1], controller_style(k, i), termination=termination(res[k])
-                )
-        if primary in res:
-            lab = f"{controller_style(primary)['label']} bounds " + r"$\rho_L$, $\rho_U$"
-            draw_bounds(a, res[primary], channel, label=lab)
-        a.axhline(0.0, color="0.5", lw=0.6)
-        fig.suptitle(figure_title(f"Fig. 7  Tracking errors $e_{{{sym}}}$", title, res))
-        _finish(a, f"$e_{{{sym}}}$ (deg)")
-        figure_legend(fig, ax)
-        paths += save_figure(fig, out_dir, stem(prefix, "fig07_error"), formats=formats, dpi=dpi)
-
-        # ---- Fig 8: both elevons
-        fig, ax = new_figure(2, 1, figsize=(7.0, 5.6))
-        for row, (surf, name) in enumerate(
-            (("delta_e", "left elevon"), ("delta_a", "right elevon"))
-        ):
-            a = ax[row, 0]
+        if "fig06_response" in want:
+            fig, ax = new_figure(figsize=(7.0, 4.2))
+            a = ax[0, 0]
             for i, k in enumerate(keys):
-                s = series(res[k], surf)
+                s = series(res[k], channel)
                 if s is not None:
                     plot_line(
                         a,
@@ -221,15 +211,70 @@ def plot_step_family(
                         controller_style(k, i),
                         termination=termination(res[k]),
                     )
-            a.set_title(f"{name} ${CHANNEL_SYMBOL[surf]}$")
-            _finish(a, f"${CHANNEL_SYMBOL[surf]}$ (deg)", xlabel=row == 1)
-        fig.suptitle(figure_title("Fig. 8  Elevon deflections", title, res))
-        figure_legend(fig, ax)
-        paths += save_figure(fig, out_dir, stem(prefix, "fig08_elevons"), formats=formats, dpi=dpi)
+            ref = res.get(primary) if primary in res else next(iter(res.values()), None)
+            cmd = series(ref, f"{channel}_cmd") if ref is not None else None
+            if cmd is not None:
+                a.plot(cmd[0], RAD2DEG * cmd[1], color="k", linestyle=":", lw=1.3, label="command")
+            fig.suptitle(figure_title(f"Fig. 6  Step responses of ${sym}$", title, res))
+            _finish(a, f"${sym}$ (deg)")
+            figure_legend(fig, ax)
+            paths += save_figure(
+                fig, out_dir, stem(prefix, "fig06_response"), formats=formats, dpi=dpi
+            )
+
+        # ---- Fig 7: errors with the primary's bounds
+        if "fig07_error" in want:
+            fig, ax = new_figure(figsize=(7.0, 4.2))
+            a = ax[0, 0]
+            for i, k in enumerate(keys):
+                s = series(res[k], f"e_{channel}")
+                if s is not None:
+                    plot_line(
+                        a,
+                        s[0],
+                        RAD2DEG * s[1],
+                        controller_style(k, i),
+                        termination=termination(res[k]),
+                    )
+            if primary in res:
+                lab = f"{controller_style(primary)['label']} bounds " + r"$\rho_L$, $\rho_U$"
+                draw_bounds(a, res[primary], channel, label=lab)
+            a.axhline(0.0, color="0.5", lw=0.6)
+            fig.suptitle(figure_title(f"Fig. 7  Tracking errors $e_{{{sym}}}$", title, res))
+            _finish(a, f"$e_{{{sym}}}$ (deg)")
+            figure_legend(fig, ax)
+            paths += save_figure(
+                fig, out_dir, stem(prefix, "fig07_error"), formats=formats, dpi=dpi
+            )
+
+        # ---- Fig 8: both elevons
+        if "fig08_elevons" in want:
+            fig, ax = new_figure(2, 1, figsize=(7.0, 5.6))
+            for row, (surf, name) in enumerate(
+                (("delta_e", "left elevon"), ("delta_a", "right elevon"))
+            ):
+                a = ax[row, 0]
+                for i, k in enumerate(keys):
+                    s = series(res[k], surf)
+                    if s is not None:
+                        plot_line(
+                            a,
+                            s[0],
+                            RAD2DEG * s[1],
+                            controller_style(k, i),
+                            termination=termination(res[k]),
+                        )
+                a.set_title(f"{name} ${CHANNEL_SYMBOL[surf]}$")
+                _finish(a, f"${CHANNEL_SYMBOL[surf]}$ (deg)", xlabel=row == 1)
+            fig.suptitle(figure_title("Fig. 8  Elevon deflections", title, res))
+            figure_legend(fig, ax)
+            paths += save_figure(
+                fig, out_dir, stem(prefix, "fig08_elevons"), formats=formats, dpi=dpi
+            )
 
         # ---- Fig 9: virtual error(s)
         ppc_keys = [k for k in keys if f"eps_{channel}" in res[k].variables]
-        if ppc_keys:
+        if ppc_keys and "fig09_virtual_error" in want:
             fig, ax = new_figure(figsize=(7.0, 4.0))
             a = ax[0, 0]
             for i, k in enumerate(ppc_keys):

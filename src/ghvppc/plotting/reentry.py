@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -13,6 +13,7 @@ from ghvppc.plotting.figures import (
     as_datasets,
     draw_bounds,
     ordered,
+    select_figures,
     series,
     termination,
 )
@@ -32,11 +33,16 @@ from ghvppc.plotting.style import (
     stem,
 )
 
-__all__ = ["plot_reentry"]
+__all__ = ["REENTRY_FIGURES", "plot_reentry"]
 
 _CHANNEL_NAME = {"alpha": "pitch", "beta": "yaw", "mu": "roll"}
 _SURFACE_NAME = {"delta_e": "left elevon", "delta_a": "right elevon", "delta_r": "rudder"}
 _ERROR_FIG = {"alpha": 13, "beta": 14, "mu": 15}
+#: the figures of :func:`plot_reentry` (file-name parts after the prefix)
+REENTRY_FIGURES: tuple[str, ...] = (
+    "fig12a_commands", "fig12b_trajectory", "fig13_error_alpha", "fig14_error_beta",
+    "fig15_error_mu", "fig16_virtual_errors", "fig17_deflections",
+)  # fmt: skip
 
 
 def plot_reentry(
@@ -51,6 +57,7 @@ def plot_reentry(
     amplitude_limit: float = DEFAULT_AMPLITUDE_LIMIT,
     formats: Sequence[str] = DEFAULT_FORMATS,
     dpi: int = DEFAULT_DPI,
+    only: Collection[str] | None = None,
 ) -> list[Path]:
     """Figs 12-17 of the reentry study.
 
@@ -75,12 +82,16 @@ def plot_reentry(
     amplitude_limit : float
         Deflection limit, rad; drawn as lines on Fig 17 when a deflection exceeds
         half of it.
+    only : collection of str, optional
+        Draw only these figures (names in :data:`REENTRY_FIGURES`); default all.  The
+        figures are independent: separate calls (or processes) give the same files.
 
     Returns
     -------
     list of Path
         Written files.  Fig 16 is skipped when no run has virtual errors ``eps_*``.
     """
+    want = select_figures(only, REENTRY_FIGURES)
     res = as_datasets(results)
     keys = ordered(res, primary)
     ref_name = primary if primary in res else (keys[0] if keys else None)
@@ -100,58 +111,70 @@ def plot_reentry(
     with rc_style():
         if traj is not None:
             # ---- Fig 12(a): commands
-            fig, ax = new_figure(3, 1, figsize=(7.0, 6.6))
-            for row, ch in enumerate(CHANNELS):
-                a = ax[row, 0]
-                sym = CHANNEL_SYMBOL[ch]
-                s = series(traj, f"{ch}_cmd")
-                if s is not None:
-                    a.plot(s[0], RAD2DEG * s[1], color="k", lw=1.4, label="command (prefiltered)")
-                y = series(traj, ch)
-                if y is not None:
-                    plot_line(
-                        a,
-                        y[0],
-                        RAD2DEG * y[1],
-                        {
-                            "color": "#d62728",
-                            "lw": 1.0,
-                            "ls": "--",
-                            "label": "response (nominal plant)" if nom is not None else "response",
-                        },
-                        termination=termination(traj),
-                    )
-                a.set_ylabel(f"${sym}$ (deg)")
-                min_span(a)  # a channel held at 0 shows flat, not 1e-5 deg at full scale
-            ax[2, 0].set_xlabel("time (s)")
-            fig.suptitle(figure_title(f"Fig. 12(a)  Reentry commands{traj_note}", title, all_ds))
-            figure_legend(fig, ax)
-            _save(fig, "fig12a_commands")
+            if "fig12a_commands" in want:
+                fig, ax = new_figure(3, 1, figsize=(7.0, 6.6))
+                for row, ch in enumerate(CHANNELS):
+                    a = ax[row, 0]
+                    sym = CHANNEL_SYMBOL[ch]
+                    s = series(traj, f"{ch}_cmd")
+                    if s is not None:
+                        a.plot(
+                            s[0], RAD2DEG * s[1], color="k", lw=1.4, label="command (prefiltered)"
+                        )
+                    y = series(traj, ch)
+                    if y is not None:
+                        plot_line(
+                            a,
+                            y[0],
+                            RAD2DEG * y[1],
+                            {
+                                "color": "#d62728",
+                                "lw": 1.0,
+                                "ls": "--",
+                                "label": "response (nominal plant)"
+                                if nom is not None
+                                else "response",
+                            },
+                            termination=termination(traj),
+                        )
+                    a.set_ylabel(f"${sym}$ (deg)")
+                    min_span(a)  # a channel held at 0 shows flat, not 1e-5 deg at full scale
+                ax[2, 0].set_xlabel("time (s)")
+                fig.suptitle(
+                    figure_title(f"Fig. 12(a)  Reentry commands{traj_note}", title, all_ds)
+                )
+                figure_legend(fig, ax)
+                _save(fig, "fig12a_commands")
 
             # ---- Fig 12(b): trajectory
-            fig, ax = new_figure(1, 2, figsize=(11.0, 4.2), sharex=False)
-            h, xx, yy = series(traj, "h"), series(traj, "x"), series(traj, "y")
-            if h is not None:
-                plot_line(ax[0, 0], h[0], h[1] / 1e3, {"color": "k", "lw": 1.4},
-                          termination=termination(traj))  # fmt: skip
-            ax[0, 0].set_xlabel("time (s)")
-            ax[0, 0].set_ylabel("altitude h (km)")
-            ax[0, 0].set_title("altitude")
-            if xx is not None and yy is not None:
-                ok = np.isfinite(xx[1]) & np.isfinite(yy[1])
-                ax[0, 1].plot(xx[1][ok] / 1e3, yy[1][ok] / 1e3, color="k", lw=1.4)
-                if np.any(ok):
-                    ax[0, 1].plot(xx[1][ok][0] / 1e3, yy[1][ok][0] / 1e3, "o", color="k",
-                                  ms=4, label="start")  # fmt: skip
-            ax[0, 1].set_xlabel("north x (km)")
-            ax[0, 1].set_ylabel("east y (km)")
-            ax[0, 1].set_title("ground track")
-            fig.suptitle(figure_title(f"Fig. 12(b)  Reentry trajectory{traj_note}", title, all_ds))
-            figure_legend(fig, ax)
-            _save(fig, "fig12b_trajectory")
+            if "fig12b_trajectory" in want:
+                fig, ax = new_figure(1, 2, figsize=(11.0, 4.2), sharex=False)
+                h, xx, yy = series(traj, "h"), series(traj, "x"), series(traj, "y")
+                if h is not None:
+                    plot_line(ax[0, 0], h[0], h[1] / 1e3, {"color": "k", "lw": 1.4},
+                              termination=termination(traj))  # fmt: skip
+                ax[0, 0].set_xlabel("time (s)")
+                ax[0, 0].set_ylabel("altitude h (km)")
+                ax[0, 0].set_title("altitude")
+                if xx is not None and yy is not None:
+                    ok = np.isfinite(xx[1]) & np.isfinite(yy[1])
+                    ax[0, 1].plot(xx[1][ok] / 1e3, yy[1][ok] / 1e3, color="k", lw=1.4)
+                    if np.any(ok):
+                        ax[0, 1].plot(xx[1][ok][0] / 1e3, yy[1][ok][0] / 1e3, "o", color="k",
+                                      ms=4, label="start")  # fmt: skip
+                ax[0, 1].set_xlabel("north x (km)")
+                ax[0, 1].set_ylabel("east y (km)")
+                ax[0, 1].set_title("ground track")
+                fig.suptitle(
+                    figure_title(f"Fig. 12(b)  Reentry trajectory{traj_note}", title, all_ds)
+                )
+                figure_legend(fig, ax)
+                _save(fig, "fig12b_trajectory")
 
         # ---- Figs 13-15: errors with the primary's bounds
         for ch in CHANNELS:
+            if f"fig{_ERROR_FIG[ch]}_error_{ch}" not in want:
+                continue
             sym = CHANNEL_SYMBOL[ch]
             fig, ax = new_figure(figsize=(7.0, 4.2))
             a = ax[0, 0]
@@ -183,7 +206,7 @@ def plot_reentry(
 
         # ---- Fig 16: virtual errors
         ppc_keys = [k for k in keys if any(f"eps_{c}" in res[k].variables for c in CHANNELS)]
-        if ppc_keys:
+        if ppc_keys and "fig16_virtual_errors" in want:
             fig, ax = new_figure(3, 1, figsize=(7.0, 6.6))
             for row, ch in enumerate(CHANNELS):
                 a = ax[row, 0]
@@ -205,7 +228,7 @@ def plot_reentry(
             defl = [primary] if primary in res else keys
         else:
             defl = [k for k in deflection_controllers if k in res]
-        if defl:
+        if defl and "fig17_deflections" in want:
             fig, ax = new_figure(3, 1, figsize=(7.0, 6.6))
             lim = RAD2DEG * amplitude_limit
             for row, surf in enumerate(SURFACES):

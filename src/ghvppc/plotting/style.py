@@ -72,6 +72,7 @@ _RC: dict[str, Any] = {
     "figure.constrained_layout.use": True,
     "pdf.fonttype": 42,
     "path.simplify": True,
+    "svg.hashsalt": "ghvppc",  # reproducible SVG element ids
 }
 
 
@@ -182,8 +183,9 @@ def save_figure(
     """Write ``fig`` as ``out_dir/name.<fmt>`` for each format, atomically, then release it.
 
     Each file is rendered to a temporary file in ``out_dir`` and moved onto its name
-    with :func:`os.replace` (:func:`ghvppc.results.io.atomic_path`).  PDF output has no
-    creation date, so identical figures give identical files.
+    with :func:`os.replace` (:func:`ghvppc.results.io.atomic_path`).  PDF and SVG output
+    have no creation date (and SVG fixed element ids), so identical figures give
+    identical files.
 
     Returns
     -------
@@ -200,6 +202,8 @@ def save_figure(
             meta: dict[str, Any] = {"Software": None}
             if fmt == "pdf":
                 meta = {"CreationDate": None, "Creator": "ghvppc", "Producer": None}
+            elif fmt == "svg":
+                meta = {"Date": None, "Creator": "ghvppc"}
             with atomic_path(target) as tmp:
                 fig.savefig(tmp, format=fmt, dpi=dpi, metadata=meta)
             paths.append(target)

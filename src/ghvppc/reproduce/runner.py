@@ -5,7 +5,7 @@ Output layout (``out``)::
     <scenario>/<controller>/timeseries.nc, metrics.json
     <scenario>/<controller>/shock_<amp>MNm/...        (sweep scenarios)
     <scenario>/<controller>/nominal/...               (reentry: nominal-plant trajectory)
-    figures/<scenario>/*.png, *.pdf
+    figures/<scenario>/*.png                         (+ .pdf, .svg with figure_formats)
     metrics.csv                                       (one row per scenario, controller, channel)
     report.md                                         (claims table)
     claims.csv                                        (one row per claim and reading)
@@ -13,7 +13,10 @@ Output layout (``out``)::
 Everything is written into a hidden staging folder next to ``out`` and moved
 into place only when all of it succeeded (:mod:`ghvppc.reproduce.staging`).
 Jobs run in a process pool (``workers``); each job is deterministic and
-independent, so the results do not depend on the pool.
+independent, so the results do not depend on the pool.  The figures are drawn in
+the same pool: a scenario's figure tasks are queued as soon as its runs are done,
+after the runs still waiting (:func:`run_jobs_and_figures`), so no worker idles
+between the two stages.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ import logging
 import logging.handlers
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, as_completed, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -42,6 +45,7 @@ __all__ = [
     "reproduce",
     "resolve_scenarios",
     "run_jobs",
+    "run_jobs_and_figures",
 ]
 
 log = logging.getLogger(__name__)
@@ -163,6 +167,154 @@ def run_jobs(
     return [outcomes[j.order] for j in sorted(jobs, key=lambda j: j.order)]
 
 
+class _Stages:
+    """Progress of :func:`run_jobs_and_figures`: the runs, then the figures (per scenario)."""
+
+    def __init__(self, reporter: StageReporter | None, n_scenarios: int) -> None:
+        self.reporter = reporter
+        self.n_scenarios = n_scenarios
+        self.figures_started = False
+        self.figures_done = 0
+
+    def figures(self, scenario: str, done: int, total: int, n_files: int) -> None:
+        self.figures_done = done
+        log.debug("figures of %s: %d files", scenario, n_files)
+        if self.figures_started and self.reporter is not None:
+            self.reporter.advance(completed=done, detail=scenario)
+
+    def start_figures(self) -> None:
+        self.figures_started = True
+        if self.reporter is not None:
+            self.reporter.stage("figures", self.n_scenarios, "scenario", done=self.figures_done)
+
+
+def run_jobs_and_figures(
+    jobs: Sequence[Job],
+    root: Path,
+    scenarios: Sequence[Scenario],
+    fig_root: Path | None,
+    *,
+    workers: int = 2,
+    progress: ProgressCallback | None = None,
+    output: Any = None,
+    formats: Sequence[str] | None = None,
+    reporter: StageReporter | None = None,
+    after_runs: Callable[[list[Outcome]], None] | None = None,
+) -> tuple[list[Outcome], list[Path]]:
+    """Execute ``jobs`` and draw the figures of ``scenarios`` in one pool of ``workers``.
+
+    The runs go first (longest first); the figure tasks of a scenario
+    (:func:`ghvppc.reproduce.figures.figure_tasks`, longest first) are queued as soon
+    as its last run is done, so the figures of finished scenarios fill the workers
+    while the last runs end.  While runs wait, at most ``workers + 1`` tasks are in the
+    pool, so a waiting run starts before any figure task.  Only the jobs of
+    ``scenarios`` without a variant other than ``nominal`` are drawn (the runs of
+    ``--tuned`` are not); ``fig_root=None`` draws nothing.
+
+    ``reporter`` sees the stage ``runs`` (one step per run) and then ``figures`` (one
+    step per scenario, starting at the scenarios already drawn); ``after_runs(outcomes)``
+    is called in this process once every run is done (while figures may still be
+    drawn).  Returns the outcomes in plan order and the figure files (scenario by
+    scenario, in plotting order).
+    """
+    from ghvppc.reproduce.figures import FORMATS, FigureBook, draw_task, figure_tasks
+    from ghvppc.reproduce.jobs import NOMINAL
+
+    fmts = tuple(formats) if formats is not None else FORMATS
+    names = {sc.name for sc in scenarios}
+    drawn = [j for j in jobs if fig_root is not None and j.scenario in names
+             and j.variant in ("", NOMINAL)]  # fmt: skip
+    runs_left = {sc.name: sum(j.scenario == sc.name for j in drawn) for sc in scenarios}
+    stages = _Stages(reporter, len(scenarios))
+    book = FigureBook({}, stages.figures)
+    if fig_root is not None:
+        tasks = {sc.name: figure_tasks(sc, drawn, root, fig_root, fmts) for sc in scenarios}
+        book = FigureBook(tasks, stages.figures)
+    total = len(jobs)
+    outcomes: dict[int, Outcome] = {}
+    run_queue = sorted(jobs, key=lambda j: (-j.cost, j.order))
+    fig_queue: list[Any] = []
+
+    def ready(scenario: str) -> None:
+        if fig_root is not None:
+            fig_queue.extend(tasks[scenario])
+            fig_queue.sort(key=lambda t: t.cost)  # pop() takes the longest
+
+    for sc in scenarios:
+        if fig_root is not None and runs_left[sc.name] == 0:
+            ready(sc.name)
+
+    def ran(oc: Outcome) -> None:
+        outcomes[oc.job_order] = oc
+        if progress is not None:
+            progress(oc, len(outcomes), total)
+        if oc.scenario in runs_left and (oc.variant in ("", NOMINAL)):
+            runs_left[oc.scenario] -= 1
+            if runs_left[oc.scenario] == 0:
+                ready(oc.scenario)
+        if len(outcomes) == total:
+            every = [outcomes[j.order] for j in sorted(jobs, key=lambda j: j.order)]
+            if reporter is not None:
+                n_bad = sum(o.termination != "completed" for o in every)
+                reporter.end(f"{n_bad} stopped early" if n_bad else "all completed")
+            if fig_root is not None:
+                stages.start_figures()
+            if after_runs is not None:  # while the workers draw
+                after_runs(every)
+
+    if reporter is not None:
+        reporter.stage("runs", total, "run")
+    if total == 0:
+        ran_none: list[Outcome] = []
+        if reporter is not None:
+            reporter.end("all completed")
+        if fig_root is not None:
+            stages.start_figures()
+        if after_runs is not None:
+            after_runs(ran_none)
+    if workers <= 1 or total + len(book.tasks) <= 1:
+        for job in run_queue:
+            ran(execute(job, root, output))
+        while fig_queue:
+            t = fig_queue.pop()
+            book.done(t, draw_task(t))
+    else:
+        ctx = pool_context()
+        with (
+            forwarded_logs(ctx) as logging_kw,
+            ProcessPoolExecutor(max_workers=workers, mp_context=ctx, **logging_kw) as pool,
+        ):
+            pending: dict[Future[Any], Any] = {}
+            try:
+                while run_queue or fig_queue or pending:
+                    # while runs wait, keep one spare task per pool (a run starts before a
+                    # figure); once every run is queued, queue every figure (longest first)
+                    while (
+                        fig_queue
+                        and not run_queue
+                        or (len(pending) < workers + 1 and (run_queue or fig_queue))
+                    ):
+                        if run_queue:
+                            job = run_queue.pop(0)
+                            pending[pool.submit(execute, job, root, output)] = job
+                        else:
+                            t = fig_queue.pop()
+                            pending[pool.submit(draw_task, t)] = t
+                    finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+                    for fut in finished:
+                        item = pending.pop(fut)
+                        if isinstance(item, Job):
+                            ran(fut.result())
+                        else:
+                            book.done(item, fut.result())
+            except BaseException:
+                pool.shutdown(wait=True, cancel_futures=True)
+                raise
+    if fig_root is not None and reporter is not None:
+        reporter.end(f"{len(book.files())} files")
+    return [outcomes[j.order] for j in sorted(jobs, key=lambda j: j.order)], book.files()
+
+
 def write_metrics_csv(outcomes: Sequence[Outcome], path: Path) -> None:
     """``metrics.csv``: one row per (scenario, controller, sweep point, variant, channel)."""
     from ghvppc.metrics import metrics_table, with_units
@@ -241,6 +393,7 @@ def reproduce(
     tuned: Mapping[str, Any] | None = None,
     output: Any = None,
     provenance: Mapping[str, Any] | None = None,
+    figure_formats: Sequence[str] = ("png",),
 ) -> ReproduceSummary:
     """Run the paper's experiments and write everything into ``out``.
 
@@ -253,7 +406,10 @@ def reproduce(
     workers : int
         Processes for the runs (1 = in this process).
     figures : bool
-        Draw the figures (needs :mod:`ghvppc.plotting`).
+        Draw the figures (:mod:`ghvppc.plotting`), in the pool of the runs.
+    figure_formats : sequence of str
+        Their file formats, of ``png``, ``pdf``, ``svg`` (default PNG only: a PDF
+        costs about 2.5x its PNG).
     progress : callable, optional
         ``progress(outcome, n_done, n_total)`` after each run.
     jobs : sequence of Job, optional
@@ -283,10 +439,11 @@ def reproduce(
     ReproduceSummary
     """
     from ghvppc.reproduce.claims import evaluate_claims
-    from ghvppc.reproduce.figures import draw_figures
+    from ghvppc.reproduce.figures import FORMATS, check_formats
     from ghvppc.reproduce.report import write_report
 
     t0 = time.perf_counter()
+    figure_formats = check_formats(figure_formats or FORMATS)
     scs = list(scenarios) if scenarios is not None else resolve_scenarios()
     planned = list(jobs) if jobs is not None else plan(scs)
     tuned_jobs = _tuned_jobs(scs, tuned, len(planned)) if tuned else []
@@ -298,11 +455,6 @@ def reproduce(
         if progress is not None:
             progress(outcome, done, total)
 
-    def on_figures(scenario: str, done: int, total: int, n_files: int) -> None:
-        if reporter is not None:
-            reporter.advance(completed=done, detail=scenario)
-        log.debug("figures of %s: %d files", scenario, n_files)
-
     check_jobs_memory([*planned, *tuned_jobs], workers)
     check_output_dir(out)
     with staged_output(out) as stage:
@@ -312,26 +464,16 @@ def reproduce(
             len(scs), "" if len(scs) == 1 else "s",
             workers, "" if workers == 1 else "s", out,
         )  # fmt: skip
-        if reporter is not None:
-            reporter.stage("runs", len(planned) + len(tuned_jobs), "run")
-        every = run_jobs(
-            [*planned, *tuned_jobs], stage, workers=workers, progress=on_run, output=output
-        )
-        outcomes = every[: len(planned)]
-        tuned_outcomes = every[len(planned) :]
-        if reporter is not None:
-            n_bad = sum(o.termination != "completed" for o in outcomes)
-            reporter.end(f"{n_bad} stopped early" if n_bad else "all completed")
         base = stage / subdir if subdir else stage
         base.mkdir(parents=True, exist_ok=True)
-        write_metrics_csv(every, base / "metrics.csv")
-        drawn: list[Path] = []
-        if figures:
-            if reporter is not None:
-                reporter.stage("figures", len(scs), "scenario")
-            drawn = draw_figures(scs, planned, stage, base / "figures", workers, on_figures)
-            if reporter is not None:
-                reporter.end(f"{len(drawn)} files")
+        every, drawn = run_jobs_and_figures(
+            [*planned, *tuned_jobs], stage, scs, base / "figures" if figures else None,
+            workers=workers, progress=on_run, output=output, formats=figure_formats,
+            reporter=reporter,
+            after_runs=lambda done: write_metrics_csv(done, base / "metrics.csv"),
+        )  # fmt: skip
+        outcomes = every[: len(planned)]
+        tuned_outcomes = every[len(planned) :]
         figs = [p.resolve().relative_to(base.resolve()) for p in drawn]
         if reporter is not None:
             reporter.stage("claims and report")

@@ -1,0 +1,165 @@
+"""Figures of a reproduction: split into tasks, drawn in the runs' pool, PNG unless asked.
+
+The speed work on ``ghvppc reproduce`` (issue #9) must not change what the figures
+show: the tasks of :func:`ghvppc.reproduce.figures.figure_tasks`, drawn from
+:class:`~ghvppc.reproduce.figures.SavedRun` (h5py, only the drawn series), write
+byte-identical files to one call of the plotting functions on the xarray datasets.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import ghvppc.plotting as plotting
+from ghvppc.cli.main import main
+from ghvppc.reproduce.figures import (
+    FORMATS,
+    SavedRun,
+    check_formats,
+    draw_scenario_figures,
+    figure_tasks,
+)
+from ghvppc.reproduce.jobs import NOMINAL, open_dataset, plan
+from ghvppc.reproduce.runner import reproduce, run_jobs, run_jobs_and_figures
+from ghvppc.scenarios.loader import load_scenario
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory: pytest.TempPathFactory) -> tuple[list, list, Path]:
+    """Short step, shock and reentry runs (one terminates early) saved under a folder."""
+    root = tmp_path_factory.mktemp("runs")
+    scs = [
+        load_scenario("paper-pitch-step", {"duration": 1.0, "controllers": ["nppc", "pid"]}),
+        load_scenario("paper-pitch-shock", {"duration": 6.5, "shock.amplitudes": [5e6, 2e7]}),
+        load_scenario("faithful-reentry", {"duration": 1.0, "controllers": ["nppc", "pid"]}),
+    ]
+    jobs = plan(scs)
+    run_jobs(jobs, root, workers=1)
+    return scs, jobs, root
+
+
+def test_saved_run_reads_what_xarray_reads(saved: tuple[list, list, Path]) -> None:
+    _scs, jobs, root = saved
+    for job in jobs:
+        path = root / job.reldir / "timeseries.nc"
+        ref, lazy = open_dataset(path), SavedRun(path)
+        assert lazy.variables == set(ref.variables)
+        assert lazy.attrs.keys() == ref.attrs.keys()
+        for k, v in ref.attrs.items():
+            assert type(lazy.attrs[k]) is type(v) and np.array_equal(lazy.attrs[k], v), k
+        for name in ref.variables:
+            a, b = lazy[name].values, ref[name].values
+            assert a.dtype == b.dtype and np.array_equal(a, b, equal_nan=True), name
+    with pytest.raises(KeyError):
+        SavedRun(root / jobs[0].reldir / "timeseries.nc")["no_such_series"]
+
+
+def _one_call(sc, jobs, root: Path, out: Path) -> list[Path]:
+    """The figures as one call of the plotting package on xarray datasets (the old path)."""
+    mine = [j for j in jobs if j.scenario == sc.name]
+
+    def ds(j):
+        return open_dataset(root / j.reldir / "timeseries.nc")
+
+    kw = {"prefix": sc.name, "title": sc.description, "formats": ("png",)}
+    if sc.shock is not None:
+        sweeps: dict = {}
+        for j in mine:
+            sweeps.setdefault(j.controller, {})[j.sweep_value] = ds(j)
+        return plotting.plot_shock_study(sweeps, out, shock_time=sc.shock.t0, **kw)
+    if sc.kind == "reentry":
+        runs = {j.controller: ds(j) for j in mine if not j.variant}
+        nominal = next(ds(j) for j in mine if j.variant == NOMINAL)
+        return plotting.plot_reentry(runs, nominal, out, **kw,
+                                     amplitude_limit=sc.plant.actuators.limit)  # fmt: skip
+    return plotting.plot_step_family({j.controller: ds(j) for j in mine}, out, **kw)
+
+
+def test_tasks_write_the_same_files_as_one_call(
+    saved: tuple[list, list, Path], tmp_path: Path
+) -> None:
+    """Split tasks + lazily read series give byte-identical PNGs, in the same order."""
+    scs, jobs, root = saved
+    for sc in scs:
+        old = _one_call(sc, jobs, root, tmp_path / "old" / sc.name)
+        new = draw_scenario_figures(sc, jobs, root, tmp_path / "new")
+        assert [p.name for p in new] == [p.name for p in old], sc.name
+        for a, b in zip(old, new, strict=True):
+            assert a.read_bytes() == b.read_bytes(), b.name
+
+
+def test_figure_tasks_cover_each_figure_once(saved: tuple[list, list, Path]) -> None:
+    scs, jobs, root = saved
+    step, shock, reentry = (figure_tasks(sc, jobs, root, root / "f") for sc in scs)
+    assert [t.only for t in step] == [(n,) for n in plotting.figures.STEP_FIGURES]
+    assert sorted(t.runs[0][0] for t in shock) == ["nppc", "ppc"] and len(shock[0].runs) == 2
+    assert [t.only for t in reentry] == [(n,) for n in plotting.reentry.REENTRY_FIGURES]
+    assert {r[2] for r in reentry[0].runs} == {"", NOMINAL}
+    assert all(t.formats == FORMATS == ("png",) for t in step + shock + reentry)
+
+
+def test_only_rejects_an_unknown_figure(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="only: unknown figure 'fig99'"):
+        plotting.plot_step_family({}, tmp_path, only=["fig99"])
+
+
+def test_check_formats() -> None:
+    assert check_formats(["PNG", "pdf", "png", ".svg"]) == ("png", "pdf", "svg")
+    with pytest.raises(ValueError, match="^x: unknown figure format 'gif'; allowed: png, pdf"):
+        check_formats(["png", "gif"], name="x")
+    with pytest.raises(ValueError, match="give one or more"):
+        check_formats([])
+
+
+def test_pool_of_runs_and_figures_matches_serial(
+    saved: tuple[list, list, Path], tmp_path: Path
+) -> None:
+    """Two workers (figures queued behind the runs) give the same outcomes and files."""
+    scs, jobs, _root = saved
+    scs, jobs = scs[:2], [j for j in jobs if j.scenario != scs[2].name]
+    out = {}
+    for workers in (1, 2):
+        root = tmp_path / str(workers)
+        seen: list[str] = []
+        outcomes, files = run_jobs_and_figures(
+            jobs, root, scs, root / "figures", workers=workers,
+            after_runs=lambda done, seen=seen: seen.append(f"{len(done)} runs"),
+        )  # fmt: skip
+        assert seen == [f"{len(jobs)} runs"]
+        out[workers] = (outcomes, files, root)
+    (o1, f1, r1), (o2, f2, r2) = out[1], out[2]
+    assert [(o.label, o.metrics) for o in o1] == [(o.label, o.metrics) for o in o2]
+    assert [p.relative_to(r1) for p in f1] == [p.relative_to(r2) for p in f2]
+    assert all(a.read_bytes() == b.read_bytes() for a, b in zip(f1, f2, strict=True))
+
+
+def test_reproduce_writes_pdf_and_svg_on_request(tmp_path: Path) -> None:
+    sc = load_scenario("paper-pitch-step", {"duration": 0.5, "controllers": ["pid"]})
+    summary = reproduce(tmp_path / "o", [sc], workers=1, figure_formats=["svg", "png", "pdf"])
+    names = [f.name for f in summary.figures]
+    stem = "paper-pitch-step_fig06_response"
+    assert names[:3] == [f"{stem}.svg", f"{stem}.png", f"{stem}.pdf"]
+    assert {f.suffix for f in summary.figures} == {".png", ".pdf", ".svg"}
+    assert (tmp_path / "o" / summary.figures[2]).read_bytes().startswith(b"%PDF")
+    again = reproduce(tmp_path / "p", [sc], workers=2, figure_formats=["svg", "png", "pdf"])
+    assert again.figures == summary.figures and len(again.figures) == 9  # no Fig 9 (no PPC)
+    for f in again.figures:  # no date, fixed ids: the same figure gives the same file
+        assert (tmp_path / "o" / f).read_bytes() == (tmp_path / "p" / f).read_bytes(), f
+
+
+def test_cli_figure_formats(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "o"
+    base = ["run", "paper-pitch-step", "-c", "pid", "--set", "duration=0.5", "-j", "1",
+            "--out", str(out)]  # fmt: skip
+    assert main([*base, "--figure-formats", "png,gif"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "--figure-formats" in err and "'gif'" in err
+    assert not out.exists()
+    assert main([*base, "--figure-formats", "pdf", "--figure-formats", "png"]) == 0
+    figs = sorted(p.name for p in (out / "paper-pitch-step" / "figures").rglob("*.*"))
+    assert "paper-pitch-step_fig07_error.pdf" in figs and "paper-pitch-step_fig07_error.png" in figs
+    assert main(["reproduce", "-h"]) == 0
+    assert "--figure-formats" in capsys.readouterr().out
