@@ -42,15 +42,38 @@ import numpy as np
 from numba import njit
 
 from ghvppc.control.diagnostics import G_E
+from ghvppc.layout import Layout, entry
 from ghvppc.vehicle.layout import S_ALPHA, S_DE, S_P, S_Q, S_R
 
-# --- CP layout: for channel j (0 alpha, 1 beta, 2 mu) --------------------------------
-KP, KI, KD = 0, 3, 6  # three gains each
-N_PARAMS = 9
-# --- CS layout --------------------------------------------------------------------------
-CS_INT = 0  # 3: integral of the angle errors, rad s
-CS_U0 = 3  # 3: deflections at the reset (trim), rad
-N_STATE = 6
+_CH = ("alpha", "beta", "mu")
+#: the parameter array CP, declared once (names, units, meaning): ``pack()`` fills it
+PARAMS = Layout(
+    "AttitudePD parameters",
+    [
+        entry("KP", "kp", "1", "proportional gains on the angle errors", size=3, labels=_CH),
+        entry("KI", "ki", "1/s", "integral gains", size=3, labels=_CH),
+        entry("KD", "kd", "s", "rate gains on q, -r, p", size=3, labels=_CH),
+    ],
+)
+#: the controller state CS
+STATE = Layout(
+    "AttitudePD state",
+    [
+        entry("CS_INT", "integral", "rad s", "integrals of the angle errors", size=3, labels=_CH),
+        entry(
+            "CS_U0",
+            "u0",
+            "rad",
+            "deflections at the reset (trim)",
+            size=3,
+            labels=("delta_e", "delta_a", "delta_r"),
+        ),
+    ],
+)
+# the kernels index with plain module-level ints (numba freezes them as constants)
+KP, KI, KD = PARAMS.index("kp"), PARAMS.index("ki"), PARAMS.index("kd")
+CS_INT, CS_U0 = STATE.index("integral"), STATE.index("u0")
+N_PARAMS, N_STATE = PARAMS.size, STATE.size
 
 
 @njit(cache=False)
@@ -120,11 +143,9 @@ class AttitudePD:
         self.gains = {k: float(v) for k, v in gains.items()}
 
     def pack(self) -> np.ndarray:
-        """The parameter array ``CP`` (layout ``KP``, ``KI``, ``KD`` above)."""
+        """The parameter array ``CP`` (layout :data:`PARAMS`)."""
         g = self.gains
-        return np.array(
-            [g[f"{kind}_{ch}"] for kind in ("kp", "ki", "kd") for ch in ("alpha", "beta", "mu")]
-        )
+        return PARAMS.pack({kind: [g[f"{kind}_{ch}"] for ch in _CH] for kind in PARAMS.names})
 
     def settings(self) -> dict[str, float]:
         """The gains, stored with every result."""

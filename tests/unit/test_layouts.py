@@ -296,3 +296,45 @@ def test_result_variables_keep_their_names_units_and_long_names(
 
     for k, name, _u, _ln in DIAGNOSTICS.columns(tags=("ppc",) if is_ppc else ()):
         np.testing.assert_array_equal(ds[name].values, res.diag[:, k])
+
+
+# ------------------------------------------------------------- literal indices (the counter)
+def test_literal_index_counter_counts_what_its_docstring_says(tmp_path: Path) -> None:
+    src = tmp_path / "m.py"
+    src.write_text(
+        "import numpy as np\n"
+        "a = x[6]\n"  # index
+        "b = result.x[:, 6:9]\n"  # index (slice bound, last axis)
+        "c = xdot[12 + k]\n"  # offset from a variable
+        "d = x[S_ALPHA + 1]\n"  # offset from a named constant
+        "e = np.empty(28)\n"  # size
+        "for k in range(18):\n    pass\n"  # size
+        "f = x[-1]\n"  # not a layout position
+        "g = other[6]\n"  # not a packed array
+        "h = np.zeros(3)\n"  # the channel count stays literal
+        "i = x[S_ALPHA]\n"  # named: fine
+        "j = x[1]  # literal-index: not a layout\n",  # opted out
+        encoding="utf-8",
+    )
+    kinds = sorted(s.kind for s in _tool("literal_index").scan_file(src, tmp_path))
+    assert kinds == sorted(
+        ["index", "index", "offset-var", "offset-const", "size", "size", "opted-out"]
+    )
+
+
+#: literal sites still allowed in src/: the compiled loop's own work array (one
+#: allocation holding the state copies, the aero pieces, the command triples and the
+#: diagnostics rows; the speed issue's code) sizes its fixed tail with a literal
+_ALLOWED = {("src/ghvppc/simulate/loop.py", "size"): 1}
+
+
+def test_no_literal_index_into_packed_arrays_in_src() -> None:
+    """``x[6]``, ``12 + k``, ``np.empty(28)``: none left (tools/literal_index.py)."""
+    from collections import Counter
+
+    sites = [s for s in _tool("literal_index").scan() if s.kind in ("index", "offset-var", "size")]
+    found = Counter((s.path, s.kind) for s in sites)
+    extra = {k: n for k, n in found.items() if n > _ALLOWED.get(k, 0)}
+    assert not extra, "literal indices of packed arrays: " + "; ".join(
+        f"{s.path}:{s.line} {s.text}" for s in sites if (s.path, s.kind) in extra
+    )
