@@ -152,6 +152,15 @@ class ParametrisedController:
         """Overrides taken from the model plant before the user's (none by default)."""
         return {}
 
+    @staticmethod
+    def actuator_limits(model: PlantParams) -> dict[str, float]:
+        """The model plant's actuator limits as ``limit`` (rad) and ``rate_limit`` (rad/s).
+
+        What the built-ins' :meth:`plant_defaults` return (the ISMC ones under
+        ``common``): the controller limits its commands to the actuators it models.
+        """
+        return {"limit": model.actuators.limit, "rate_limit": model.actuators.rate_limit}
+
     @classmethod
     def search_space(cls) -> tuple[Any, ...]:
         """Tunable parameters (declared by the parameter class)."""

@@ -49,6 +49,4 @@ class NPPC(ParametrisedController):
     @classmethod
     def plant_defaults(cls, model: PlantParams) -> dict[str, Any]:
         """The model's actuator limits are the controller's (``common.limit``, ``rate_limit``)."""
-        return {
-            "common": {"limit": model.actuators.limit, "rate_limit": model.actuators.rate_limit}
-        }
+        return {"common": cls.actuator_limits(model)}

@@ -46,4 +46,4 @@ class PID(ParametrisedController):
     @classmethod
     def plant_defaults(cls, model: PlantParams) -> dict[str, Any]:
         """The model's actuator limits are the controller's (``limit``, ``rate_limit``)."""
-        return {"limit": model.actuators.limit, "rate_limit": model.actuators.rate_limit}
+        return cls.actuator_limits(model)
