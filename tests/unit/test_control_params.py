@@ -19,7 +19,6 @@ from ghvppc.control.params import (
     PIDParams,
     PPCParams,
 )
-from ghvppc.control.protocol import Controller, FixedGainController
 from ghvppc.control.registry import BUILTIN, describe, get_controller, load_controller, names
 
 
@@ -73,24 +72,108 @@ def test_validation():
         p.eps_reference = "paper"  # type: ignore[misc]  # frozen
 
 
-def test_registry():
-    assert names() == ["nppc", "ppc", "dsmc", "pid"]
-    params = {"nppc": NPPCParams, "ppc": PPCParams, "dsmc": DSMCParams, "pid": PIDParams}
-    for n, ref in BUILTIN.items():
-        cls = get_controller(n)
-        # the built-ins are module:Name references, loaded like a plugin's
-        assert f"{cls.__module__}:{cls.__qualname__}" == ref
-        assert cls.name == n and cls.params_cls is params[n]
-        assert describe()[n] == cls.description and cls.description
-        assert cls.style["label"]
-    # the four kernel pairs are distinct functions (one compiled loop each)
-    assert len({(get_controller(n).reset, get_controller(n).step) for n in names()}) == 4
-    assert get_controller("pid").state_size == Q.N_PID_STATE
-    assert get_controller("nppc").state_size == I.N_ISMC_STATE
-    with pytest.raises(ControllerError, match="did you mean 'nppc'"):
-        get_controller("nppx")
-    with pytest.raises(ControllerError, match="did you mean 'nppc'"):
-        load_controller("nppx")
+# a trimmed faithful state (V0, h0, alpha = 1 deg, level, no rates) and small errors
+_A0 = math.radians(1.0)
+
+
+@pytest.fixture(scope="module")
+def trimmed():
+    import ghvppc
+    from ghvppc.vehicle.params import PlantParams
+
+    plant = PlantParams()
+    x = ghvppc.trim(4590.0, 33000.0, _A0, plant=plant).state(4590.0, 33000.0, _A0)
+    return plant, x
+
+
+def _angular_acceleration(plant, x):
+    """(p, q, r)-dot of the plant at state ``x`` (its surfaces at ``x``'s actuator states)."""
+    from ghvppc.vehicle.eom import derivative
+    from ghvppc.vehicle.layout import N_STATE, S_DE, S_P
+
+    xd = np.empty(N_STATE)
+    P = plant.pack()
+    derivative(0.0, x, x[S_DE : S_DE + 3].copy(), P, plant.disturbance_table(), np.empty(28), xd)
+    return xd[S_P : S_P + 3]
+
+
+@pytest.mark.parametrize("name", list(BUILTIN))
+@pytest.mark.parametrize("channel", [0, 1, 2])
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_each_builtin_accelerates_toward_the_command(trimmed, name, channel, sign):
+    """First sample at trim with a 0.1 deg error on one channel: the commanded surfaces
+    accelerate the vehicle toward the command, within the deflection limit.
+
+    At beta = 0 the kinematics give alpha-dot ~ q, beta-dot ~ p sin(alpha) - r cos(alpha)
+    and mu-dot ~ p cos(alpha) + r sin(alpha) (docs/model.md), so the matching combination
+    of (p, q, r)-dot must have the sign of the error; a pure pitch error must excite
+    neither roll nor yaw (symmetric elevons, no rudder).
+    """
+    from ghvppc.control.diagnostics import N_DIAG
+    from ghvppc.vehicle.layout import S_DE
+
+    plant, x = trimmed
+    loaded = load_controller(name)
+    CP = loaded.params()
+    CS = np.zeros(loaded.state_size)
+    MP = plant.nominal().pack()
+    cmd = np.array([_A0, 0.0, 0.0])
+    cmd[channel] += sign * math.radians(0.1)
+    loaded.obj.reset(0.0, x.copy(), cmd.copy(), 0.005, CP, CS, MP)
+    u, diag = np.zeros(3), np.zeros(N_DIAG)
+    loaded.obj.step(0.0, x.copy(), cmd.copy(), np.zeros(3), 0.005, CP, CS, MP, u, diag)
+    assert np.all(np.isfinite(u)) and np.all(np.isfinite(diag))
+    assert np.all(np.abs(u) <= plant.actuators.limit * (1.0 + 1e-15))
+    xu = x.copy()
+    xu[S_DE : S_DE + 3] = u
+    pd, qd, rd = _angular_acceleration(plant, xu)
+    sa, ca = math.sin(_A0), math.cos(_A0)
+    drive = (qd, pd * sa - rd * ca, pd * ca + rd * sa)[channel]
+    # the trim residual is ~1e-14 rad/s^2 (tests/unit/test_trim*); the responses are > 0.1
+    assert sign * drive > 0.1, (name, channel, sign, drive)
+    if channel == 0:
+        # equal to round-off of the 3x3 allocation (~1e-16 rad; trim rudder ~1e-16 rad)
+        assert abs(u[0] - u[1]) < 1e-12 and abs(u[2]) < 1e-12
+        assert abs(pd) < 1e-9 and abs(rd) < 1e-9
+
+
+@pytest.mark.parametrize("name", list(BUILTIN))
+def test_name_spec_and_instance_give_the_same_run(name):
+    """A built-in by registry name, by its ``module:Name`` spec and as an instance: one run."""
+    import ghvppc
+
+    ref = ghvppc.simulate("faithful-pitch-step", name, duration=1.0)
+    by_spec = ghvppc.simulate("faithful-pitch-step", BUILTIN[name], duration=1.0)
+    inst = ghvppc.simulate("faithful-pitch-step", controller=get_controller(name)(), duration=1.0)
+    assert ref.termination == "completed"
+    for got in (by_spec, inst):
+        for field in ("t", "x", "u", "diag", "flags"):
+            np.testing.assert_array_equal(getattr(got, field), getattr(ref, field), err_msg=field)
+
+
+@pytest.mark.parametrize("name", list(BUILTIN))
+def test_builtins_take_the_scenario_actuator_limits(name):
+    import json
+
+    from ghvppc.simulate.api import build_run_spec
+
+    spec = build_run_spec(
+        "faithful-pitch-step",
+        name,
+        overrides={"plant.actuators.limit_deg": 15.0, "plant.actuators.rate_limit": 3.0},
+    )
+    ctrl = json.loads(spec.attrs["parameters"])["controller"]
+    ctrl = ctrl.get("common", ctrl)  # the ISMC controllers keep them under common
+    assert ctrl["limit"] == math.radians(15.0) and ctrl["rate_limit"] == 3.0
+
+
+def test_unknown_controller_names_get_the_close_match():
+    assert names() == list(BUILTIN) == ["nppc", "ppc", "dsmc", "pid"]
+    assert set(describe()) == set(BUILTIN) and all(describe().values())
+    for call in (get_controller, load_controller):
+        with pytest.raises(ControllerError, match="did you mean 'nppc'") as err:
+            call("nppx")
+        assert "\n" not in str(err.value)
 
 
 def test_registry_overrides_with_close_match():
@@ -107,8 +190,3 @@ def test_registry_overrides_with_close_match():
         get_controller("nppc")(NPPCParams(), outer={"k2": [1.0, 1.0, 1.0]})
     with pytest.raises(ControllerError, match="expected NPPCParams"):
         get_controller("nppc")(PIDParams())
-
-
-def test_protocol():
-    c = FixedGainController(np.zeros(3), np.zeros((3, 6)))
-    assert isinstance(c, Controller)
