@@ -1,6 +1,6 @@
 """Closed-loop step scenarios for the controllers (tests, PID tuning, step metrics).
 
-A thin layer over :func:`ghvppc.simulate.loop.controller_loop` (in ``simulate``: it runs the loop
+A thin layer over :func:`ghvppc.simulate.engine.run` (in ``simulate``: it runs the loop
 and computes step metrics, which the ``control`` layer below may not): the paper's initial
 condition (V0 = 4590 m/s, h0 = 33 km, alpha0 = beta0 = mu0 = 0, zero rates,
 trimmed deflections), a raw step command at ``t_step`` through the 0.3 s
@@ -16,11 +16,10 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from ghvppc.control.diagnostics import G_SAT, N_DIAG
+from ghvppc.control.diagnostics import G_SAT
 from ghvppc.control.registry import get_controller
-from ghvppc.integrate.tableaus import RK4
 from ghvppc.metrics.step import step_metrics
-from ghvppc.simulate.loop import TERMINATION_REASONS, controller_loop, default_health
+from ghvppc.simulate.engine import RunSpec, run
 from ghvppc.vehicle.layout import S_ALPHA
 from ghvppc.vehicle.params import DisturbanceEvent, PlantParams
 from ghvppc.vehicle.trim import trim
@@ -156,31 +155,23 @@ def run_step(
     """
     cls = get_controller(controller)
     law = cls(params) if params is not None else cls(**(overrides or {}))
-    CP = law.pack()
-    plant = scenario.plant()
-    P = plant.pack()
-    D = plant.disturbance_table()
-    MP = plant.nominal().pack()
-    x0 = scenario.initial_state()
     ct, cv = scenario.commands()
-    n = int(round(scenario.t_final / scenario.dt))
-    m = n + 3
-    out_t = np.zeros(m)
-    out_x = np.zeros((m, x0.size))
-    oc = np.zeros((m, 3))
-    ocd = np.zeros((m, 3))
-    ou = np.zeros((m, 3))
-    od = np.zeros((m, N_DIAG))
-    of = np.zeros(m, dtype=np.int64)
-    CS = np.zeros(cls.state_size)
-    saved, code, _t = controller_loop(cls)(
-        x0, 0.0, scenario.dt, n, P, D, RK4.A, RK4.b, RK4.c, ct, cv, scenario.tau_prefilter,
-        CP, CS, MP, default_health(), 1, out_t, out_x, oc, ocd, ou, od, of,
-    )  # fmt: skip
-    s = slice(0, int(saved))
-    return ClosedLoopRun(
-        out_t[s], out_x[s], oc[s], ocd[s], ou[s], od[s], TERMINATION_REASONS[int(code)]
+    spec = RunSpec(
+        plant=scenario.plant(),
+        x0=scenario.initial_state(),
+        t_final=scenario.t_final,
+        cmd_times=ct,
+        cmd_values=cv,
+        controller=cls,
+        controller_params=law.pack(),
+        controller_state_size=cls.state_size,
+        dt=scenario.dt,
+        integrator="rk4",
+        tau_prefilter=scenario.tau_prefilter,
+        is_ppc=cls.is_ppc,
     )
+    res = run(spec)
+    return ClosedLoopRun(res.t, res.x, res.cmd, res.cmd_dot, res.u, res.diag, res.termination)
 
 
 def step_response(run: ClosedLoopRun, scenario: StepScenario, channel: int = 0) -> dict[str, Any]:
