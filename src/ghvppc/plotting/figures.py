@@ -55,6 +55,23 @@ def series(ds: Any, name: str) -> tuple[FloatArray, FloatArray] | None:
     return t, np.asarray(ds[name].values, dtype=np.float64)
 
 
+def plot_controllers(
+    ax: Axes, res: Mapping[str, Any], keys: Sequence[str], name: str, scale: float = 1.0
+) -> None:
+    """Draw ``scale`` times variable ``name`` of each controller in ``keys`` (in that order).
+
+    Each line has its controller's style (:func:`~ghvppc.plotting.style.controller_style`,
+    ``i``-th fallback colour) and its run's termination mark; a dataset without the
+    variable is skipped.
+    """
+    for i, k in enumerate(keys):
+        s = series(res[k], name)
+        if s is not None:
+            plot_line(
+                ax, s[0], scale * s[1], controller_style(k, i), termination=termination(res[k])
+            )
+
+
 def termination(ds: Any) -> str:
     """``termination_reason`` attribute (``completed`` if absent)."""
     return str(ds.attrs.get("termination_reason", "completed"))
@@ -201,16 +218,7 @@ def plot_step_family(
         if "fig06_response" in want:
             fig, ax = new_figure(figsize=(7.0, 4.2))
             a = ax[0, 0]
-            for i, k in enumerate(keys):
-                s = series(res[k], channel)
-                if s is not None:
-                    plot_line(
-                        a,
-                        s[0],
-                        RAD2DEG * s[1],
-                        controller_style(k, i),
-                        termination=termination(res[k]),
-                    )
+            plot_controllers(a, res, keys, channel, RAD2DEG)
             ref = res.get(primary) if primary in res else next(iter(res.values()), None)
             cmd = series(ref, f"{channel}_cmd") if ref is not None else None
             if cmd is not None:
@@ -226,16 +234,7 @@ def plot_step_family(
         if "fig07_error" in want:
             fig, ax = new_figure(figsize=(7.0, 4.2))
             a = ax[0, 0]
-            for i, k in enumerate(keys):
-                s = series(res[k], f"e_{channel}")
-                if s is not None:
-                    plot_line(
-                        a,
-                        s[0],
-                        RAD2DEG * s[1],
-                        controller_style(k, i),
-                        termination=termination(res[k]),
-                    )
+            plot_controllers(a, res, keys, f"e_{channel}", RAD2DEG)
             if primary in res:
                 lab = f"{controller_style(primary)['label']} bounds " + r"$\rho_L$, $\rho_U$"
                 draw_bounds(a, res[primary], channel, label=lab)
@@ -254,16 +253,7 @@ def plot_step_family(
                 (("delta_e", "left elevon"), ("delta_a", "right elevon"))
             ):
                 a = ax[row, 0]
-                for i, k in enumerate(keys):
-                    s = series(res[k], surf)
-                    if s is not None:
-                        plot_line(
-                            a,
-                            s[0],
-                            RAD2DEG * s[1],
-                            controller_style(k, i),
-                            termination=termination(res[k]),
-                        )
+                plot_controllers(a, res, keys, surf, RAD2DEG)
                 a.set_title(f"{name} ${CHANNEL_SYMBOL[surf]}$")
                 _finish(a, f"${CHANNEL_SYMBOL[surf]}$ (deg)", xlabel=row == 1)
             fig.suptitle(figure_title("Fig. 8  Elevon deflections", title, res))
@@ -277,10 +267,7 @@ def plot_step_family(
         if ppc_keys and "fig09_virtual_error" in want:
             fig, ax = new_figure(figsize=(7.0, 4.0))
             a = ax[0, 0]
-            for i, k in enumerate(ppc_keys):
-                s = series(res[k], f"eps_{channel}")
-                assert s is not None
-                plot_line(a, s[0], s[1], controller_style(k, i), termination=termination(res[k]))
+            plot_controllers(a, res, ppc_keys, f"eps_{channel}")
             a.axhline(0.0, color="0.5", lw=0.6)
             fig.suptitle(
                 figure_title(rf"Fig. 9  Virtual error $\varepsilon_{{{sym}}}$", title, res)

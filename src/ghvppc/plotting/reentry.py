@@ -13,6 +13,7 @@ from ghvppc.plotting.figures import (
     as_datasets,
     draw_bounds,
     ordered,
+    plot_controllers,
     select_figures,
     series,
     termination,
@@ -178,16 +179,7 @@ def plot_reentry(
             sym = CHANNEL_SYMBOL[ch]
             fig, ax = new_figure(figsize=(7.0, 4.2))
             a = ax[0, 0]
-            for i, k in enumerate(keys):
-                s = series(res[k], f"e_{ch}")
-                if s is not None:
-                    plot_line(
-                        a,
-                        s[0],
-                        RAD2DEG * s[1],
-                        controller_style(k, i),
-                        termination=termination(res[k]),
-                    )
+            plot_controllers(a, res, keys, f"e_{ch}", RAD2DEG)
             if primary in res:
                 lab = f"{controller_style(primary)['label']} bounds " + r"$\rho_L$, $\rho_U$"
                 draw_bounds(a, res[primary], ch, label=lab)
@@ -211,11 +203,7 @@ def plot_reentry(
             for row, ch in enumerate(CHANNELS):
                 a = ax[row, 0]
                 sym = CHANNEL_SYMBOL[ch]
-                for i, k in enumerate(ppc_keys):
-                    s = series(res[k], f"eps_{ch}")
-                    if s is not None:
-                        plot_line(a, s[0], s[1], controller_style(k, i),
-                                  termination=termination(res[k]))  # fmt: skip
+                plot_controllers(a, res, ppc_keys, f"eps_{ch}")
                 a.axhline(0.0, color="0.5", lw=0.6)
                 a.set_ylabel(rf"$\varepsilon_{{{sym}}}$ (-)")
             ax[2, 0].set_xlabel("time (s)")
