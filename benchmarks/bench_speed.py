@@ -7,7 +7,9 @@ The floor is ``benchmarks/floor_kernel.py``: the reference kernel of
 LQR feedback; its trajectory equals ghvppc's plant-only run to round-off).  It is
 compiled and timed here, interleaved with ghvppc's runs (round ``i`` times the floor,
 the plant-only run and the NPPC run one after the other; best of ``--repeat`` rounds),
-so a busy machine slows all of them alike.  Printed:
+so a busy machine slows all of them alike (``--clock cpu`` times the thread's CPU
+time instead of wall time: descheduling on a loaded machine is then not counted).
+Printed:
 
 * the floor's 100 s run, and the note's quoted 8.6 ms (a sanity line: on an idle VM
   the two agree; if the same-process floor is much slower, the machine is busy);
@@ -47,10 +49,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 NOTE_FLOOR_RUN_S = 8.6e-3
 
 
-def _timed(fn) -> float:
-    t = time.perf_counter()
+def _timed(fn) -> tuple[float, float]:
+    """``(wall, cpu)`` seconds of ``fn()`` (cpu: this thread's CPU time)."""
+    t, c = time.perf_counter(), time.thread_time()
     fn()
-    return time.perf_counter() - t
+    return time.perf_counter() - t, time.thread_time() - c
 
 
 def _first_simulate_seconds() -> float:
@@ -85,6 +88,9 @@ def _campaign_seconds(n_runs: int) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--clock", choices=["wall", "cpu"], default="wall",
+                    help="cpu: the thread's CPU time (a busy machine's descheduling not "
+                    "counted) for the three runs")  # fmt: skip
     ap.add_argument("--compile", action="store_true", help="also the cold first-run figure")
     ap.add_argument("--campaign", type=int, default=0, metavar="N",
                     help="also the N-run campaign vs N floor runs under prange")  # fmt: skip
@@ -113,27 +119,33 @@ def main() -> None:
     floor_run()
     run(spec)
     nppc_run()
-    t_floor, t_plant, t_nppc = [], [], []
+    col = 1 if args.clock == "cpu" else 0
+    w_floor, w_plant, w_nppc = [], [], []
     for _ in range(args.repeat):
-        t_floor.append(_timed(floor_run))
-        t_plant.append(_timed(lambda: run(spec)))
-        t_nppc.append(_timed(nppc_run))
-    floor_s, plant_s, nppc_s = min(t_floor), min(t_plant), min(t_nppc)
+        w_floor.append(_timed(floor_run))
+        w_plant.append(_timed(lambda: run(spec)))
+        w_nppc.append(_timed(nppc_run))
+    t_floor = [t[col] for t in w_floor]
+    floor_s = min(t_floor)
+    plant_s = min(t[col] for t in w_plant)
+    nppc_s = min(t[col] for t in w_nppc)
+    plant_wall = min(t[0] for t in w_plant)
 
     fd_s = fk.floor_derivative_seconds(500_000)
     d_s = derivative_seconds(plant, x0, 500_000)
 
     print(f"floor 100 s run      : {floor_s * 1e3:7.2f} ms = 1.00 x floor "
-          f"(median {np.median(t_floor) * 1e3:.2f} ms of {args.repeat})")  # fmt: skip
+          f"(median {np.median(t_floor) * 1e3:.2f} ms of {args.repeat}; {args.clock} "
+          "time)")  # fmt: skip
     print(f"  sanity: the note's quoted floor is {NOTE_FLOOR_RUN_S * 1e3:.1f} ms; this "
           f"process measured {floor_s / NOTE_FLOOR_RUN_S:4.2f} x that")  # fmt: skip
     print(f"plant-only 100 s run : {plant_s * 1e3:7.2f} ms = {plant_s / floor_s:4.2f} x floor "
           "(same work as the floor)")  # fmt: skip
     print(f"NPPC faithful-reentry: {nppc_s * 1e3:7.2f} ms = {nppc_s / floor_s:4.2f} x floor "
           f"= {nppc_s / plant_s:4.2f} x plant-only (goal <= 2 x floor)")  # fmt: skip
-    share = 4 * spec.n_steps * d_s / plant_s
+    share = 4 * spec.n_steps * d_s / plant_wall
     print(f"plant derivative     : {d_s * 1e9:7.0f} ns = {d_s / fd_s:4.2f} x the floor's "
-          f"{fd_s * 1e9:.0f} ns; 4 x {spec.n_steps} calls = {share:.0%} of the plant "
+          f"{fd_s * 1e9:.0f} ns (wall); 4 x {spec.n_steps} calls = {share:.0%} of the plant "
           "run")  # fmt: skip
 
     if args.compile:
