@@ -31,11 +31,14 @@ from ghvppc.campaign.dispersions import (
 )
 from ghvppc.control.builtin.fixed import FixedGain
 from ghvppc.control.fixed import FIXED_PARAMS
-from ghvppc.scenarios.loader import apply_overrides
+from ghvppc.scenarios.loader import apply_overrides, load_scenario
 from ghvppc.simulate.engine import RunSpec
 from ghvppc.vehicle.layout import S_ALPHA
 
 __all__ = ["Case", "FixedGainCase", "ScenarioCase"]
+
+#: dotted-key prefixes that change the true plant only (never the nominal model)
+_TRUE_PLANT_KEYS = ("plant.uncertainty.", "plant.disturbances.")
 
 
 class Case(Protocol):
@@ -62,9 +65,10 @@ class Case(Protocol):
 
 
 def _generic_metrics(result: Any) -> dict[str, Any]:
-    from ghvppc.metrics import compute_metrics
+    """``compute_metrics(result)``, compiled (:mod:`ghvppc.campaign.fastmetrics`)."""
+    from ghvppc.campaign.fastmetrics import run_metrics
 
-    return dict(compute_metrics(result))
+    return run_metrics(result)
 
 
 # ----------------------------------------------------------------------------- scenarios
@@ -96,10 +100,9 @@ class ScenarioCase:
     label: str = ""
     controllers_default: tuple[str, ...] = ()
     _base: dict[str, Any] = field(default_factory=dict, repr=False)
+    _specs: dict[str, RunSpec] = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
-        from ghvppc.scenarios.loader import load_scenario
-
         sc = self.scenario
         if not self.dispersions.keep_scenario_random and (
             sc.random_uncertainty.structural_spread != 0.0
@@ -128,26 +131,81 @@ class ScenarioCase:
 
     def scenario_for(self, draw: Mapping[str, float]) -> tuple[Any, float | None]:
         """The validated scenario of one draw and its sweep value."""
-        from ghvppc.scenarios.loader import load_scenario
-
         ov, sweep = self.split(draw)
         return (load_scenario(self.scenario, ov) if ov else self.scenario), sweep
 
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state["_specs"] = {}  # a per-process cache; workers rebuild it
+        return state
+
     def build(self, controller: str, draw: Mapping[str, float], run: int = 0) -> RunSpec:
-        """:func:`ghvppc.simulate.api.build_run_spec` of the drawn scenario."""
+        """:func:`ghvppc.simulate.api.build_run_spec` of the drawn scenario.
+
+        A draw that only changes the *true* plant (keys under ``plant.uncertainty``
+        or ``plant.disturbances``, the sweep value unchanged) cannot change what
+        is built on the nominal model -- the trim, the controller, the commands,
+        the health limits (:meth:`PlantParams.nominal` drops both) -- so those come
+        from the base scenario's spec (built once per controller) and only the
+        plant is validated and replaced: the same :class:`RunSpec` for ~0.2 ms
+        instead of ~2 ms.  ``attrs`` then describe the base scenario (a campaign
+        records the draw in the row).  Any other draw, or a plant the validation
+        rejects (the error row keeps the scenario's own message), takes the full
+        path.
+        """
         from ghvppc.simulate.api import build_run_spec
 
-        sc, sweep = self.scenario_for(draw)
+        ov, sweep = self.split(draw)
+        if ov and sweep == self.sweep_value and all(k.startswith(_TRUE_PLANT_KEYS) for k in ov):
+            spec = self._plant_only(controller, ov, sweep)
+            if spec is not None:
+                return spec
+        sc = load_scenario(self.scenario, ov) if ov else self.scenario
         return build_run_spec(sc, controller, sweep)
 
+    def _plant_only(
+        self, controller: str, ov: Mapping[str, float], sweep: float | None
+    ) -> RunSpec | None:
+        """The spec of a draw that changes the true plant only (None: use the full path)."""
+        from dataclasses import replace
+
+        from ghvppc.simulate.api import build_run_spec, true_plant
+        from ghvppc.vehicle.params import PlantParams
+
+        try:
+            data = apply_overrides({"plant": self._base["plant"]}, ov)
+            plant = PlantParams.model_validate(data["plant"])
+        except Exception:  # the full path reports it as the scenario would
+            return None
+        base = self._specs.get(controller)
+        if base is None:
+            base = build_run_spec(self.scenario, controller, sweep)
+            self._specs[controller] = base
+        sc = self.scenario.model_copy(update={"plant": plant})
+        return replace(base, plant=true_plant(sc, sweep), x0=base.x0.copy(),
+                       controller_params=np.array(base.controller_params, copy=True))  # fmt: skip
+
     def metrics(self, result: Any, spec: RunSpec) -> dict[str, Any]:
-        """The scenario's metrics (``ScenarioResult.metrics()``)."""
+        """The scenario's metrics: ``ScenarioResult.metrics()``, the same numbers, compiled.
+
+        :mod:`ghvppc.campaign.fastmetrics` computes what
+        :func:`ghvppc.simulate.api.run_metrics` does (the step of the scenario's
+        first command step, its actuator limits), bit for bit.
+        """
         import json
 
-        from ghvppc.simulate.api import ScenarioResult
+        from ghvppc.campaign.fastmetrics import run_metrics
 
         info = json.loads(spec.attrs.get("scenario_info", "{}"))
-        return dict(ScenarioResult.wrap(result, info).metrics())
+        kw: dict[str, Any] = {}
+        if info.get("step_channel") is not None:
+            kw["step"] = (info["step_channel"], float(info["step_time"]),
+                          math.radians(float(info["step_size_deg"])))  # fmt: skip
+        if info.get("actuator_limit_deg") is not None:
+            kw["amplitude_limit"] = math.radians(float(info["actuator_limit_deg"]))
+        if info.get("actuator_rate_limit") is not None:
+            kw["rate_limit"] = float(info["actuator_rate_limit"])
+        return run_metrics(result, **kw)
 
     def describe(self) -> dict[str, Any]:
         """Scenario (full data) and sweep value."""

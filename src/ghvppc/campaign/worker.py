@@ -11,6 +11,7 @@ retries it (see :mod:`ghvppc.campaign.runner`).
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -232,28 +233,17 @@ def in_database_range(result: Any, spec: Any) -> bool:
     Mach within the health vector's Mach range (4-24) and the polynomials' alpha
     argument within its range (0-12) widened by ``ALPHA_RANGE_TOLERANCE_DEG`` of
     angle of attack (a hair-thin dip below alpha = 0 while tracking a zero
-    command is not an excursion).  Non-finite samples count as outside.
+    command is not an excursion).  Non-finite samples count as outside.  Mach is
+    that of the nominal atmosphere at each sample's altitude (as
+    ``SimulationResult.mach``), computed in compiled code.
     """
-    from ghvppc.simulate.health import (
-        H_ALPHA_POLY_HI,
-        H_ALPHA_POLY_LO,
-        H_MACH_HI,
-        H_MACH_LO,
-        default_health,
-    )
-    from ghvppc.vehicle.layout import S_ALPHA
+    from ghvppc.campaign.fastmetrics import in_database_range as compiled
+    from ghvppc.simulate.health import default_health
 
     H = spec.health if spec.health is not None else default_health()
-    mach = np.asarray(result.mach, dtype=np.float64)
-    if mach.size == 0:
-        return False
     scale = float(spec.plant.alpha_factor)
     tol = scale * math.radians(ALPHA_RANGE_TOLERANCE_DEG)
-    ap = np.asarray(result.x, dtype=np.float64)[:, S_ALPHA] * scale
-    with np.errstate(invalid="ignore"):
-        ok_m = (mach >= H[H_MACH_LO]) & (mach <= H[H_MACH_HI])
-        ok_a = (ap >= H[H_ALPHA_POLY_LO] - tol) & (ap <= H[H_ALPHA_POLY_HI] + tol)
-    return bool(np.all(ok_m & ok_a))
+    return compiled(result.x, H, scale, tol)
 
 
 def evaluate_result(case: Any, result: Any, spec: Any) -> dict[str, Any]:
@@ -336,6 +326,34 @@ def result_row(
     return row, series
 
 
+_LOCAL = threading.local()
+
+
+def loop_buffers(capacity: int) -> Any:
+    """This thread's reusable loop buffers, grown to ``capacity`` samples if needed."""
+    from ghvppc.simulate.engine import LoopBuffers
+
+    buf = getattr(_LOCAL, "buffers", None)
+    if buf is None or buf.capacity < capacity:
+        buf = LoopBuffers.allocate(capacity)
+        _LOCAL.buffers = buf
+    return buf
+
+
+def simulate_view(spec: Any) -> Any:
+    """Run ``spec`` into this thread's buffers; the result *views* them (valid until the next run).
+
+    No per-run allocation or copy of the trajectory and no Mach/dynamic-pressure
+    arrays (the campaign's range check computes Mach itself): the result is
+    consumed (metrics, flags, series) before the buffers are used again.
+    """
+    from ghvppc.simulate.engine import result_from, run_into, samples_needed
+
+    buf = loop_buffers(samples_needed(spec))
+    saved, code, t_end = run_into(spec, buf)
+    return result_from(spec, buf, saved, code, t_end, copy=False, air_data=False)
+
+
 def run_one(
     case: Any,
     controller: str,
@@ -345,12 +363,10 @@ def run_one(
     t_grid: NDArray[np.float64] | None = None,
 ) -> tuple[dict[str, Any], dict[str, NDArray[np.float32]] | None]:
     """One (run, controller): its row and (optionally) its decimated series."""
-    from ghvppc.simulate.engine import run as run_spec
-
     base = _base_row(run, controller, draw)
     try:
         spec = case.build(controller, draw, run)
-        result = run_spec(spec)
+        result = simulate_view(spec)
     except Exception as exc:
         return error_row(base, exc), None
     return result_row(case, base, spec, result, sspec, t_grid)

@@ -232,22 +232,59 @@ def compiled_loop(controller: Any) -> Any:
     return run_compiled
 
 
-def run(spec: RunSpec) -> SimulationResult:
-    """Execute a :class:`RunSpec` and return its :class:`SimulationResult`."""
+@dataclass
+class LoopBuffers:
+    """The compiled loop's output arrays, room for ``capacity`` samples.
+
+    :func:`run` allocates them per run; a campaign worker keeps one set and
+    reuses it run after run (:func:`run_into`), which saves the allocation and
+    the first-touch page faults of ~10 MB per 100 s run.
+    """
+
+    t: NDArray[np.float64]
+    x: NDArray[np.float64]
+    cmd: NDArray[np.float64]
+    cmd_dot: NDArray[np.float64]
+    u: NDArray[np.float64]
+    diag: NDArray[np.float64]
+    flag: NDArray[np.int64]
+
+    @classmethod
+    def allocate(cls, capacity: int) -> LoopBuffers:
+        """Uninitialised buffers for ``capacity`` samples (the loop writes every row it keeps)."""
+        m = int(capacity)
+        e = np.empty
+        return cls(e(m), e((m, N_STATE)), e((m, 3)), e((m, 3)), e((m, 3)), e((m, N_DIAG)),
+                   e(m, dtype=np.int64))  # fmt: skip
+
+    @property
+    def capacity(self) -> int:
+        """Samples the buffers hold."""
+        return int(self.t.shape[0])
+
+
+def samples_needed(spec: RunSpec) -> int:
+    """Rows the loop may write for ``spec`` (``n_steps // decimation + 3``)."""
+    return spec.n_steps // spec.decimation + 3
+
+
+def run_into(spec: RunSpec, out: LoopBuffers) -> tuple[int, int, float]:
+    """Execute ``spec`` into ``out`` (at least :func:`samples_needed` rows).
+
+    Returns ``(n_saved, termination_code, last_time)``; rows ``[0, n_saved)`` of
+    ``out`` hold the run.  The code path of :func:`run`, the same numbers.
+    """
+    need = samples_needed(spec)
+    if out.capacity < need:
+        raise ValueError(f"buffers hold {out.capacity} samples, the run needs {need}")
     tab = get_tableau(spec.integrator)
     P = spec.plant.pack()
     D = spec.plant.disturbance_table()
     MP = (spec.model_plant or spec.plant.nominal()).pack()
     H = spec.health if spec.health is not None else default_health()
     n = spec.n_steps
-    m = n // spec.decimation + 3
-    out_t = np.empty(m)
-    out_x = np.empty((m, N_STATE))
-    out_cmd = np.empty((m, 3))
-    out_cmd_dot = np.empty((m, 3))
-    out_u = np.empty((m, 3))
-    out_diag = np.empty((m, N_DIAG))
-    out_flag = np.empty(m, dtype=np.int64)
+    out_t, out_x, out_cmd, out_cmd_dot = out.t, out.x, out.cmd, out.cmd_dot
+    out_u, out_diag, out_flag = out.u, out.diag, out.flag
     x0 = np.ascontiguousarray(spec.x0, dtype=np.float64)
     ct = np.ascontiguousarray(spec.cmd_times, dtype=np.float64)
     cv = np.ascontiguousarray(spec.cmd_values, dtype=np.float64)
@@ -269,21 +306,47 @@ def run(spec: RunSpec) -> SimulationResult:
             out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag,
         )  # fmt: skip
         saved, code, t_end = compiled_loop(spec.controller)(*args)
+    return int(saved), int(code), float(t_end)
+
+
+def result_from(
+    spec: RunSpec,
+    out: LoopBuffers,
+    saved: int,
+    code: int,
+    t_end: float,
+    *,
+    views: bool | None = None,
+    air_data: bool = True,
+) -> SimulationResult:
+    """The :class:`SimulationResult` of rows ``[0, saved)`` of ``out``.
+
+    ``views=None`` (what :func:`run` does): views of the buffers when the run
+    filled most of them, trimmed copies when it stopped early (to free the rest);
+    ``views=True``: always views (a campaign's reused buffers: valid until the next
+    run).  ``air_data=False`` leaves ``mach`` and ``qbar`` empty (for callers that
+    read neither).
+    """
     k_end = int(round((float(t_end) - spec.t0) / spec.dt))
-    # the buffers hold n // decimation + 3 rows: a completed run fills all but one or
-    # two, so the result keeps views of them (a copy of ~10 MB per 100 s run cost more
-    # than its page faults); a run that stopped early is copied to free the rest
-    keep = _trimmed if 2 * int(saved) < m else _view
-    x = keep(out_x, saved)
-    mach, qbar = _recompute_air_data(x)
+    if views is None:
+        views = 2 * int(saved) >= out.capacity
+    # a completed run fills all but one or two rows, so the result keeps views of
+    # them (a copy of ~10 MB per 100 s run cost more than its page faults); a run
+    # that stopped early is copied to free the rest
+    keep = _view if views else _trimmed
+    x = keep(out.x, saved)
+    if air_data:
+        mach, qbar = _recompute_air_data(x)
+    else:
+        mach = qbar = np.empty(0)
     return SimulationResult(
-        t=keep(out_t, saved),
+        t=keep(out.t, saved),
         x=x,
-        cmd=keep(out_cmd, saved),
-        cmd_dot=keep(out_cmd_dot, saved),
-        u=keep(out_u, saved),
-        diag=keep(out_diag, saved),
-        flags=keep(out_flag, saved),
+        cmd=keep(out.cmd, saved),
+        cmd_dot=keep(out.cmd_dot, saved),
+        u=keep(out.u, saved),
+        diag=keep(out.diag, saved),
+        flags=keep(out.flag, saved),
         mach=mach,
         qbar=qbar,
         termination=TERMINATION_REASONS[int(code)],
@@ -293,3 +356,10 @@ def run(spec: RunSpec) -> SimulationResult:
         is_ppc=spec.is_ppc,
         attrs=dict(spec.attrs),
     )
+
+
+def run(spec: RunSpec) -> SimulationResult:
+    """Execute a :class:`RunSpec` and return its :class:`SimulationResult`."""
+    out = LoopBuffers.allocate(samples_needed(spec))
+    saved, code, t_end = run_into(spec, out)
+    return result_from(spec, out, saved, code, t_end)

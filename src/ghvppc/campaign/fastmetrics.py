@@ -1,0 +1,506 @@
+"""One run's metrics in compiled code, bit for bit those of ``compute_metrics``.
+
+A campaign evaluates every run's metrics at full resolution (20,001 samples for
+a 100 s run).  :func:`ghvppc.metrics.compute_metrics` does it with ~700 NumPy
+calls on an :mod:`xarray` Dataset built for the purpose (4-20 ms a run, as much
+as the simulation itself); :func:`run_metrics` computes the same dictionary from
+the result's arrays in a few compiled passes (~0.3 ms).
+
+**Same numbers, not close numbers.**  Every elementwise operation is the one
+NumPy evaluates, in the same order (IEEE arithmetic, no ``fastmath``), and every
+sum is NumPy's own summation: ``np.sum`` of a float64 vector is ``0.0 +``
+:func:`_pairwise` (blocks of 128 with eight accumulators, halves rounded to a
+multiple of 8; ``numpy/_core/src/umath/loops_utils.h.src``), reproduced here.
+``tests/unit/test_campaign_fastmetrics.py`` compares the two implementations for
+equality (``==`` on every value, ``None`` where undefined) on completed, diverged
+and non-finite runs of every built-in controller, step and reentry scenarios, and
+the summation against ``np.sum`` on random vectors of many lengths.
+
+What is not compiled is delegated to the very functions ``compute_metrics``
+uses: the step-response metrics of a step channel
+(:func:`~ghvppc.metrics.step_metrics`, :func:`~ghvppc.metrics.error_step_metrics`)
+and the ``tracked`` rule.  ``t_window=`` and ``bounds=`` are not offered: the
+campaign never uses them (call :func:`~ghvppc.metrics.compute_metrics`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from ghvppc._jit import njit
+from ghvppc.atmosphere.us76 import atmosphere_scalar
+from ghvppc.control.diagnostics import G_RESET, G_RHO_L, G_RHO_U
+from ghvppc.metrics import (
+    AMPLITUDE_LIMIT_FRACTION,
+    CHANNELS,
+    DEFAULT_AMPLITUDE_LIMIT,
+    DEFAULT_RATE_LIMIT,
+    RATE_LIMIT_FRACTION,
+    SS_FRACTION,
+    SURFACES,
+    TRACK_BAND,
+    StepSpec,
+    error_step_metrics,
+    step_metrics,
+)
+from ghvppc.metrics.core import _attr_float, _num, _tracked
+from ghvppc.vehicle.layout import S_ALPHA, S_DE, S_H, S_V
+
+__all__ = ["in_database_range", "np_sum", "run_metrics"]
+
+#: NumPy's pairwise-summation block (``PW_BLOCKSIZE``)
+_PW_BLOCK = 128
+
+
+@njit(cache=True)
+def _block(a, lo, n):  # pragma: no cover - compiled
+    """A leaf of NumPy's ``pairwise_sum``: ``n <= 128`` values from ``a[lo]``."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    stop = n - n % 8
+    while i < stop:
+        j = lo + i
+        r0 += a[j]
+        r1 += a[j + 1]
+        r2 += a[j + 2]
+        r3 += a[j + 3]
+        r4 += a[j + 4]
+        r5 += a[j + 5]
+        r6 += a[j + 6]
+        r7 += a[j + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@njit(cache=True)
+def _pairwise(a, lo, n):  # pragma: no cover - compiled
+    """NumPy's ``pairwise_sum`` of ``a[lo:lo + n]`` (same blocks, same order).
+
+    NumPy recurses: ``n <= 128`` is a leaf (:func:`_block`), else the halves
+    ``n2 = n // 2 - (n // 2) % 8`` and ``n - n2`` are summed and added.  The same
+    tree is walked here with an explicit stack (numba's disk cache does not hold
+    recursive functions); a frame with ``n < 0`` means "add the two values on top".
+    """
+    if n <= _PW_BLOCK:
+        return _block(a, lo, n)
+    f_lo = np.empty(64, dtype=np.int64)
+    f_n = np.empty(64, dtype=np.int64)
+    vals = np.empty(64)
+    fp = 0
+    vp = 0
+    f_lo[0] = lo
+    f_n[0] = n
+    fp = 1
+    while fp > 0:
+        fp -= 1
+        flo, fn = f_lo[fp], f_n[fp]
+        if fn < 0:  # combine: left was pushed first
+            vp -= 1
+            right = vals[vp]
+            vals[vp - 1] = vals[vp - 1] + right
+        elif fn <= _PW_BLOCK:
+            vals[vp] = _block(a, flo, fn)
+            vp += 1
+        else:
+            n2 = fn // 2
+            n2 -= n2 % 8
+            f_lo[fp], f_n[fp] = 0, -1  # combine after both halves
+            f_lo[fp + 1], f_n[fp + 1] = flo + n2, fn - n2  # right, evaluated second
+            f_lo[fp + 2], f_n[fp + 2] = flo, n2  # left, evaluated first
+            fp += 3
+    return vals[0]
+
+
+@njit(cache=True)
+def np_sum(a):  # pragma: no cover - compiled
+    """``np.sum(a)`` of a contiguous float64 vector, bit for bit."""
+    return 0.0 + _pairwise(a, 0, a.shape[0])
+
+
+@njit(cache=True)
+def _trapezoid(y, t):  # pragma: no cover - compiled
+    """:func:`ghvppc.metrics.trapezoid`: ``np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t))``."""
+    n = y.shape[0]
+    if n < 2:
+        return 0.0
+    w = np.empty(n - 1)
+    for i in range(n - 1):
+        w[i] = 0.5 * (y[i + 1] + y[i]) * (t[i + 1] - t[i])
+    return np_sum(w)
+
+
+@njit(cache=True)
+def _zoh(ind, t):  # pragma: no cover - compiled
+    """:func:`ghvppc.metrics.zoh_duration`: ``np.sum(np.diff(t)[ind[:-1]])``."""
+    n = t.shape[0]
+    if n < 2:
+        return 0.0
+    w = np.empty(n - 1)
+    k = 0
+    for i in range(n - 1):
+        if ind[i]:
+            w[k] = t[i + 1] - t[i]
+            k += 1
+    return np_sum(w[:k])
+
+
+@njit(cache=True)
+def _count_intervals(ind):  # pragma: no cover - compiled
+    """:func:`ghvppc.metrics.count_intervals`."""
+    n = ind.shape[0]
+    if n == 0:
+        return 0
+    c = 1 if ind[0] else 0
+    for i in range(1, n):
+        if ind[i] and not ind[i - 1]:
+            c += 1
+    return c
+
+
+#: slots of :func:`_channel` output
+(C_N, C_IAE, C_ISE, C_ITAE, C_RMS, C_MAX, C_SS, C_FINAL, C_OFF, C_OUT_T, C_OUT_N, C_RESETS,
+ N_CHANNEL) = range(13)  # fmt: skip
+
+
+@njit(cache=True)
+def _channel(t, win, e, t_ref, band, ss_fraction, ppc, lo, up, reset):  # pragma: no cover
+    """One channel's error metrics, bound excursions and PCR resets (as compute_metrics)."""
+    out = np.full(N_CHANNEL, np.nan)
+    n_all = t.shape[0]
+    m = np.empty(n_all, dtype=np.bool_)
+    n = 0
+    for i in range(n_all):
+        m[i] = win[i] and math.isfinite(e[i])
+        if m[i]:
+            n += 1
+    out[C_N] = n
+    tc = np.empty(n)
+    ec = np.empty(n)
+    k = 0
+    for i in range(n_all):
+        if m[i]:
+            tc[k] = t[i]
+            ec[k] = e[i]
+            k += 1
+    if n > 0:
+        ae = np.abs(ec)
+        ise = _trapezoid(ec * ec, tc)
+        span = tc[n - 1] - tc[0]
+        out[C_ISE] = ise
+        out[C_RMS] = math.sqrt(ise / span) if span > 0.0 else ae[0]
+        thr = tc[n - 1] - ss_fraction * span
+        nt = 0
+        for i in range(n):
+            if tc[i] >= thr:
+                nt += 1
+        tt = np.empty(nt)
+        et = np.empty(nt)
+        k = 0
+        for i in range(n):
+            if tc[i] >= thr:
+                tt[k] = tc[i]
+                et[k] = ec[i]
+                k += 1
+        tail_span = tt[nt - 1] - tt[0]
+        out[C_SS] = _trapezoid(et, tt) / tail_span if tail_span > 0.0 else et[nt - 1]
+        out[C_IAE] = _trapezoid(ae, tc)
+        w = np.empty(n)
+        for i in range(n):
+            d = tc[i] - t_ref
+            w[i] = (d if d > 0.0 else 0.0) * ae[i]
+        out[C_ITAE] = _trapezoid(w, tc)
+        out[C_MAX] = np.max(ae)
+        out[C_FINAL] = np.max(np.abs(et))
+        out[C_OFF] = _zoh(ae > band, tc)
+    if ppc:
+        nb = 0
+        for i in range(n_all):
+            if m[i] and math.isfinite(lo[i]) and math.isfinite(up[i]):
+                nb += 1
+        tb = np.empty(nb)
+        outside = np.empty(nb, dtype=np.bool_)
+        k = 0
+        for i in range(n_all):
+            if m[i] and math.isfinite(lo[i]) and math.isfinite(up[i]):
+                tb[k] = t[i]
+                outside[k] = (e[i] <= lo[i]) or (e[i] >= up[i])
+                k += 1
+        out[C_OUT_T] = _zoh(outside, tb)
+        out[C_OUT_N] = _count_intervals(outside)
+        c = 0
+        for i in range(n_all):
+            if win[i] and math.isfinite(reset[i]) and reset[i] > 0.5:
+                c += 1
+        out[C_RESETS] = c
+    return out
+
+
+#: slots of :func:`_surface` output
+S_N, S_EFFORT, S_TV, S_MAX, S_AMP, S_RATE, N_SURFACE = range(7)
+
+
+@njit(cache=True)
+def _surface(t, win, d_all, amp_thr, rate_thr):  # pragma: no cover - compiled
+    """``_surface_metrics`` of compute_metrics on ``win & isfinite(d)``."""
+    out = np.full(N_SURFACE, np.nan)
+    n_all = t.shape[0]
+    n = 0
+    for i in range(n_all):
+        if win[i] and math.isfinite(d_all[i]):
+            n += 1
+    out[S_N] = n
+    if n == 0:
+        return out
+    tc = np.empty(n)
+    d = np.empty(n)
+    k = 0
+    for i in range(n_all):
+        if win[i] and math.isfinite(d_all[i]):
+            tc[k] = t[i]
+            d[k] = d_all[i]
+            k += 1
+    dt = np.empty(n - 1)
+    adiff = np.empty(n - 1)
+    for i in range(n - 1):
+        dt[i] = tc[i + 1] - tc[i]
+        adiff[i] = abs(d[i + 1] - d[i])
+    span = np_sum(dt)
+    ad = np.abs(d)
+    out[S_EFFORT] = _trapezoid(d * d, tc)
+    out[S_TV] = np_sum(adiff)
+    out[S_MAX] = np.max(ad)
+    if span > 0.0:
+        out[S_AMP] = _zoh(ad >= amp_thr, tc) / span
+        w = np.empty(n - 1)
+        k = 0
+        for i in range(n - 1):
+            if dt[i] > 0.0 and adiff[i] / dt[i] >= rate_thr:
+                w[k] = dt[i]
+                k += 1
+        out[S_RATE] = np_sum(w[:k]) / span
+    return out
+
+
+@njit(cache=True)
+def _aero(t, win, flags):  # pragma: no cover - compiled
+    """``aero.time_mach_out``, ``time_alpha_out``, ``time_any_out`` (int8 flags as stored)."""
+    n_all = t.shape[0]
+    n = 0
+    for i in range(n_all):
+        if win[i]:
+            n += 1
+    tf = np.empty(n)
+    b1 = np.empty(n, dtype=np.bool_)
+    b2 = np.empty(n, dtype=np.bool_)
+    b3 = np.empty(n, dtype=np.bool_)
+    k = 0
+    for i in range(n_all):
+        if win[i]:
+            f = np.int64(np.int8(flags[i]))
+            tf[k] = t[i]
+            b1[k] = (f & 1) != 0
+            b2[k] = (f & 2) != 0
+            b3[k] = f != 0
+            k += 1
+    return _zoh(b1, tf), _zoh(b2, tf), _zoh(b3, tf)
+
+
+#: slots of :func:`_all` output after the channel and surface blocks
+A_N, A_NONFINITE, A_MACH, A_ALPHA, A_ANY = range(5)
+_SURF0 = 3 * N_CHANNEL
+_AERO0 = _SURF0 + 3 * N_SURFACE
+
+
+@njit(cache=True)
+def _all(t, x, cmd, diag, flags, ppc, t_ref, band, ss_fraction, amp_thr, rate_thr):
+    """Every compiled metric of one run; the arrays are read row by row once."""  # noqa: D401
+    n = t.shape[0]
+    win = np.empty(n, dtype=np.bool_)
+    e = np.empty((3, n))
+    d = np.empty((3, n))
+    lo = np.empty((3, n))
+    up = np.empty((3, n))
+    rs = np.empty((3, n))
+    n_win = 0
+    n_bad = 0
+    for i in range(n):
+        win[i] = math.isfinite(t[i])
+        fin = win[i]
+        for k in range(3):
+            e[k, i] = x[i, S_ALPHA + k] - cmd[i, k]
+            d[k, i] = x[i, S_DE + k]
+            fin = fin and math.isfinite(e[k, i])
+        if ppc:
+            for k in range(3):
+                lo[k, i] = diag[i, G_RHO_L + k]
+                up[k, i] = diag[i, G_RHO_U + k]
+                rs[k, i] = diag[i, G_RESET + k]
+        if win[i]:
+            n_win += 1
+            if not fin:
+                n_bad += 1
+    out = np.empty(_AERO0 + 5)
+    for k in range(3):
+        out[k * N_CHANNEL : (k + 1) * N_CHANNEL] = _channel(
+            t, win, e[k], t_ref, band, ss_fraction, ppc, lo[k], up[k], rs[k]
+        )
+        out[_SURF0 + k * N_SURFACE : _SURF0 + (k + 1) * N_SURFACE] = _surface(
+            t, win, d[k], amp_thr, rate_thr
+        )
+    m, a, y = _aero(t, win, flags)
+    out[_AERO0 + A_N] = n_win
+    out[_AERO0 + A_NONFINITE] = n_bad
+    out[_AERO0 + A_MACH] = m
+    out[_AERO0 + A_ALPHA] = a
+    out[_AERO0 + A_ANY] = y
+    return out
+
+
+_ERROR_SLOTS = (("iae", C_IAE), ("ise", C_ISE), ("itae", C_ITAE), ("rms", C_RMS),
+                ("max_abs", C_MAX), ("ss_error", C_SS), ("final_max_abs", C_FINAL),
+                ("time_off_band", C_OFF))  # fmt: skip
+_SURFACE_SLOTS = (("effort", S_EFFORT), ("total_variation", S_TV), ("max_abs", S_MAX),
+                  ("frac_amp_limit", S_AMP), ("frac_rate_limit", S_RATE))  # fmt: skip
+
+
+def run_metrics(
+    result: Any,
+    *,
+    step: StepSpec | Mapping[str, Any] | Sequence[Any] | None = None,
+    amplitude_limit: float | None = None,
+    rate_limit: float | None = None,
+) -> dict[str, Any]:
+    """:func:`ghvppc.metrics.compute_metrics` of a :class:`SimulationResult`, compiled.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The run (its arrays may be views of reused buffers: nothing is kept).
+    step, amplitude_limit, rate_limit
+        As for :func:`~ghvppc.metrics.compute_metrics`.
+
+    Returns
+    -------
+    dict
+        The same keys, in the same order, with the same values.
+    """
+    spec = StepSpec.coerce(step) if step is not None else None
+    attrs: Mapping[str, Any] = result.attrs
+    if amplitude_limit is not None:
+        limit = float(amplitude_limit)
+    else:
+        limit = _attr_float(attrs, ("actuator_limit",), math.nan)
+    if not math.isfinite(limit):
+        limit = math.radians(
+            _attr_float(attrs, ("actuator_limit_deg",), math.degrees(DEFAULT_AMPLITUDE_LIMIT))
+        )
+    if rate_limit is not None:
+        rlim = float(rate_limit)
+    else:
+        rlim = _attr_float(attrs, ("actuator_rate_limit",), DEFAULT_RATE_LIMIT)
+
+    t_all = np.ascontiguousarray(result.t, dtype=np.float64)
+    x = np.asarray(result.x, dtype=np.float64)
+    cmd = np.asarray(result.cmd, dtype=np.float64)
+    win = np.isfinite(t_all)
+    t_run0 = float(t_all[win][0]) if np.any(win) else 0.0
+    t_ref = spec.time if spec is not None else t_run0
+    out: dict[str, Any] = {
+        "termination": str(result.termination),
+        "termination_time": _num(result.termination_time),
+        "limits.amplitude": limit,
+        "limits.rate": rlim,
+    }
+    if spec is not None:
+        out.update(
+            {"step.channel": spec.channel, "step.time": spec.time, "step.amplitude": spec.amplitude}
+        )
+    ppc = bool(result.is_ppc)
+    amp_thr = AMPLITUDE_LIMIT_FRACTION * limit
+    rate_thr = RATE_LIMIT_FRACTION * rlim
+    v = _all(t_all, x, cmd, np.asarray(result.diag, dtype=np.float64), np.asarray(result.flags),
+             ppc, float(t_ref), TRACK_BAND, SS_FRACTION, amp_thr, rate_thr)  # fmt: skip
+    tw = t_all[win]
+    out["t_start"] = _num(float(tw[0])) if tw.size else None
+    out["t_end"] = _num(float(tw[-1])) if tw.size else None
+    out["n_samples"] = int(v[_AERO0 + A_N])
+    out["n_nonfinite"] = int(v[_AERO0 + A_NONFINITE])
+    for k, ch in enumerate(CHANNELS):
+        c = v[k * N_CHANNEL : (k + 1) * N_CHANNEL]
+        for key, slot in _ERROR_SLOTS:
+            out[f"{ch}.{key}"] = _num(float(c[slot])) if c[C_N] > 0 else None
+        if spec is not None and spec.channel == ch:
+            e = x[:, S_ALPHA + k] - cmd[:, k]
+            y, yc = x[:, S_ALPHA + k], cmd[:, k]
+            ms = win & np.isfinite(y) & np.isfinite(yc)
+            sm = step_metrics(t_all[ms], y[ms], yc[ms], t_step=spec.time, amplitude=spec.amplitude)
+            for key, val in sm.items():
+                out[f"{ch}.{key}"] = _num(val)
+            m = win & np.isfinite(e)
+            em = error_step_metrics(t_all[m], e[m], t_step=spec.time, amplitude=spec.amplitude)
+            for key, val in em.items():
+                out[f"{ch}.{key}"] = _num(val)
+        if ppc:
+            out[f"{ch}.time_outside"] = float(c[C_OUT_T])
+            out[f"{ch}.n_outside"] = int(c[C_OUT_N])
+            out[f"{ch}.pcr_resets"] = int(c[C_RESETS])
+
+    ok, why = _tracked(out, out["termination"] == "completed")
+    out["tracked"], out["tracked_reason"] = int(ok), why
+
+    for k, s in enumerate(SURFACES):
+        sv = v[_SURF0 + k * N_SURFACE : _SURF0 + (k + 1) * N_SURFACE]
+        for key, slot in _SURFACE_SLOTS:
+            out[f"{s}.{key}"] = _num(float(sv[slot])) if sv[S_N] > 0 else None
+    out["aero.time_mach_out"] = float(v[_AERO0 + A_MACH])
+    out["aero.time_alpha_out"] = float(v[_AERO0 + A_ALPHA])
+    out["aero.time_any_out"] = float(v[_AERO0 + A_ANY])
+    return out
+
+
+@njit(cache=True)
+def _in_range(x, mach_lo, mach_hi, scale, alpha_lo, alpha_hi):  # pragma: no cover - compiled
+    """Every sample's Mach (nominal US76, as ``SimulationResult.mach``) and alpha in range."""
+    for i in range(x.shape[0]):
+        h = x[i, S_H]
+        if not math.isfinite(h):
+            h = 0.0
+        a = atmosphere_scalar(h)[3]
+        mach = x[i, S_V] / a
+        if not (mach >= mach_lo and mach <= mach_hi):
+            return False
+        ap = x[i, S_ALPHA] * scale
+        if not (ap >= alpha_lo and ap <= alpha_hi):
+            return False
+    return True
+
+
+def in_database_range(x: Any, health: Any, alpha_scale: float, alpha_tol: float) -> bool:
+    """``all(Mach in [H_MACH_LO, H_MACH_HI] and alpha_poly in its range +- alpha_tol)``.
+
+    The numbers of :func:`ghvppc.campaign.worker.in_database_range` (Mach from
+    the nominal atmosphere at each recorded altitude, non-finite samples outside),
+    without computing the dynamic pressure nobody reads.
+    """
+    from ghvppc.simulate.health import H_ALPHA_POLY_HI, H_ALPHA_POLY_LO, H_MACH_HI, H_MACH_LO
+
+    xa = np.asarray(x, dtype=np.float64)
+    if xa.shape[0] == 0:
+        return False
+    return bool(_in_range(xa, float(health[H_MACH_LO]), float(health[H_MACH_HI]),
+                          float(alpha_scale), float(health[H_ALPHA_POLY_LO] - alpha_tol),
+                          float(health[H_ALPHA_POLY_HI] + alpha_tol)))  # fmt: skip

@@ -1,0 +1,152 @@
+"""The campaign's fast path gives exactly the numbers of the ordinary path.
+
+* compiled metrics (:mod:`ghvppc.campaign.fastmetrics`) == ``compute_metrics`` on the
+  result's xarray Dataset, value for value (``==`` and the same type, ``None`` where
+  undefined), key order included, for every built-in controller, step and reentry
+  scenarios, completed and failed runs;
+* its summation == ``np.sum`` bit for bit on random vectors of many lengths;
+* the compiled range check == the NumPy one on ``SimulationResult.mach``;
+* a draw that only changes the true plant builds the same run as the full path;
+* a run simulated into reused buffers (views) gives the row of a fresh ``engine.run``.
+
+No tolerance anywhere: the claim is bit-identity.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from ghvppc.campaign.cases import FixedGainCase, ScenarioCase
+from ghvppc.campaign.dispersions import load_dispersions
+from ghvppc.campaign.fastmetrics import np_sum
+from ghvppc.campaign.fastmetrics import run_metrics as fast_metrics
+from ghvppc.campaign.worker import (
+    ALPHA_RANGE_TOLERANCE_DEG,
+    SeriesSpec,
+    _base_row,
+    in_database_range,
+    result_row,
+    series_grid,
+    simulate_view,
+)
+from ghvppc.metrics import compute_metrics
+from ghvppc.scenarios.loader import load_scenario
+from ghvppc.simulate.api import run_metrics as reference_metrics
+from ghvppc.simulate.engine import run
+from ghvppc.simulate.loop import H_ALPHA_POLY_HI, H_ALPHA_POLY_LO, H_MACH_HI, H_MACH_LO
+
+
+def _same(a: dict, b: dict) -> None:
+    assert list(a) == list(b)
+    diff = {k: (a[k], b[k]) for k in a if not (a[k] == b[k] and type(a[k]) is type(b[k]))}
+    assert not diff
+
+
+def test_summation_is_numpys():
+    rng = np.random.default_rng(5)
+    lengths = [*range(0, 300), *rng.integers(300, 50_000, 60).tolist()]
+    for n in lengths:
+        a = rng.standard_normal(n) * 10.0 ** rng.uniform(-6, 6)
+        assert np_sum(a) == np.sum(a), n
+
+
+CASES = [
+    ("faithful-reentry", "nppc", {"duration": 12.0}),
+    ("faithful-reentry", "pid", {"duration": 12.0}),
+    ("faithful-reentry", "dsmc", {"duration": 6.0}),
+    ("paper-pitch-step", "ppc", {"duration": 4.0}),
+    ("faithful-pitch-step", "nppc", {"duration": 4.0}),
+    # a health limit below the commanded alpha: the run diverges at ~9 s (truncated, failed)
+    ("faithful-reentry", "nppc", {"duration": 20.0, "health.max_alpha_deg": 1.0}),
+]
+
+
+@pytest.mark.parametrize(("scenario", "controller", "overrides"), CASES)
+def test_compiled_metrics_equal_compute_metrics(scenario, controller, overrides):
+    case = ScenarioCase(load_scenario(scenario, overrides), load_dispersions("paper-reentry"))
+    draw = {"mass": 0.15, "Jx": -0.1, "Jy": 0.2, "Jz": -0.2}
+    spec = case.build(controller, draw, 0)
+    result = run(spec)
+    assert result.completed is ("health.max_alpha_deg" not in overrides)
+    info = json.loads(spec.attrs["scenario_info"])
+    ref = reference_metrics(result, info)  # through to_xarray, as ScenarioResult.metrics()
+    _same(ref, case.metrics(result, spec))
+    # the same through reused buffers (views, no Mach arrays)
+    _same(ref, case.metrics(simulate_view(spec), spec))
+
+
+def test_compiled_metrics_of_failed_and_generic_runs():
+    d = load_dispersions("paper-reentry")
+    case = FixedGainCase(dispersions=d, duration=0.6, faults={1: "nan"})
+    draw = {"mass": 0.1, "Jx": 0.0, "Jy": 0.0, "Jz": 0.0}
+    for i in range(2):  # run 1 ends at once with a non-finite control
+        result = run(case.build("fixed", draw, i))
+        _same(dict(compute_metrics(result)), fast_metrics(result))
+        _same(dict(compute_metrics(result, step=("alpha", 0.2, math.radians(1.0)))),
+              fast_metrics(result, step=("alpha", 0.2, math.radians(1.0))))  # fmt: skip
+
+
+def test_compiled_range_check_equals_numpy():
+    case = ScenarioCase(load_scenario("faithful-reentry", {"duration": 3.0}),
+                        load_dispersions("paper-reentry"))  # fmt: skip
+    spec = case.build("nppc", {"mass": 0.0, "Jx": 0.0, "Jy": 0.0, "Jz": 0.0}, 0)
+    r = run(spec)
+    scale = float(spec.plant.alpha_factor)
+    tol = scale * math.radians(ALPHA_RANGE_TOLERANCE_DEG)
+    for lo_shift in (0.0, 0.02, 0.05, 0.3):  # limits that cut through the recorded alpha
+        H = spec.health.copy()
+        H[H_ALPHA_POLY_LO] = float(np.min(r.x[:, 6]) * scale) + lo_shift
+        for m_hi in (24.0, float(np.max(r.mach)), float(np.max(r.mach)) - 1e-9):
+            H[H_MACH_HI] = m_hi
+            ap = r.x[:, 6] * scale
+            want = bool(np.all((r.mach >= H[H_MACH_LO]) & (r.mach <= H[H_MACH_HI])
+                               & (ap >= H[H_ALPHA_POLY_LO] - tol)
+                               & (ap <= H[H_ALPHA_POLY_HI] + tol)))  # fmt: skip
+            from dataclasses import replace
+
+            assert in_database_range(r, replace(spec, health=H)) is want
+
+
+def test_true_plant_draw_builds_the_full_path_spec_and_row():
+    d = load_dispersions("paper-reentry")
+    case = ScenarioCase(load_scenario("faithful-reentry", {"duration": 2.0}), d)
+    grid = series_grid(*case.timing(), 0.1)
+    sspec = SeriesSpec(every=0.1)
+    for i, draw in enumerate(({"mass": 0.2, "Jx": -0.2, "Jy": 0.1, "Jz": 0.0},
+                              {"mass": -0.5, "Jx": 0.3, "Jy": -0.8, "Jz": 0.05})):  # fmt: skip
+        for ctrl in ("nppc", "pid"):
+            fast = case.build(ctrl, draw, i)
+            sc, sweep = case.scenario_for(draw)
+            from ghvppc.simulate.api import build_run_spec
+
+            full = build_run_spec(sc, ctrl, sweep)
+            assert fast.plant == full.plant and fast.model_plant == full.model_plant
+            for f in ("x0", "cmd_times", "cmd_values", "controller_params", "health"):
+                np.testing.assert_array_equal(getattr(fast, f), getattr(full, f))
+            for f in ("controller_kind", "controller_state_size", "dt", "t_final", "integrator",
+                      "tau_prefilter", "decimation", "is_ppc"):  # fmt: skip
+                assert getattr(fast, f) == getattr(full, f)
+            assert fast.attrs["scenario_info"] == full.attrs["scenario_info"]
+            base = _base_row(i, ctrl, draw)
+            row_f, ser_f = result_row(case, base, fast, simulate_view(fast), sspec, grid)
+            row_r, ser_r = result_row(case, base, full, run(full), sspec, grid)
+            _same(row_r, row_f)
+            for v in ser_r:
+                np.testing.assert_array_equal(ser_r[v], ser_f[v])
+
+
+def test_rejected_true_plant_draw_keeps_the_scenarios_message():
+    d = load_dispersions("paper-reentry")
+    case = ScenarioCase(load_scenario("faithful-reentry", {"duration": 1.0}), d)
+    with pytest.raises(Exception, match="invalid scenario") as fast:
+        case.build("nppc", {"mass": -2.0, "Jx": 0.0, "Jy": 0.0, "Jz": 0.0}, 0)
+    sc_err = None
+    try:
+        case.scenario_for({"mass": -2.0, "Jx": 0.0, "Jy": 0.0, "Jz": 0.0})
+    except Exception as exc:
+        sc_err = str(exc)
+    assert str(fast.value) == sc_err
