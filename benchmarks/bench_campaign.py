@@ -1,35 +1,55 @@
-"""Campaign throughput per executor (prints figures; not a test).
+"""Campaign throughput: per-run overhead by stage, executors, and the 1,000-run command.
 
 Usage::
 
-    python benchmarks/bench_campaign.py [--runs 200] [--full 1000] [--scenario faithful-reentry]
-                                        [--controller nppc] [--workers 2]
+    python benchmarks/bench_campaign.py [--runs 200] [--stage-runs 10] [--cli 1000]
+                                        [--scenario faithful-reentry] [--controller nppc]
+                                        [--workers 2] [--skip dask,pool1] [--repeat 1]
 
-* Per-run cost breakdown in this process (warm JIT): build (scenario overrides,
-  trim, controller), compiled simulation, metrics + flags + series.
-* The same campaign (``--runs`` dispersed runs, ``paper-reentry`` dispersions,
-  decimated series every 0.1 s, no plots) with each executor: in-process
-  serial (1 worker), the process pool with 1 and ``--workers`` processes, the
-  Dask ``LocalCluster`` (``--workers`` processes, one thread each), and numba
-  ``prange`` threads; wall time including pool/cluster start-up, runs/s, and
-  the ratio to the single-worker figure of the same invocation.
-* ``--full N``: the N-run campaign with the default executor (the figure the
-  speed goal is about: 1,000 runs of the 100 s faithful-reentry with NPPC).
+Prints (every figure measured in this invocation, so they compare with each other):
 
-The machine's load average is printed: on a shared machine every figure is
-only comparable to the others of the same invocation.
+1. **Per run, by stage**, in this process with a warm JIT cache: draw
+   (SeedSequence + variates), spec build, the compiled kernel (``run_loop`` alone,
+   timed by wrapping it), the rest of the simulation call (argument packing, result
+   views), flags + metrics, series extraction, row assembly, and the driver's share:
+   Parquet part + netCDF series file per batch, the final ``runs.parquet``; divided
+   per run.  The same metrics through the xarray path
+   (``ScenarioResult.metrics()``) are timed too, as the before/after of the
+   compiled metrics.
+2. **Executors**: the same campaign (``paper-reentry`` dispersions, series every
+   0.1 s, no summary/plots) at ``--runs`` and ``--runs // 4`` runs with each
+   executor; the two walls give a start-up and a per-run cost, and the
+   extrapolated 1,000-run wall.  Every executor must produce the identical table.
+3. ``--cli N``: the command the speed goal is about, ``ghvppc campaign SCENARIO
+   --controllers CONTROLLER --runs N`` (default executor, summary and plots
+   included), as a subprocess, wall time; with ``--cli-executors`` also each
+   ``--executor``.
+
+Ratios: the kernel-only wall (``N x kernel / cores``), the reference floor of
+``../shared/notes/speed-limit.md`` (1,000 runs in 4.6 s, prange x2) and the 10 s bar.
+On a shared machine compare figures of the same invocation only (the load average
+is printed).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
+
+#: ../shared/notes/speed-limit.md: 1,000 runs of the reference kernel, prange, 2 threads
+FLOOR_1000_S = 4.6
+#: issue #9: 1,000 runs on 2 cores, default executor
+BAR_1000_S = 10.0
 
 
-def _spec(scenario: str, controller: str, runs: int, batch_size: int | None = None):
+def _spec(scenario: str, controller: str, runs: int, batch_size: int | None = None) -> Any:
     from ghvppc.campaign.cases import ScenarioCase
     from ghvppc.campaign.dispersions import load_dispersions
     from ghvppc.campaign.runner import CampaignSpec
@@ -42,29 +62,107 @@ def _spec(scenario: str, controller: str, runs: int, batch_size: int | None = No
                         batch_size=batch_size)  # fmt: skip
 
 
-def _breakdown(spec, n: int = 5) -> dict[str, float]:
+def stage_costs(spec: Any, n: int = 10, batch: int | None = None) -> dict[str, float]:
+    """Seconds per run of each stage (warm; the first run is discarded)."""
+    import ghvppc.simulate.engine as engine
     from ghvppc.campaign.draws import draw_run
-    from ghvppc.campaign.worker import result_row, series_grid
-    from ghvppc.simulate.engine import run
+    from ghvppc.campaign.runner import build_manifest, default_batch_size
+    from ghvppc.campaign.storage import CampaignStore
+    from ghvppc.campaign.worker import (
+        BatchOutput,
+        _base_row,
+        _series_of,
+        evaluate_result,
+        series_grid,
+        simulate_view,
+    )
+    from ghvppc.simulate.api import ScenarioResult
 
+    batch = batch or default_batch_size(1000, 2)
     case, ctrl = spec.case, spec.controllers[0]
     grid = series_grid(*case.timing(), spec.series.every)
-    tb = ts = tp = 0.0
-    for i in range(n + 1):
-        d = draw_run(spec.dispersions, spec.seed, i)
-        t0 = time.perf_counter()
-        s = case.build(ctrl, d, i)
+    kernel = [0.0]
+    real_loop = engine.run_loop
+
+    def timed_loop(*args: Any) -> Any:
+        t = time.perf_counter()
+        out = real_loop(*args)
+        kernel[0] += time.perf_counter() - t
+        return out
+
+    acc: dict[str, float] = {}
+
+    def tick(key: str, t0: float) -> float:
         t1 = time.perf_counter()
-        r = run(s)
-        t2 = time.perf_counter()
-        result_row(case, {"run": i, "controller": ctrl}, s, r, spec.series, grid)
-        t3 = time.perf_counter()
-        if i:  # the first is warm-up
-            tb, ts, tp = tb + t1 - t0, ts + t2 - t1, tp + t3 - t2
-    return {"build": tb / n, "simulate": ts / n, "post": tp / n}
+        acc[key] = acc.get(key, 0.0) + t1 - t0
+        return t1
+
+    rows, series = [], []
+    engine.run_loop = timed_loop
+    try:
+        for i in range(n + 1):
+            if i == 1:  # the first run warms caches
+                acc.clear()
+                kernel[0] = 0.0
+                rows.clear()
+                series.clear()
+            t = time.perf_counter()
+            d = draw_run(spec.dispersions, spec.seed, i)
+            t = tick("draw", t)
+            s = case.build(ctrl, d, i)
+            t = tick("spec build", t)
+            r = simulate_view(s)
+            t = tick("simulate call", t)
+            ev = evaluate_result(case, r, s)
+            t = tick("flags + metrics", t)
+            ser = _series_of(r, s, spec.series.variables, grid)
+            t = tick("series extraction", t)
+            rows.append({**_base_row(i, ctrl, d), **ev})
+            series.append(ser)
+            t = tick("row assembly", t)
+            k_before = kernel[0]
+            full = engine.run(s)  # an ordinary result (copies, Mach), for the old metrics path
+            kernel[0] = k_before
+            t = time.perf_counter()
+            info = json.loads(s.attrs.get("scenario_info", "{}"))
+            ScenarioResult.wrap(full, info).metrics()
+            tick("(before: xarray metrics)", t)
+    finally:
+        engine.run_loop = real_loop
+    out = {k: v / n for k, v in acc.items()}
+    out["kernel (run_loop)"] = kernel[0] / n
+    out["simulate call"] -= out["kernel (run_loop)"]
+    # the driver's writes: a batch of `batch` rows (the measured rows repeated)
+    import numpy as np
+
+    big = [dict(rows[i % n], run=i) for i in range(batch)]
+    arrs = {v: np.stack([series[i % n][v] for i in range(batch)])[:, None, :] for v in series[0]}
+    with tempfile.TemporaryDirectory(prefix="ghvppc-bench-") as tmp:
+        store = CampaignStore(Path(tmp) / "c")
+        store.root.mkdir()
+        manifest = build_manifest(spec, batch)
+        store.write_manifest(manifest)
+        store.bind(manifest)
+        out_b = BatchOutput(0, tuple(range(batch)), big, arrs, grid)
+        t = time.perf_counter()
+        reps = 3
+        for _ in range(reps):
+            store.write_batch(out_b, spec.controllers, range(batch))
+        out["part + series write (driver)"] = (time.perf_counter() - t) / reps / batch
+        n_parts = 8
+        for b in range(1, n_parts):
+            store.write_batch(BatchOutput(b, tuple(range(b * batch, (b + 1) * batch)),
+                                          [dict(r, run=r["run"] + b * batch) for r in big],
+                                          arrs, grid), spec.controllers,
+                              range(b * batch, (b + 1) * batch))  # fmt: skip
+        t = time.perf_counter()
+        table = store.read_table(spec.controllers, batches=range(n_parts))
+        store.write_table(table)
+        out["final runs.parquet (driver)"] = (time.perf_counter() - t) / (n_parts * batch)
+    return out
 
 
-def _campaign(spec, executor) -> tuple[float, object]:
+def _campaign(spec: Any, executor: Any) -> tuple[float, Any]:
     from ghvppc.campaign.runner import run_campaign
 
     with tempfile.TemporaryDirectory(prefix="ghvppc-bench-") as tmp:
@@ -73,15 +171,27 @@ def _campaign(spec, executor) -> tuple[float, object]:
         return time.perf_counter() - t, res.table
 
 
+def _cli(scenario: str, controller: str, runs: int, extra: list[str]) -> float:
+    with tempfile.TemporaryDirectory(prefix="ghvppc-bench-") as tmp:
+        cmd = [sys.executable, "-m", "ghvppc", "campaign", scenario, "--controllers", controller,
+               "--runs", str(runs), "--seed", "1", "--out", str(Path(tmp) / "c"), "--quiet",
+               *extra]  # fmt: skip
+        t = time.perf_counter()
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+        return time.perf_counter() - t
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=200)
-    ap.add_argument("--full", type=int, default=0, help="also time an N-run default campaign")
+    ap.add_argument("--stage-runs", type=int, default=10)
+    ap.add_argument("--cli", type=int, default=0, help="also time the N-run CLI command")
+    ap.add_argument("--cli-executors", action="store_true", help="--cli with each --executor")
     ap.add_argument("--scenario", default="faithful-reentry")
     ap.add_argument("--controller", default="nppc")
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--skip", default="", help="skip some of: serial,pool1,pool,dask,prange")
-    ap.add_argument("--repeat", type=int, default=2, help="interleaved rounds (best is kept)")
+    ap.add_argument("--repeat", type=int, default=1, help="interleaved rounds (best is kept)")
     args = ap.parse_args()
 
     import pandas as pd
@@ -91,64 +201,98 @@ def main() -> None:
         ProcessExecutor,
         SerialExecutor,
         cpu_count,
+        make_executor,
     )
     from ghvppc.campaign.prange import PrangeExecutor
 
     k = args.workers or cpu_count()
-    spec = _spec(args.scenario, args.controller, args.runs)
     print(f"machine: {cpu_count()} cores, load average {os.getloadavg()[0]:.2f} "
           f"(other processes share the cores)")  # fmt: skip
-    b = _breakdown(spec)
-    total = sum(b.values())
-    print(f"per run ({args.scenario}, {args.controller}, warm, this process): "
-          f"build {b['build'] * 1e3:.1f} ms, simulate {b['simulate'] * 1e3:.1f} ms, "
-          f"metrics+flags+series {b['post'] * 1e3:.1f} ms -> {total * 1e3:.1f} ms "
-          f"({1 / total:.1f} runs/s on one core)")  # fmt: skip
+    spec = _spec(args.scenario, args.controller, args.runs)
+    st = stage_costs(spec, args.stage_runs)
+    kern = st.pop("kernel (run_loop)")
+    before = st.pop("(before: xarray metrics)")
+    worker_keys = ["draw", "spec build", "simulate call", "flags + metrics",
+                   "series extraction", "row assembly"]  # fmt: skip
+    driver_keys = ["part + series write (driver)", "final runs.parquet (driver)"]
+    over = sum(st[x] for x in worker_keys + driver_keys)
+    print(f"\nper run, {args.scenario} / {args.controller}, warm, this process "
+          f"(mean of {args.stage_runs}):")  # fmt: skip
+    print(f"  {'kernel (run_loop)':32s} {kern * 1e3:8.3f} ms")
+    for key in worker_keys + driver_keys:
+        print(f"  {key:32s} {st[key] * 1e3:8.3f} ms   {st[key] / kern:6.1%} of the kernel")
+    print(f"  {'overhead outside the kernel':32s} {over * 1e3:8.3f} ms   {over / kern:6.1%}")
+    print(f"  (metrics through xarray, as before: {before * 1e3:.2f} ms; compiled: "
+          f"{st['flags + metrics'] * 1e3:.2f} ms incl. flags)")  # fmt: skip
+    ideal = 1000 * kern / k
+    print(f"  kernel-only wall for 1,000 runs on {k} cores: {ideal:.2f} s "
+          f"({ideal / FLOOR_1000_S:.2f}x the 4.6 s floor)")  # fmt: skip
 
     configs = [
-        ("serial", "serial (in-process, 1 worker)", lambda: SerialExecutor()),
+        ("serial", "serial (in-process)", lambda: SerialExecutor()),
         ("pool1", "process pool, 1 worker", lambda: ProcessExecutor(1)),
         ("pool", f"process pool, {k} workers", lambda: ProcessExecutor(k)),
-        ("dask", f"dask LocalCluster, {k} workers", lambda: DaskExecutor("local", n_workers=k)),
         ("prange", f"numba prange, {k} threads", lambda: PrangeExecutor(k)),
+        ("dask", f"dask LocalCluster, {k} workers", lambda: DaskExecutor("local", n_workers=k)),
     ]
     skip = {s.strip() for s in args.skip.split(",") if s.strip()}
     from ghvppc.campaign.draws import draw_run
     from ghvppc.campaign.prange import run_specs_parallel
 
-    # warm the prange kernel (JIT) outside the timings
     run_specs_parallel([spec.case.build(args.controller, draw_run(spec.dispersions, 1, 0), 0)])
-    ref_table = None
-    best: dict[str, float] = {}
-    print(f"\n{args.runs} runs, paper-reentry dispersions, series every 0.1 s, wall time "
-          f"including start-up, best of {args.repeat} interleaved rounds:")  # fmt: skip
+    small_n = max(1, args.runs // 4)
+    small = _spec(args.scenario, args.controller, small_n)
+    best: dict[str, tuple[float, float]] = {}
+    ref: dict[int, Any] = {}
+    print(f"\nexecutors: {args.runs} and {small_n} runs, series every 0.1 s, no summary/plots, "
+          f"wall incl. start-up, best of {args.repeat}:")  # fmt: skip
     for _ in range(args.repeat):
         for key, label, make in configs:
             if key in skip:
                 continue
-            wall, table = _campaign(spec, make())
-            best[label] = min(wall, best.get(label, float("inf")))
-            if ref_table is None:
-                ref_table = table
-            else:  # every executor must give the very same table
-                pd.testing.assert_frame_equal(ref_table, table, check_exact=True)
-    base = None
-    for label, wall in best.items():
-        rate = args.runs / wall
-        base = base or rate
-        print(f"  {label:34s} {wall:7.2f} s  {rate:7.2f} runs/s  x{rate / base:5.2f}")
+            walls = []
+            for sp in (spec, small):
+                wall, table = _campaign(sp, make())
+                walls.append(wall)
+                if sp.runs not in ref:
+                    ref[sp.runs] = table
+                else:  # every executor must give the very same table
+                    pd.testing.assert_frame_equal(ref[sp.runs], table, check_exact=True)
+            old = best.get(label, (float("inf"), float("inf")))
+            best[label] = (min(old[0], walls[0]), min(old[1], walls[1]))
+    default = make_executor(k)
+    for label, (w_big, w_small) in best.items():
+        per_run = (w_big - w_small) / (args.runs - small_n)
+        start = w_big - per_run * args.runs
+        w1000 = start + 1000 * per_run
+        mark = "  <- default" if label.startswith(_label_prefix(default)) else ""
+        print(f"  {label:30s} {w_big:7.2f} s / {w_small:6.2f} s: start-up {start:5.2f} s, "
+              f"{per_run * 1e3:6.2f} ms/run ({per_run * k / kern:4.2f}x kernel/{k}), "
+              f"1,000 runs ~{w1000:5.1f} s{mark}")  # fmt: skip
     print("  (every executor produced the identical run table)")
     print(f"  load average now {os.getloadavg()[0]:.2f}")
-    if args.full:
-        from ghvppc.campaign.executors import make_executor
 
-        full = _spec(args.scenario, args.controller, args.full)
-        ex = make_executor(k)
-        wall, table = _campaign(full, ex)
-        ok = int(table["success"].sum())
-        print(f"\n{args.full} runs with the default executor ({ex.name}, {ex.n_workers} "
-              f"workers): {wall:.1f} s, {args.full / wall:.1f} runs/s, {ok} successful "
-              f"(goal: < 10 s); load average {os.getloadavg()[0]:.2f}")  # fmt: skip
+    if args.cli:
+        runs_cli = args.cli
+        variants: list[tuple[str, list[str]]] = [("default executor", [])]
+        if args.cli_executors:
+            variants += [("--executor processes", ["--executor", "processes"]),
+                         ("--executor prange", ["--executor", "prange"])]  # fmt: skip
+        print(f"\nghvppc campaign {args.scenario} --controllers {args.controller} "
+              f"--runs {runs_cli} (subprocess: import, summary and plots included):")  # fmt: skip
+        scale = runs_cli / 1000
+        for label, extra in variants:
+            wall = _cli(args.scenario, args.controller, runs_cli, extra)
+            load = os.getloadavg()[0]
+            print(f"  {label:22s} {wall:6.2f} s  = {wall / (FLOOR_1000_S * scale):4.2f}x the "
+                  f"floor, {wall / (BAR_1000_S * scale):4.2f}x the 10 s bar, "
+                  f"{wall / (ideal * scale):4.2f}x kernel-only; load {load:.2f}")  # fmt: skip
+
+
+def _label_prefix(ex: Any) -> str:
+    return {"processes": "process pool,", "prange": "numba prange", "serial": "serial"}.get(
+        ex.name, ex.name
+    )
 
 
 if __name__ == "__main__":

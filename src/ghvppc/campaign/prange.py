@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterable, Iterator
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -34,7 +35,7 @@ from ghvppc.campaign.worker import (
 )
 from ghvppc.simulate.loop import controller_loop, kernels_cacheable, specialise
 
-__all__ = ["PrangeExecutor", "run_specs_parallel"]
+__all__ = ["PrangeExecutor", "StackedBuffers", "run_specs_parallel", "simulate_stacked"]
 
 
 #: the controller's compiled loop, bound per controller in each copy of :func:`_run_many`
@@ -90,50 +91,66 @@ def _pad_rows(arrays: list[np.ndarray], fill_last: bool = False) -> np.ndarray:
     return out
 
 
-def run_specs_parallel(specs: list[Any]) -> list[Any]:
-    """Simulate ``specs`` (same integrator, compiled controllers) in parallel threads.
+class StackedBuffers:
+    """The loop's output arrays for ``k`` runs of up to ``m`` samples, reused chunk after chunk."""
 
-    Returns one :class:`~ghvppc.results.result.SimulationResult` per spec,
-    equal to :func:`ghvppc.simulate.engine.run` of it.  Specs of several controllers
-    run as one parallel call per controller (each its own compiled code).
-    """
+    def __init__(self, k: int, m: int) -> None:
+        from ghvppc.control.diagnostics import N_DIAG
+        from ghvppc.vehicle.layout import N_STATE
+
+        self.k, self.m = int(k), int(m)
+        self.t = np.zeros((k, m))
+        self.x = np.zeros((k, m, N_STATE))
+        self.cmd = np.zeros((k, m, 3))
+        self.cmd_dot = np.zeros((k, m, 3))
+        self.u = np.zeros((k, m, 3))
+        self.diag = np.zeros((k, m, N_DIAG))
+        self.flag = np.zeros((k, m), dtype=np.int64)
+
+    def fits(self, k: int, m: int) -> bool:
+        """Whether ``k`` runs of ``m`` samples fit."""
+        return k <= self.k and m <= self.m
+
+
+def _group_key(spec: Any) -> Any:
+    """The compiled loop a spec runs in (specs of one chunk must share it)."""
     from ghvppc.simulate.engine import compiled_kernels, python_part
 
-    if any(python_part(s) is not None for s in specs):
+    if python_part(spec) is not None:
         raise ValueError(
             "the prange executor runs compiled controllers only "
             "(a Python controller: use --executor processes)"
         )
-    groups: dict[Any, list[int]] = {}
-    for i, s in enumerate(specs):
-        k = compiled_kernels(s.controller)
-        groups.setdefault((k.reset, k.step), []).append(i)
-    if len(groups) > 1:
-        out: list[Any] = [None] * len(specs)
-        for idx in groups.values():
-            for i, res in zip(idx, run_specs_parallel([specs[i] for i in idx]), strict=True):
-                out[i] = res
-        return out
-    return _run_group(specs)
+    k = compiled_kernels(spec.controller)
+    return (k.reset, k.step)
 
 
-def _run_group(specs: list[Any]) -> list[Any]:
-    """:func:`run_specs_parallel` of specs that share one controller."""
-    from ghvppc.control.diagnostics import N_DIAG
+def _check_specs(specs: list[Any]) -> None:
+    if len({s.integrator for s in specs}) != 1:
+        raise ValueError("the prange executor needs one integrator for a chunk of runs")
+    if len({_group_key(s) for s in specs}) != 1:
+        raise ValueError("a prange chunk runs one controller's compiled loop")
+
+
+def simulate_stacked(specs: list[Any], buf: StackedBuffers | None = None) -> list[Any]:
+    """Simulate ``specs`` in parallel threads; results that *view* ``buf`` (no copies).
+
+    Each result equals :func:`ghvppc.simulate.engine.run` of its spec except that
+    ``mach``/``qbar`` are empty (as :func:`ghvppc.campaign.worker.simulate_view`);
+    the views are valid until ``buf`` is used again.
+    """
     from ghvppc.integrate.tableaus import get_tableau
-    from ghvppc.results.result import SimulationResult, step_time
-    from ghvppc.simulate.engine import _recompute_air_data as air_data
-    from ghvppc.simulate.engine import compiled_kernels
-    from ghvppc.simulate.loop import TERMINATION_REASONS, default_health
-    from ghvppc.vehicle.layout import N_STATE
+    from ghvppc.simulate.engine import compiled_kernels, result_from, samples_needed
+    from ghvppc.simulate.loop import default_health
 
     if not specs:
         return []
-    integrators = {s.integrator for s in specs}
-    if len(integrators) != 1:
-        raise ValueError("the prange executor needs one integrator for a chunk of runs")
+    _check_specs(specs)
     tab = get_tableau(specs[0].integrator)
     k = len(specs)
+    m = int(max(samples_needed(s) for s in specs))
+    if buf is None or not buf.fits(k, m):
+        buf = StackedBuffers(k, m)
     x0s = np.stack([np.ascontiguousarray(s.x0, dtype=np.float64) for s in specs])
     t0s = np.array([s.t0 for s in specs], dtype=np.float64)
     dts = np.array([s.dt for s in specs], dtype=np.float64)
@@ -152,62 +169,110 @@ def _run_group(specs: list[Any]) -> list[Any]:
     MPs = np.stack([(s.model_plant or s.plant.nominal()).pack() for s in specs])
     Hs = np.stack([s.health if s.health is not None else default_health() for s in specs])
     decims = np.array([s.decimation for s in specs], dtype=np.int64)
-    m = int(max(s.n_steps // s.decimation + 3 for s in specs))
-    out_t = np.zeros((k, m))
-    out_x = np.zeros((k, m, N_STATE))
-    out_cmd = np.zeros((k, m, 3))
-    out_cmd_dot = np.zeros((k, m, 3))
-    out_u = np.zeros((k, m, 3))
-    out_diag = np.zeros((k, m, N_DIAG))
-    out_flag = np.zeros((k, m), dtype=np.int64)
     saved = np.zeros(k, dtype=np.int64)
     codes = np.zeros(k, dtype=np.int64)
     t_ends = np.zeros(k)
     many = parallel_loop(compiled_kernels(specs[0].controller))
     many(x0s, t0s, dts, nsteps, Ps, Ds, tab.A, tab.b, tab.c, cts, cvs, taus, CPs,
-         CSs, MPs, Hs, decims, out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag,
-         out_flag, saved, codes, t_ends)  # fmt: skip
-    results = []
+         CSs, MPs, Hs, decims, buf.t[:k], buf.x[:k], buf.cmd[:k], buf.cmd_dot[:k],
+         buf.u[:k], buf.diag[:k], buf.flag[:k], saved, codes, t_ends)  # fmt: skip
+    return [
+        result_from(
+            s,
+            _row(buf, i),
+            int(saved[i]),
+            int(codes[i]),
+            float(t_ends[i]),
+            copy=False,
+            air_data=False,
+        )  # fmt: skip
+        for i, s in enumerate(specs)
+    ]
+
+
+def _row(buf: StackedBuffers, i: int) -> Any:
+    """Run ``i`` of stacked buffers as :class:`~ghvppc.simulate.engine.LoopBuffers` (views)."""
+    from ghvppc.simulate.engine import LoopBuffers
+
+    return LoopBuffers(buf.t[i], buf.x[i], buf.cmd[i], buf.cmd_dot[i], buf.u[i], buf.diag[i],
+                       buf.flag[i])  # fmt: skip
+
+
+def run_specs_parallel(specs: list[Any]) -> list[Any]:
+    """Simulate ``specs`` (same integrator, compiled controllers) in parallel threads.
+
+    Returns one :class:`~ghvppc.results.result.SimulationResult` per spec,
+    equal to :func:`ghvppc.simulate.engine.run` of it (own arrays, Mach and
+    dynamic pressure included).  Specs of several controllers run as one parallel
+    call per controller (each its own compiled code).
+    """
+    from ghvppc.simulate.engine import LoopBuffers, _recompute_air_data
+
+    groups: dict[Any, list[int]] = {}
     for i, s in enumerate(specs):
-        sl = slice(0, int(saved[i]))
-        x = out_x[i, sl].copy()
-        mach, qbar = air_data(x)
-        results.append(
-            SimulationResult(
-                t=out_t[i, sl].copy(),
-                x=x,
-                cmd=out_cmd[i, sl].copy(),
-                cmd_dot=out_cmd_dot[i, sl].copy(),
-                u=out_u[i, sl].copy(),
-                diag=out_diag[i, sl].copy(),
-                flags=out_flag[i, sl].copy(),
-                mach=mach,
-                qbar=qbar,
-                termination=TERMINATION_REASONS[int(codes[i])],
-                termination_time=step_time(s.t0, s.dt, _step_of(t_ends[i], s.t0, s.dt)),
-                termination_step=_step_of(t_ends[i], s.t0, s.dt),
-                dt=s.dt,
-                is_ppc=s.is_ppc,
-                attrs=dict(s.attrs),
-            )  # fmt: skip
-        )
-    return results
+        groups.setdefault(_group_key(s), []).append(i)
+    if len(groups) > 1:
+        res: list[Any] = [None] * len(specs)
+        for idx in groups.values():
+            for i, r in zip(idx, run_specs_parallel([specs[i] for i in idx]), strict=True):
+                res[i] = r
+        return res
+    out = []
+    for r in simulate_stacked(specs):
+        copy = LoopBuffers(r.t.copy(), r.x.copy(), r.cmd.copy(), r.cmd_dot.copy(), r.u.copy(),
+                           r.diag.copy(), r.flags.copy())  # fmt: skip
+        mach, qbar = _recompute_air_data(copy.x)
+        out.append(replace(r, t=copy.t, x=copy.x, cmd=copy.cmd, cmd_dot=copy.cmd_dot, u=copy.u,
+                           diag=copy.diag, flags=copy.flag, mach=mach, qbar=qbar))  # fmt: skip
+    return out
 
 
-def _step_of(t_end: float, t0: float, dt: float) -> int:
-    return int(round((float(t_end) - t0) / dt))
-
-
-def _simulate(specs: list[Any], threads: int) -> list[Any]:
-    """:func:`run_specs_parallel` with ``threads`` numba threads (set per calling thread)."""
+def _simulate(specs: list[Any], threads: int, buf: StackedBuffers) -> list[Any]:
+    """:func:`simulate_stacked` with ``threads`` numba threads (set per calling thread)."""
     import numba
 
     numba.set_num_threads(threads)
-    return run_specs_parallel(specs)
+    return simulate_stacked(specs, buf)
+
+
+class _Open:
+    """A batch being assembled: its rows and series, and how many simulations are pending."""
+
+    def __init__(self, task: BatchTask) -> None:
+        self.task = task
+        self.t_start = time.perf_counter()
+        n_r, n_c = len(task.runs), len(task.controllers)
+        self.rows: list[dict[str, Any] | None] = [None] * (n_r * n_c)
+        self.series = None
+        if task.series is not None and task.time is not None:
+            shape = (n_r, n_c, task.time.size)
+            self.series = {v: np.full(shape, np.nan, np.float32) for v in task.series.variables}
+        self.pending = n_r * n_c
+
+    def put(self, slot: int, row: dict[str, Any], s: Any) -> None:
+        n_c = len(self.task.controllers)
+        self.rows[slot] = row
+        if s is not None and self.series is not None:
+            for v, arr in s.items():
+                self.series[v][slot // n_c, slot % n_c, :] = arr
+        self.pending -= 1
+
+    def output(self) -> BatchOutput:
+        t = self.task
+        rows = [r for r in self.rows if r is not None]
+        return BatchOutput(t.batch, t.runs, rows, self.series, t.time,
+                           time.perf_counter() - self.t_start)  # fmt: skip
 
 
 class PrangeExecutor(Executor):
     """All cores of this process as numba threads (``prange`` over runs).
+
+    The calling thread builds the specs of the next chunk of runs, post-processes
+    the previous one (metrics, flags, series) and writes finished batches while
+    one background thread runs the current chunk in ``chunk`` numba threads with
+    the GIL released: a pipeline that runs across batch boundaries, so the
+    kernels never wait for a Parquet write.  Two sets of output buffers
+    alternate (one simulating, one being read).
 
     Parameters
     ----------
@@ -224,6 +289,7 @@ class PrangeExecutor(Executor):
         self.chunk = int(chunk) if chunk else 2 * self.n_workers
         self._sim: Any = None
         self._threads = self.n_workers
+        self._bufs: list[StackedBuffers | None] = [None, None]
 
     def start(self) -> None:
         """Set the numba thread count; start the simulation thread."""
@@ -239,67 +305,80 @@ class PrangeExecutor(Executor):
         numba.set_num_threads(self._threads)
 
     def close(self) -> None:
-        """Stop the simulation thread."""
+        """Stop the simulation thread; release the buffers."""
         sim, self._sim = self._sim, None
         if sim is not None:
             sim.shutdown(wait=True, cancel_futures=True)
+        self._bufs = [None, None]
+
+    def _chunks(self, tasks: Iterable[BatchTask], done: list[Outcome]) -> Iterator[list[Any]]:
+        """Chunks of ``(batch, slot, base row, spec)``; builds specs lazily, in order.
+
+        A batch whose every run failed to build is complete at once: it goes to ``done``.
+        """
+        parts: dict[Any, list[Any]] = {}  # one open chunk per controller loop
+        for task in tasks:
+            ob = _Open(task)
+            n_c = len(task.controllers)
+            try:
+                for i, (run, draw) in enumerate(zip(task.runs, task.draws, strict=True)):
+                    for j, ctrl in enumerate(task.controllers):
+                        base = _base_row(run, ctrl, draw)
+                        try:
+                            spec = task.case.build(ctrl, draw, run)
+                            key = _group_key(spec)
+                        except Exception as exc:
+                            ob.put(i * n_c + j, error_row(base, exc), None)
+                            continue
+                        part = parts.setdefault(key, [])
+                        part.append((ob, i * n_c + j, base, spec))
+                        if len(part) == self.chunk:
+                            yield parts.pop(key)
+            except Exception as exc:  # a malformed task: the batch is lost, not the campaign
+                done.append((task, exc))
+                continue
+            if ob.pending == 0:
+                done.append((task, ob.output()))
+        yield from parts.values()
 
     def imap_unordered(
         self, tasks: Iterable[BatchTask], max_in_flight: int | None = None
     ) -> Iterator[Outcome]:
-        """Run each batch: build specs, simulate them in threads, post-process."""
+        """Run the batches through the pipeline; yield each as soon as it is complete."""
         self.start()
-        for task in tasks:
-            try:
-                yield task, self._batch(task)
-            except Exception as exc:
-                yield task, exc
-
-    def _batch(self, task: BatchTask) -> BatchOutput:
-        t_start = time.perf_counter()
-        n_r, n_c = len(task.runs), len(task.controllers)
-        rows: list[dict[str, Any] | None] = [None] * (n_r * n_c)
-        series = None
-        if task.series is not None and task.time is not None:
-            shape = (n_r, n_c, task.time.size)
-            series = {v: np.full(shape, np.nan, np.float32) for v in task.series.variables}
-        todo: list[tuple[int, dict[str, Any], Any]] = []
-        for i, (run, draw) in enumerate(zip(task.runs, task.draws, strict=True)):
-            for j, ctrl in enumerate(task.controllers):
-                base = _base_row(run, ctrl, draw)
-                try:
-                    todo.append((i * n_c + j, base, task.case.build(ctrl, draw, run)))
-                except Exception as exc:
-                    rows[i * n_c + j] = error_row(base, exc)
-        # one controller per chunk where possible: each controller has its own compiled
-        # parallel kernel (rows go back to their slots, so the order is free)
-        todo.sort(key=lambda item: item[0] % n_c)
-        chunks = [todo[k : k + self.chunk] for k in range(0, len(todo), self.chunk)]
-
-        def post(part: list[tuple[int, dict[str, Any], Any]], fut: Any) -> None:
-            try:
-                results = fut.result()
-            except Exception as exc:
-                for slot, base, _ in part:
-                    rows[slot] = error_row(base, exc)
-                return
-            for (slot, base, spec), res in zip(part, results, strict=True):
-                row, s = result_row(task.case, base, spec, res, task.series, task.time)
-                rows[slot] = row
-                if s is not None and series is not None:
-                    for v, arr in s.items():
-                        series[v][slot // n_c, slot % n_c, :] = arr
-
-        # pipeline: chunk k+1 simulates (numba threads, GIL released) while this
-        # thread post-processes chunk k, so no core idles during the Python part
+        done: list[Outcome] = []
         prev: tuple[list[Any], Any] | None = None
-        for part in chunks:
-            fut = self._sim.submit(_simulate, [p[2] for p in part], self._threads)
+        flip = 0
+        for part in self._chunks(tasks, done):
+            m = max(p[3].n_steps // p[3].decimation + 3 for p in part)
+            buf = self._bufs[flip]
+            if buf is None or not buf.fits(len(part), m):
+                buf = StackedBuffers(max(self.chunk, len(part)), m)
+                self._bufs[flip] = buf
+            flip ^= 1
+            fut = self._sim.submit(_simulate, [p[3] for p in part], self._threads, buf)
             if prev is not None:
-                post(*prev)
+                self._post(*prev, done)
             prev = (part, fut)
+            while done:
+                yield done.pop(0)
         if prev is not None:
-            post(*prev)
-        out_rows = [r for r in rows if r is not None]
-        return BatchOutput(task.batch, task.runs, out_rows, series, task.time,
-                           time.perf_counter() - t_start)  # fmt: skip
+            self._post(*prev, done)
+        while done:
+            yield done.pop(0)
+
+    @staticmethod
+    def _post(part: list[Any], fut: Any, done: list[Outcome]) -> None:
+        """Rows and series of a simulated chunk; completed batches go to ``done``."""
+        try:
+            results = fut.result()
+        except Exception as exc:
+            results = [exc] * len(part)
+        for (ob, slot, base, spec), res in zip(part, results, strict=True):
+            if isinstance(res, Exception):
+                ob.put(slot, error_row(base, res), None)
+            else:
+                row, s = result_row(ob.task.case, base, spec, res, ob.task.series, ob.task.time)
+                ob.put(slot, row, s)
+            if ob.pending == 0:
+                done.append((ob.task, ob.output()))

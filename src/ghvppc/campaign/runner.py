@@ -151,9 +151,19 @@ def batch_runs(batch: int, runs: int, batch_size: int) -> range:
     return range(batch * batch_size, min(runs, (batch + 1) * batch_size))
 
 
+#: largest default batch, runs (bounds the work an interrupt or a lost worker costs)
+MAX_DEFAULT_BATCH = 256
+
+
 def default_batch_size(runs: int, workers: int) -> int:
-    """About sixteen batches per worker, between 1 and 64 runs each."""
-    return int(min(64, max(1, math.ceil(runs / (16 * max(1, workers))))))
+    """About four batches per worker, between 1 and :data:`MAX_DEFAULT_BATCH` runs each.
+
+    Every batch costs the driver a Parquet part and a series file (~20-40 ms of
+    pandas, pyarrow and netCDF work whatever its size), so few large batches
+    keep that off the critical path; four per worker still balance a process
+    pool and bound what an interrupt loses (``docs/campaign.md``).
+    """
+    return int(min(MAX_DEFAULT_BATCH, max(1, math.ceil(runs / (4 * max(1, workers))))))
 
 
 def build_manifest(spec: CampaignSpec, batch_size: int) -> dict[str, Any]:
