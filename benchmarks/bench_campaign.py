@@ -8,7 +8,9 @@ Usage::
 
 Prints (every figure measured in this invocation, so they compare with each other):
 
-1. **Per run, by stage**, in this process with a warm JIT cache: draw
+1. **Per run, by stage**, in this process with a warm JIT cache, as CPU time of
+   this thread (``time.thread_time``: what the stage costs, not what other
+   processes on a shared machine took from it): draw
    (SeedSequence + variates), spec build, the compiled kernel (``run_loop`` alone,
    timed by wrapping it), the rest of the simulation call (argument packing, result
    views), flags + metrics, series extraction, row assembly, and the driver's share:
@@ -85,15 +87,15 @@ def stage_costs(spec: Any, n: int = 10, batch: int | None = None) -> dict[str, f
     real_loop = engine.run_loop
 
     def timed_loop(*args: Any) -> Any:
-        t = time.perf_counter()
+        t = time.thread_time()
         out = real_loop(*args)
-        kernel[0] += time.perf_counter() - t
+        kernel[0] += time.thread_time() - t
         return out
 
     acc: dict[str, float] = {}
 
     def tick(key: str, t0: float) -> float:
-        t1 = time.perf_counter()
+        t1 = time.thread_time()
         acc[key] = acc.get(key, 0.0) + t1 - t0
         return t1
 
@@ -106,7 +108,7 @@ def stage_costs(spec: Any, n: int = 10, batch: int | None = None) -> dict[str, f
                 kernel[0] = 0.0
                 rows.clear()
                 series.clear()
-            t = time.perf_counter()
+            t = time.thread_time()
             d = draw_run(spec.dispersions, spec.seed, i)
             t = tick("draw", t)
             s = case.build(ctrl, d, i)
@@ -123,7 +125,7 @@ def stage_costs(spec: Any, n: int = 10, batch: int | None = None) -> dict[str, f
             k_before = kernel[0]
             full = engine.run(s)  # an ordinary result (copies, Mach), for the old metrics path
             kernel[0] = k_before
-            t = time.perf_counter()
+            t = time.thread_time()
             info = json.loads(s.attrs.get("scenario_info", "{}"))
             ScenarioResult.wrap(full, info).metrics()
             tick("(before: xarray metrics)", t)
@@ -144,21 +146,21 @@ def stage_costs(spec: Any, n: int = 10, batch: int | None = None) -> dict[str, f
         store.write_manifest(manifest)
         store.bind(manifest)
         out_b = BatchOutput(0, tuple(range(batch)), big, arrs, grid)
-        t = time.perf_counter()
+        t = time.thread_time()
         reps = 3
         for _ in range(reps):
             store.write_batch(out_b, spec.controllers, range(batch))
-        out["part + series write (driver)"] = (time.perf_counter() - t) / reps / batch
+        out["part + series write (driver)"] = (time.thread_time() - t) / reps / batch
         n_parts = 8
         for b in range(1, n_parts):
             store.write_batch(BatchOutput(b, tuple(range(b * batch, (b + 1) * batch)),
                                           [dict(r, run=r["run"] + b * batch) for r in big],
                                           arrs, grid), spec.controllers,
                               range(b * batch, (b + 1) * batch))  # fmt: skip
-        t = time.perf_counter()
+        t = time.thread_time()
         table = store.read_table(spec.controllers, batches=range(n_parts))
         store.write_table(table)
-        out["final runs.parquet (driver)"] = (time.perf_counter() - t) / (n_parts * batch)
+        out["final runs.parquet (driver)"] = (time.thread_time() - t) / (n_parts * batch)
     return out
 
 

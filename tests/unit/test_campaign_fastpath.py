@@ -150,3 +150,20 @@ def test_rejected_true_plant_draw_keeps_the_scenarios_message():
     except Exception as exc:
         sc_err = str(exc)
     assert str(fast.value) == sc_err
+
+
+def test_compiled_bound_check_equals_numpy():
+    from ghvppc.campaign.fastmetrics import ever_outside
+    from ghvppc.control.diagnostics import G_OUTSIDE, N_DIAG
+
+    rng = np.random.default_rng(0)
+    values = [np.nan, np.inf, -np.inf, 0.5, np.nextafter(0.5, 1.0), 1.0, 0.3]
+    for _ in range(300):
+        d = np.zeros((int(rng.integers(0, 40)), N_DIAG))
+        if d.shape[0]:
+            d[:, int(rng.integers(0, N_DIAG))] = 1.0  # other columns must not matter
+            for _ in range(int(rng.integers(0, 3))):
+                i, k = int(rng.integers(0, d.shape[0])), int(rng.integers(0, 3))
+                d[i, G_OUTSIDE + k] = values[int(rng.integers(0, len(values)))]
+        want = bool(np.any(np.nan_to_num(d[:, G_OUTSIDE : G_OUTSIDE + 3], nan=0.0) > 0.5))
+        assert ever_outside(d) is want

@@ -26,6 +26,7 @@ campaign never uses them (call :func:`~ghvppc.metrics.compute_metrics`).
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -33,7 +34,7 @@ import numpy as np
 
 from ghvppc._jit import njit
 from ghvppc.atmosphere.us76 import atmosphere_scalar
-from ghvppc.control.diagnostics import G_RESET, G_RHO_L, G_RHO_U
+from ghvppc.control.diagnostics import G_OUTSIDE, G_RESET, G_RHO_L, G_RHO_U
 from ghvppc.metrics import (
     AMPLITUDE_LIMIT_FRACTION,
     CHANNELS,
@@ -50,7 +51,7 @@ from ghvppc.metrics import (
 from ghvppc.metrics.core import _attr_float, _num, _tracked
 from ghvppc.vehicle.layout import S_ALPHA, S_DE, S_H, S_V
 
-__all__ = ["in_database_range", "np_sum", "run_metrics"]
+__all__ = ["ever_outside", "in_database_range", "np_sum", "run_metrics"]
 
 #: NumPy's pairwise-summation block (``PW_BLOCKSIZE``)
 _PW_BLOCK = 128
@@ -132,36 +133,31 @@ def np_sum(a):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _trapezoid(y, t):  # pragma: no cover - compiled
-    """:func:`ghvppc.metrics.trapezoid`: ``np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t))``."""
-    n = y.shape[0]
+def _trapezoid(y, t, n, w):  # pragma: no cover - compiled
+    """:func:`ghvppc.metrics.trapezoid` of ``y[:n]``, ``t[:n]``; ``w`` is scratch."""
     if n < 2:
         return 0.0
-    w = np.empty(n - 1)
     for i in range(n - 1):
         w[i] = 0.5 * (y[i + 1] + y[i]) * (t[i + 1] - t[i])
-    return np_sum(w)
+    return 0.0 + _pairwise(w, 0, n - 1)
 
 
 @njit(cache=True)
-def _zoh(ind, t):  # pragma: no cover - compiled
-    """:func:`ghvppc.metrics.zoh_duration`: ``np.sum(np.diff(t)[ind[:-1]])``."""
-    n = t.shape[0]
+def _zoh(ind, t, n, w):  # pragma: no cover - compiled
+    """:func:`ghvppc.metrics.zoh_duration` of ``ind[:n]``, ``t[:n]``; ``w`` is scratch."""
     if n < 2:
         return 0.0
-    w = np.empty(n - 1)
     k = 0
     for i in range(n - 1):
         if ind[i]:
             w[k] = t[i + 1] - t[i]
             k += 1
-    return np_sum(w[:k])
+    return 0.0 + _pairwise(w, 0, k)
 
 
 @njit(cache=True)
-def _count_intervals(ind):  # pragma: no cover - compiled
-    """:func:`ghvppc.metrics.count_intervals`."""
-    n = ind.shape[0]
+def _count_intervals(ind, n):  # pragma: no cover - compiled
+    """:func:`ghvppc.metrics.count_intervals` of ``ind[:n]``."""
     if n == 0:
         return 0
     c = 1 if ind[0] else 0
@@ -174,79 +170,78 @@ def _count_intervals(ind):  # pragma: no cover - compiled
 #: slots of :func:`_channel` output
 (C_N, C_IAE, C_ISE, C_ITAE, C_RMS, C_MAX, C_SS, C_FINAL, C_OFF, C_OUT_T, C_OUT_N, C_RESETS,
  N_CHANNEL) = range(13)  # fmt: skip
+#: scratch rows: the extracted series (e, d, lo, up, reset: 3 each), then the work rows
+_E, _D, _LO, _UP, _RS = 0, 3, 6, 9, 12
+_TC, _VC, _AV, _Y, _W, _TT, _ET = 15, 16, 17, 18, 19, 20, 21
+N_SCRATCH = 22
+#: boolean scratch rows: window, mask, indicator
+_WIN, _M, _IND = 0, 1, 2
+N_BSCRATCH = 3
 
 
 @njit(cache=True)
-def _channel(t, win, e, t_ref, band, ss_fraction, ppc, lo, up, reset):  # pragma: no cover
+def _channel(t, e, lo, up, reset, ppc, t_ref, band, ss_fraction, F, B, out):  # pragma: no cover
     """One channel's error metrics, bound excursions and PCR resets (as compute_metrics)."""
-    out = np.full(N_CHANNEL, np.nan)
+    win, m, ind = B[_WIN], B[_M], B[_IND]
+    tc, ec, ae, y, w, tt, et = F[_TC], F[_VC], F[_AV], F[_Y], F[_W], F[_TT], F[_ET]
+    for j in range(N_CHANNEL):
+        out[j] = np.nan
     n_all = t.shape[0]
-    m = np.empty(n_all, dtype=np.bool_)
     n = 0
     for i in range(n_all):
-        m[i] = win[i] and math.isfinite(e[i])
-        if m[i]:
+        ok = win[i] and math.isfinite(e[i])
+        m[i] = ok
+        if ok:
+            tc[n] = t[i]
+            ec[n] = e[i]
+            ae[n] = abs(e[i])
             n += 1
     out[C_N] = n
-    tc = np.empty(n)
-    ec = np.empty(n)
-    k = 0
-    for i in range(n_all):
-        if m[i]:
-            tc[k] = t[i]
-            ec[k] = e[i]
-            k += 1
     if n > 0:
-        ae = np.abs(ec)
-        ise = _trapezoid(ec * ec, tc)
+        for i in range(n):
+            y[i] = ec[i] * ec[i]
+        ise = _trapezoid(y, tc, n, w)
         span = tc[n - 1] - tc[0]
         out[C_ISE] = ise
         out[C_RMS] = math.sqrt(ise / span) if span > 0.0 else ae[0]
         thr = tc[n - 1] - ss_fraction * span
         nt = 0
+        fin = 0.0
         for i in range(n):
             if tc[i] >= thr:
+                tt[nt] = tc[i]
+                et[nt] = ec[i]
+                a = abs(ec[i])
+                if nt == 0 or a > fin:
+                    fin = a
                 nt += 1
-        tt = np.empty(nt)
-        et = np.empty(nt)
-        k = 0
-        for i in range(n):
-            if tc[i] >= thr:
-                tt[k] = tc[i]
-                et[k] = ec[i]
-                k += 1
         tail_span = tt[nt - 1] - tt[0]
-        out[C_SS] = _trapezoid(et, tt) / tail_span if tail_span > 0.0 else et[nt - 1]
-        out[C_IAE] = _trapezoid(ae, tc)
-        w = np.empty(n)
+        out[C_SS] = _trapezoid(et, tt, nt, w) / tail_span if tail_span > 0.0 else et[nt - 1]
+        out[C_FINAL] = fin
+        out[C_IAE] = _trapezoid(ae, tc, n, w)
+        mx = ae[0]
         for i in range(n):
             d = tc[i] - t_ref
-            w[i] = (d if d > 0.0 else 0.0) * ae[i]
-        out[C_ITAE] = _trapezoid(w, tc)
-        out[C_MAX] = np.max(ae)
-        out[C_FINAL] = np.max(np.abs(et))
-        out[C_OFF] = _zoh(ae > band, tc)
+            y[i] = (d if d > 0.0 else 0.0) * ae[i]
+            ind[i] = ae[i] > band
+            if ae[i] > mx:
+                mx = ae[i]
+        out[C_ITAE] = _trapezoid(y, tc, n, w)
+        out[C_MAX] = mx
+        out[C_OFF] = _zoh(ind, tc, n, w)
     if ppc:
         nb = 0
-        for i in range(n_all):
-            if m[i] and math.isfinite(lo[i]) and math.isfinite(up[i]):
-                nb += 1
-        tb = np.empty(nb)
-        outside = np.empty(nb, dtype=np.bool_)
-        k = 0
-        for i in range(n_all):
-            if m[i] and math.isfinite(lo[i]) and math.isfinite(up[i]):
-                tb[k] = t[i]
-                outside[k] = (e[i] <= lo[i]) or (e[i] >= up[i])
-                k += 1
-        out[C_OUT_T] = _zoh(outside, tb)
-        out[C_OUT_N] = _count_intervals(outside)
         c = 0
         for i in range(n_all):
+            if m[i] and math.isfinite(lo[i]) and math.isfinite(up[i]):
+                tt[nb] = t[i]
+                ind[nb] = (e[i] <= lo[i]) or (e[i] >= up[i])
+                nb += 1
             if win[i] and math.isfinite(reset[i]) and reset[i] > 0.5:
                 c += 1
+        out[C_OUT_T] = _zoh(ind, tt, nb, w)
+        out[C_OUT_N] = _count_intervals(ind, nb)
         out[C_RESETS] = c
-    return out
 
 
 #: slots of :func:`_surface` output
@@ -254,69 +249,42 @@ S_N, S_EFFORT, S_TV, S_MAX, S_AMP, S_RATE, N_SURFACE = range(7)
 
 
 @njit(cache=True)
-def _surface(t, win, d_all, amp_thr, rate_thr):  # pragma: no cover - compiled
+def _surface(t, d_all, amp_thr, rate_thr, F, B, out):  # pragma: no cover - compiled
     """``_surface_metrics`` of compute_metrics on ``win & isfinite(d)``."""
-    out = np.full(N_SURFACE, np.nan)
-    n_all = t.shape[0]
+    win, ind = B[_WIN], B[_IND]
+    tc, d, y, w, dt, adiff = F[_TC], F[_VC], F[_Y], F[_W], F[_TT], F[_ET]
+    for j in range(N_SURFACE):
+        out[j] = np.nan
     n = 0
-    for i in range(n_all):
+    mx = 0.0
+    for i in range(t.shape[0]):
         if win[i] and math.isfinite(d_all[i]):
+            tc[n] = t[i]
+            d[n] = d_all[i]
+            y[n] = d_all[i] * d_all[i]
+            a = abs(d_all[i])
+            ind[n] = a >= amp_thr
+            if n == 0 or a > mx:
+                mx = a
             n += 1
     out[S_N] = n
     if n == 0:
-        return out
-    tc = np.empty(n)
-    d = np.empty(n)
-    k = 0
-    for i in range(n_all):
-        if win[i] and math.isfinite(d_all[i]):
-            tc[k] = t[i]
-            d[k] = d_all[i]
-            k += 1
-    dt = np.empty(n - 1)
-    adiff = np.empty(n - 1)
+        return
     for i in range(n - 1):
         dt[i] = tc[i + 1] - tc[i]
         adiff[i] = abs(d[i + 1] - d[i])
-    span = np_sum(dt)
-    ad = np.abs(d)
-    out[S_EFFORT] = _trapezoid(d * d, tc)
-    out[S_TV] = np_sum(adiff)
-    out[S_MAX] = np.max(ad)
+    span = 0.0 + _pairwise(dt, 0, n - 1)
+    out[S_EFFORT] = _trapezoid(y, tc, n, w)
+    out[S_TV] = 0.0 + _pairwise(adiff, 0, n - 1)
+    out[S_MAX] = mx
     if span > 0.0:
-        out[S_AMP] = _zoh(ad >= amp_thr, tc) / span
-        w = np.empty(n - 1)
+        out[S_AMP] = _zoh(ind, tc, n, w) / span
         k = 0
         for i in range(n - 1):
             if dt[i] > 0.0 and adiff[i] / dt[i] >= rate_thr:
                 w[k] = dt[i]
                 k += 1
-        out[S_RATE] = np_sum(w[:k]) / span
-    return out
-
-
-@njit(cache=True)
-def _aero(t, win, flags):  # pragma: no cover - compiled
-    """``aero.time_mach_out``, ``time_alpha_out``, ``time_any_out`` (int8 flags as stored)."""
-    n_all = t.shape[0]
-    n = 0
-    for i in range(n_all):
-        if win[i]:
-            n += 1
-    tf = np.empty(n)
-    b1 = np.empty(n, dtype=np.bool_)
-    b2 = np.empty(n, dtype=np.bool_)
-    b3 = np.empty(n, dtype=np.bool_)
-    k = 0
-    for i in range(n_all):
-        if win[i]:
-            f = np.int64(np.int8(flags[i]))
-            tf[k] = t[i]
-            b1[k] = (f & 1) != 0
-            b2[k] = (f & 2) != 0
-            b3[k] = f != 0
-            k += 1
-    return _zoh(b1, tf), _zoh(b2, tf), _zoh(b3, tf)
+        out[S_RATE] = (0.0 + _pairwise(w, 0, k)) / span
 
 
 #: slots of :func:`_all` output after the channel and surface blocks
@@ -326,48 +294,66 @@ _AERO0 = _SURF0 + 3 * N_SURFACE
 
 
 @njit(cache=True)
-def _all(t, x, cmd, diag, flags, ppc, t_ref, band, ss_fraction, amp_thr, rate_thr):
-    """Every compiled metric of one run; the arrays are read row by row once."""  # noqa: D401
+def _all(t, x, cmd, diag, flags, ppc, t_ref, band, ss_fraction, amp_thr, rate_thr, F, B):
+    """Every compiled metric of one run; the arrays are read row by row once; no allocation."""
     n = t.shape[0]
-    win = np.empty(n, dtype=np.bool_)
-    e = np.empty((3, n))
-    d = np.empty((3, n))
-    lo = np.empty((3, n))
-    up = np.empty((3, n))
-    rs = np.empty((3, n))
+    win = B[_WIN]
     n_win = 0
     n_bad = 0
     for i in range(n):
         win[i] = math.isfinite(t[i])
         fin = win[i]
         for k in range(3):
-            e[k, i] = x[i, S_ALPHA + k] - cmd[i, k]
-            d[k, i] = x[i, S_DE + k]
-            fin = fin and math.isfinite(e[k, i])
+            ek = x[i, S_ALPHA + k] - cmd[i, k]
+            F[_E + k, i] = ek
+            F[_D + k, i] = x[i, S_DE + k]
+            fin = fin and math.isfinite(ek)
         if ppc:
             for k in range(3):
-                lo[k, i] = diag[i, G_RHO_L + k]
-                up[k, i] = diag[i, G_RHO_U + k]
-                rs[k, i] = diag[i, G_RESET + k]
+                F[_LO + k, i] = diag[i, G_RHO_L + k]
+                F[_UP + k, i] = diag[i, G_RHO_U + k]
+                F[_RS + k, i] = diag[i, G_RESET + k]
         if win[i]:
             n_win += 1
             if not fin:
                 n_bad += 1
     out = np.empty(_AERO0 + 5)
     for k in range(3):
-        out[k * N_CHANNEL : (k + 1) * N_CHANNEL] = _channel(
-            t, win, e[k], t_ref, band, ss_fraction, ppc, lo[k], up[k], rs[k]
-        )
-        out[_SURF0 + k * N_SURFACE : _SURF0 + (k + 1) * N_SURFACE] = _surface(
-            t, win, d[k], amp_thr, rate_thr
-        )
-    m, a, y = _aero(t, win, flags)
+        c_out = out[k * N_CHANNEL : (k + 1) * N_CHANNEL]
+        _channel(t[:n], F[_E + k, :n], F[_LO + k, :n], F[_UP + k, :n], F[_RS + k, :n], ppc,
+                 t_ref, band, ss_fraction, F, B, c_out)  # fmt: skip
+        _surface(t[:n], F[_D + k, :n], amp_thr, rate_thr, F, B,
+                 out[_SURF0 + k * N_SURFACE : _SURF0 + (k + 1) * N_SURFACE])  # fmt: skip
+    # aero validity (flags stored as int8 by to_xarray, read back as float64)
+    tf, w, ind = F[_TC], F[_W], B[_IND]
+    nf = 0
+    for i in range(n):
+        if win[i]:
+            tf[nf] = t[i]
+            nf += 1
+    for bit in range(3):
+        k = 0
+        for i in range(n):
+            if win[i]:
+                f = np.int64(np.int8(flags[i]))
+                ind[k] = (f != 0) if bit == 2 else ((f & (bit + 1)) != 0)
+                k += 1
+        out[_AERO0 + A_MACH + bit] = _zoh(ind, tf, nf, w)
     out[_AERO0 + A_N] = n_win
     out[_AERO0 + A_NONFINITE] = n_bad
-    out[_AERO0 + A_MACH] = m
-    out[_AERO0 + A_ALPHA] = a
-    out[_AERO0 + A_ANY] = y
     return out
+
+
+_SCRATCH = threading.local()
+
+
+def _scratch(n: int) -> tuple[Any, Any]:
+    """This thread's work arrays for ``n`` samples (grown when needed, never shrunk)."""
+    have = getattr(_SCRATCH, "arrays", None)
+    if have is None or have[0].shape[1] < n:
+        have = (np.empty((N_SCRATCH, max(n, 1))), np.empty((N_BSCRATCH, max(n, 1)), np.bool_))
+        _SCRATCH.arrays = have
+    return have
 
 
 _ERROR_SLOTS = (("iae", C_IAE), ("ise", C_ISE), ("itae", C_ITAE), ("rms", C_RMS),
@@ -432,8 +418,9 @@ def run_metrics(
     ppc = bool(result.is_ppc)
     amp_thr = AMPLITUDE_LIMIT_FRACTION * limit
     rate_thr = RATE_LIMIT_FRACTION * rlim
+    F, B = _scratch(t_all.shape[0])
     v = _all(t_all, x, cmd, np.asarray(result.diag, dtype=np.float64), np.asarray(result.flags),
-             ppc, float(t_ref), TRACK_BAND, SS_FRACTION, amp_thr, rate_thr)  # fmt: skip
+             ppc, float(t_ref), TRACK_BAND, SS_FRACTION, amp_thr, rate_thr, F, B)  # fmt: skip
     tw = t_all[win]
     out["t_start"] = _num(float(tw[0])) if tw.size else None
     out["t_end"] = _num(float(tw[-1])) if tw.size else None
@@ -504,3 +491,18 @@ def in_database_range(x: Any, health: Any, alpha_scale: float, alpha_tol: float)
     return bool(_in_range(xa, float(health[H_MACH_LO]), float(health[H_MACH_HI]),
                           float(alpha_scale), float(health[H_ALPHA_POLY_LO] - alpha_tol),
                           float(health[H_ALPHA_POLY_HI] + alpha_tol)))  # fmt: skip
+
+
+@njit(cache=True)
+def _outside(diag):  # pragma: no cover - compiled
+    for i in range(diag.shape[0]):
+        for k in range(3):
+            if diag[i, G_OUTSIDE + k] > 0.5:  # NaN is not (nan_to_num(NaN) = 0)
+                return True
+    return False
+
+
+def ever_outside(diag: Any) -> bool:
+    """``np.any(np.nan_to_num(diag[:, G_OUTSIDE:G_OUTSIDE + 3], nan=0.0) > 0.5)``, compiled."""
+    d = np.asarray(diag, dtype=np.float64)
+    return bool(d.shape[0] > 0 and _outside(d))

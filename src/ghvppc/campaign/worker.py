@@ -258,14 +258,13 @@ def evaluate_result(case: Any, result: Any, spec: Any) -> dict[str, Any]:
       outside its performance bounds (``None`` for the others);
     * ``success`` -- ``finished and in_range``.
     """
-    from ghvppc.control.diagnostics import G_OUTSIDE
+    from ghvppc.campaign.fastmetrics import ever_outside
 
     finished = result.termination == "completed"
     in_range = in_database_range(result, spec)
     in_bounds: bool | None = None
     if spec.is_ppc:
-        outside = np.asarray(result.diag)[:, G_OUTSIDE : G_OUTSIDE + 3]
-        in_bounds = bool(finished and not np.any(np.nan_to_num(outside, nan=0.0) > 0.5))
+        in_bounds = bool(finished and not ever_outside(result.diag))
     row: dict[str, Any] = {
         "termination": str(result.termination),
         "termination_time": float(result.termination_time),
