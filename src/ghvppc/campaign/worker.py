@@ -203,22 +203,23 @@ def _series_of(
         pos = np.zeros(n, dtype=np.int64)
         ok = np.zeros(n, dtype=bool)
     out: dict[str, NDArray[np.float32]] = {}
+    rows = pos[ok]  # the recorded rows on the grid: read only those (values as before)
     for name in variables:
         v = np.full(n, np.nan, dtype=np.float32)
         if step_idx.size:
             if name.startswith("e_"):
                 ch = ("alpha", "beta", "mu").index(name[2:])
-                col = result.x[:, S_ALPHA + ch] - result.cmd[:, ch]
+                col = result.x[rows, S_ALPHA + ch] - result.cmd[rows, ch]
             elif name.startswith("rho_"):
                 if not spec.is_ppc:
                     out[name] = v
                     continue
                 ch = ("alpha", "beta", "mu").index(name.rsplit("_", 1)[1])
                 off = G_RHO_L if name.startswith("rho_lower") else G_RHO_U
-                col = result.diag[:, off + ch]
+                col = result.diag[rows, off + ch]
             else:
-                col = result.x[:, _STATE_INDEX[name]]
-            v[ok] = col[pos[ok]].astype(np.float32)
+                col = result.x[rows, _STATE_INDEX[name]]
+            v[ok] = col.astype(np.float32)
         out[name] = v
     return out
 
