@@ -36,7 +36,7 @@ from ghvppc.campaign.worker import (
 from ghvppc.metrics import compute_metrics
 from ghvppc.scenarios.loader import load_scenario
 from ghvppc.simulate.api import run_metrics as reference_metrics
-from ghvppc.simulate.engine import run
+from ghvppc.simulate.engine import compiled_kernels, run
 from ghvppc.simulate.loop import H_ALPHA_POLY_HI, H_ALPHA_POLY_LO, H_MACH_HI, H_MACH_LO
 
 
@@ -127,9 +127,12 @@ def test_true_plant_draw_builds_the_full_path_spec_and_row():
             assert fast.plant == full.plant and fast.model_plant == full.model_plant
             for f in ("x0", "cmd_times", "cmd_values", "controller_params", "health"):
                 np.testing.assert_array_equal(getattr(fast, f), getattr(full, f))
-            for f in ("controller_kind", "controller_state_size", "dt", "t_final", "integrator",
-                      "tau_prefilter", "decimation", "is_ppc"):  # fmt: skip
+            for f in ("controller_state_size", "dt", "t_final", "integrator", "tau_prefilter",
+                      "decimation", "is_ppc"):  # fmt: skip
                 assert getattr(fast, f) == getattr(full, f)
+            kf, kr = compiled_kernels(fast.controller), compiled_kernels(full.controller)
+            assert (kf.reset, kf.step) == (kr.reset, kr.step)
+            assert repr(fast.controller) == repr(full.controller)
             assert fast.attrs["scenario_info"] == full.attrs["scenario_info"]
             base = _base_row(i, ctrl, draw)
             row_f, ser_f = result_row(case, base, fast, simulate_view(fast), sspec, grid)

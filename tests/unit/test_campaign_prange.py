@@ -34,3 +34,13 @@ def test_prange_campaign_matches_serial(tmp_path):
     ref = run_campaign(spec, tmp_path / "s", SerialExecutor(), plots=False)
     got = run_campaign(spec, tmp_path / "p", PrangeExecutor(2, chunk=3), plots=False)
     pd.testing.assert_frame_equal(ref.table, got.table, check_exact=True)
+
+
+def test_default_local_executor_is_prange_unless_a_controller_is_python():
+    from ghvppc.campaign.executors import ProcessExecutor, make_executor
+
+    assert isinstance(make_executor(2), PrangeExecutor)
+    assert isinstance(make_executor(2, compiled=False), ProcessExecutor)
+    assert isinstance(make_executor(2, kind="processes"), ProcessExecutor)
+    assert isinstance(make_executor(2, kind="prange"), PrangeExecutor)
+    assert isinstance(make_executor(1), SerialExecutor)

@@ -146,7 +146,8 @@ class ScenarioCase:
         or ``plant.disturbances``, the sweep value unchanged) cannot change what
         is built on the nominal model -- the trim, the controller, the commands,
         the health limits (:meth:`PlantParams.nominal` drops both) -- so those come
-        from the base scenario's spec (built once per controller) and only the
+        from the base scenario's spec (built once per compiled controller, whose
+        object holds parameters only; a Python controller is built per run) and only the
         plant is validated and replaced: the same :class:`RunSpec` for ~0.2 ms
         instead of ~2 ms.  ``attrs`` then describe the base scenario (a campaign
         records the draw in the row).  Any other draw, or a plant the validation
@@ -170,6 +171,7 @@ class ScenarioCase:
         from dataclasses import replace
 
         from ghvppc.simulate.api import build_run_spec, true_plant
+        from ghvppc.simulate.engine import python_part
         from ghvppc.vehicle.params import PlantParams
 
         try:
@@ -181,6 +183,8 @@ class ScenarioCase:
         if base is None:
             base = build_run_spec(self.scenario, controller, sweep)
             self._specs[controller] = base
+        if python_part(base) is not None:
+            return None  # a Python controller may keep state: build it fresh for every run
         sc = self.scenario.model_copy(update={"plant": plant})
         return replace(base, plant=true_plant(sc, sweep), x0=base.x0.copy(),
                        controller_params=np.array(base.controller_params, copy=True))  # fmt: skip

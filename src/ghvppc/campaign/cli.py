@@ -154,18 +154,25 @@ def _split_controllers(values: list[str] | None) -> tuple[str, ...] | None:
 
 def _check_controllers(
     case: Any, controllers: tuple[str, ...], executor_kind: str | None = None
-) -> None:
-    """Build each controller on the base scenario, so that a bad name fails before any run."""
+) -> bool:
+    """Build each controller on the base scenario, so that a bad name fails before any run.
+
+    Returns whether every controller runs compiled (``--executor auto`` then uses prange).
+    """
     from ghvppc.simulate.api import build_run_spec
     from ghvppc.simulate.engine import python_part
 
+    compiled = True
     for c in controllers:
         spec = build_run_spec(case.scenario, c, case.sweep_value)
-        if executor_kind == "prange" and python_part(spec) is not None:
-            _fail(
-                f"--executor prange runs compiled controllers only; {c!r} is a Python "
-                "controller (use --executor processes)"
-            )
+        if python_part(spec) is not None:
+            compiled = False
+            if executor_kind == "prange":
+                _fail(
+                    f"--executor prange runs compiled controllers only; {c!r} is a Python "
+                    "controller (use --executor processes)"
+                )
+    return compiled
 
 
 #: metrics ``--metric`` accepts (a ``*.max_abs`` of a channel or surface, or the check window's)
@@ -250,7 +257,7 @@ def campaign_command(
             "--workers",
             min=1,
             max=64,
-            help="Local worker processes (default: all cores; --workers: same).",
+            help="Local workers: prange threads or pool processes (default: all cores).",
         ),
     ] = None,  # fmt: skip
     dask: Annotated[
@@ -271,10 +278,11 @@ def campaign_command(
         str,
         typer.Option(
             "--executor",
-            metavar="processes|prange",
-            help="Local executor: process pool, or numba prange threads in this process.",
+            metavar="auto|prange|processes",
+            help="Local executor: numba prange threads in this process, a process pool, or "
+            "auto (prange unless a controller is Python code; the fastest, docs/campaign.md).",
         ),
-    ] = "processes",
+    ] = "auto",
     resume: Annotated[
         bool, typer.Option("--resume", help="Continue the campaign in --out (same options).")
     ] = False,
@@ -328,7 +336,7 @@ def campaign_command(
         disp = load_dispersions(dispersions)
         case = ScenarioCase(sc, disp, sweep_value)
         ctrls = _split_controllers(controllers) or tuple(case.controllers_default)
-        _check_controllers(case, ctrls, executor_kind)
+        compiled = _check_controllers(case, ctrls, executor_kind)
         folder = out or Path(f"campaign-{sc.name}")
         stored = CampaignStore(folder).read_manifest() if resume else None
         if seed is None:
@@ -337,7 +345,7 @@ def campaign_command(
         spec = CampaignSpec(case, ctrls, runs, int(seed), disp, series, batch_size)
         check_output_dir(folder)
         check_folder(spec, folder, resume)
-        executor = make_executor(workers, dask, executor_kind)
+        executor = make_executor(workers, dask, executor_kind, compiled=compiled)
         if dask is not None:
             start_dask(executor, dask)  # fail fast, before the folder is touched
         progress = None if quiet else _progress_for(f"{sc.name} x {len(ctrls)}")

@@ -9,8 +9,8 @@ failing *run* never surfaces here: :func:`~ghvppc.campaign.worker.run_batch`
 records it.
 
 * :class:`SerialExecutor` -- the calling process (``--workers 1``).
-* :class:`ProcessExecutor` -- a ``concurrent.futures`` process pool (default,
-  all cores).  Workers are forked from a ``forkserver`` that has imported and
+* :class:`ProcessExecutor` -- a ``concurrent.futures`` process pool (all cores;
+  the default for Python controllers, else :class:`~ghvppc.campaign.prange.PrangeExecutor`).  Workers are forked from a ``forkserver`` that has imported and
   warmed the compiled kernels once, so starting ``K`` workers costs little.
   A pool broken by a dead worker is replaced transparently.
 * :class:`DaskExecutor` -- a running ``dask.distributed`` scheduler
@@ -282,16 +282,24 @@ class DaskExecutor(Executor):
 
 
 #: local executor kinds of ``make_executor`` (the first is the default)
-LOCAL_KINDS: tuple[str, ...] = ("processes", "prange")
+LOCAL_KINDS: tuple[str, ...] = ("auto", "prange", "processes")
 
 
 def make_executor(
-    workers: int | None = None, dask: str | None = None, kind: str = LOCAL_KINDS[0]
+    workers: int | None = None,
+    dask: str | None = None,
+    kind: str = LOCAL_KINDS[0],
+    compiled: bool = True,
 ) -> Executor:
     """The executor for the CLI options ``--workers K``, ``--dask ADDRESS|local``, ``--executor``.
 
-    ``kind`` selects the local executor: ``processes`` (process pool) or
-    ``prange`` (numba threads in this process); one worker runs in-process.
+    ``kind`` selects the local executor: ``prange`` (numba threads in this
+    process), ``processes`` (process pool) or ``auto`` (the default): ``prange``
+    when every controller runs compiled (``compiled``), else ``processes`` (a
+    Python controller needs a process per worker).  ``prange`` is the fastest
+    (``docs/campaign.md``: no worker start-up, no transfer of rows and series
+    between processes, the Python work pipelined with the kernels).  One worker
+    runs in-process.
     """
     if dask:
         return DaskExecutor(dask, n_workers=workers)
@@ -300,6 +308,8 @@ def make_executor(
     n = int(workers) if workers else cpu_count()
     if n == 1:
         return SerialExecutor()
+    if kind == "auto":
+        kind = "prange" if compiled else "processes"
     if kind == "prange":
         from ghvppc.campaign.prange import PrangeExecutor
 

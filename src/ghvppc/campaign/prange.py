@@ -183,7 +183,7 @@ def simulate_stacked(specs: list[Any], buf: StackedBuffers | None = None) -> lis
             int(saved[i]),
             int(codes[i]),
             float(t_ends[i]),
-            copy=False,
+            views=True,
             air_data=False,
         )  # fmt: skip
         for i, s in enumerate(specs)

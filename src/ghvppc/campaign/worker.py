@@ -351,7 +351,7 @@ def simulate_view(spec: Any) -> Any:
 
     buf = loop_buffers(samples_needed(spec))
     saved, code, t_end = run_into(spec, buf)
-    return result_from(spec, buf, saved, code, t_end, copy=False, air_data=False)
+    return result_from(spec, buf, saved, code, t_end, views=True, air_data=False)
 
 
 def run_one(
