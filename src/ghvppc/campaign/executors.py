@@ -9,10 +9,11 @@ failing *run* never surfaces here: :func:`~ghvppc.campaign.worker.run_batch`
 records it.
 
 * :class:`SerialExecutor` -- the calling process (``--workers 1``).
-* :class:`ProcessExecutor` -- a ``concurrent.futures`` process pool (all cores;
-  the default for Python controllers, else :class:`~ghvppc.campaign.prange.PrangeExecutor`).  Workers are forked from a ``forkserver`` that has imported and
-  warmed the compiled kernels once, so starting ``K`` workers costs little.
-  A pool broken by a dead worker is replaced transparently.
+* :class:`ProcessExecutor` -- a ``concurrent.futures`` process pool (all
+  cores; the default for Python controllers, else the numba-threads executor of
+  :mod:`ghvppc.campaign.prange`).  Workers are forked from a ``forkserver`` that
+  has imported and warmed the compiled kernels once, so starting ``K`` workers
+  costs little.  A pool broken by a dead worker is replaced transparently.
 * :class:`DaskExecutor` -- a running ``dask.distributed`` scheduler
   (``address``) or a :class:`~distributed.LocalCluster` started for the command
   (``"local"``: processes, one thread each, one worker per core, on 127.0.0.1).
