@@ -1,18 +1,18 @@
-"""Threaded executor: numba ``prange`` over runs, calling the loop compiled per controller.
+"""Threaded executor (the default): numba ``prange`` over runs, the loop compiled per controller.
 
-The alternative to the process pool that the benchmark compares
-(``benchmarks/bench_campaign.py``): one process; the specs of a chunk of runs
-are built in Python, packed into stacked arrays, simulated in parallel threads
-by one ``njit(parallel=True)`` kernel per controller (a copy of :func:`_run_many`
-calling that controller's loop, :func:`ghvppc.simulate.loop.controller_loop`; disk-cached
-for the built-ins like the loop), and post-processed (result, metrics,
-series) in the calling thread with exactly the code of
-:func:`~ghvppc.campaign.worker.run_batch`, so the rows are identical.
+One process: the specs of a chunk of runs are built in Python, packed into
+stacked arrays, simulated in parallel threads by one ``njit(parallel=True)``
+kernel per controller (a copy of :func:`_run_many` calling that controller's
+loop, :func:`ghvppc.simulate.loop.controller_loop`; disk-cached for the built-ins
+like the loop), and post-processed (flags, compiled metrics, series) in the
+calling thread with exactly the code of :func:`~ghvppc.campaign.worker.run_batch`,
+so the rows are identical.
 
-The simulation part runs in numba threads with the GIL released, in a
-background thread, while the calling thread post-processes the previous chunk
-(a two-stage pipeline), so the serial Python part overlaps the parallel part.
-Measured figures: ``docs/campaign.md``.
+The simulation runs in numba threads with the GIL released, in a background
+thread, while the calling thread builds the next chunk, post-processes the
+previous one and writes finished batches: a pipeline across batch boundaries.
+Results view two alternating sets of stacked buffers (no per-run allocation or
+copy).  Measured figures: ``docs/campaign.md``.
 """
 
 from __future__ import annotations
@@ -92,12 +92,20 @@ def _pad_rows(arrays: list[np.ndarray], fill_last: bool = False) -> np.ndarray:
 
 
 class StackedBuffers:
-    """The loop's output arrays for ``k`` runs of up to ``m`` samples, reused chunk after chunk."""
+    """The loop's output arrays for ``k`` runs of up to ``m`` samples, reused chunk after chunk.
+
+    The executor keeps two sets (one simulating, one being read); the memory of
+    both is checked against the available memory before the first is allocated.
+    """
 
     def __init__(self, k: int, m: int) -> None:
         from ghvppc.control.diagnostics import N_DIAG
+        from ghvppc.simulate.engine import check_memory
         from ghvppc.vehicle.layout import N_STATE
 
+        per_sample = 8 * (1 + N_STATE + 3 + 3 + 3 + N_DIAG + 1)
+        check_memory(2 * k * m * per_sample, f"prange buffers for 2 x {k} runs of {m} samples",
+                     "use --executor processes or fewer --jobs")  # fmt: skip
         self.k, self.m = int(k), int(m)
         self.t = np.zeros((k, m))
         self.x = np.zeros((k, m, N_STATE))
