@@ -55,6 +55,8 @@ __all__ = ["ever_outside", "in_database_range", "np_sum", "run_metrics"]
 
 #: NumPy's pairwise-summation block (``PW_BLOCKSIZE``)
 _PW_BLOCK = 128
+#: frames of the explicit tree walk: 3 per level, log2(n / 128) levels (40 for 2**62)
+_STACK = 128
 
 
 @njit(cache=True)
@@ -98,9 +100,9 @@ def _pairwise(a, lo, n):  # pragma: no cover - compiled
     """
     if n <= _PW_BLOCK:
         return _block(a, lo, n)
-    f_lo = np.empty(64, dtype=np.int64)
-    f_n = np.empty(64, dtype=np.int64)
-    vals = np.empty(64)
+    f_lo = np.empty(_STACK, dtype=np.int64)
+    f_n = np.empty(_STACK, dtype=np.int64)
+    vals = np.empty(_STACK)
     fp = 0
     vp = 0
     f_lo[0] = lo
@@ -168,8 +170,11 @@ def _count_intervals(ind, n):  # pragma: no cover - compiled
 
 
 #: slots of :func:`_channel` output
-(C_N, C_IAE, C_ISE, C_ITAE, C_RMS, C_MAX, C_SS, C_FINAL, C_OFF, C_OUT_T, C_OUT_N, C_RESETS,
- N_CHANNEL) = range(13)  # fmt: skip
+_CHANNEL_SLOTS = ("n", "iae", "ise", "itae", "rms", "max_abs", "ss_error", "final_max_abs",
+                  "time_off_band", "time_outside", "n_outside", "pcr_resets")  # fmt: skip
+N_CHANNEL = len(_CHANNEL_SLOTS)
+(C_N, C_IAE, C_ISE, C_ITAE, C_RMS, C_MAX, C_SS, C_FINAL, C_OFF, C_OUT_T, C_OUT_N,
+ C_RESETS) = range(N_CHANNEL)  # fmt: skip
 #: scratch rows: the extracted series (e, d, lo, up, reset: 3 each), then the work rows
 _E, _D, _LO, _UP, _RS = 0, 3, 6, 9, 12
 _TC, _VC, _AV, _Y, _W, _TT, _ET = 15, 16, 17, 18, 19, 20, 21
@@ -245,7 +250,10 @@ def _channel(t, e, lo, up, reset, ppc, t_ref, band, ss_fraction, F, B, out):  # 
 
 
 #: slots of :func:`_surface` output
-S_N, S_EFFORT, S_TV, S_MAX, S_AMP, S_RATE, N_SURFACE = range(7)
+_SURFACE_SLOTS_ALL = ("n", "effort", "total_variation", "max_abs", "frac_amp_limit",
+                      "frac_rate_limit")  # fmt: skip
+N_SURFACE = len(_SURFACE_SLOTS_ALL)
+S_N, S_EFFORT, S_TV, S_MAX, S_AMP, S_RATE = range(N_SURFACE)
 
 
 @njit(cache=True)
@@ -288,9 +296,12 @@ def _surface(t, d_all, amp_thr, rate_thr, F, B, out):  # pragma: no cover - comp
 
 
 #: slots of :func:`_all` output after the channel and surface blocks
-A_N, A_NONFINITE, A_MACH, A_ALPHA, A_ANY = range(5)
+_RUN_SLOTS = ("n_samples", "n_nonfinite", "time_mach_out", "time_alpha_out", "time_any_out")
+N_RUN = len(_RUN_SLOTS)
+A_N, A_NONFINITE, A_MACH, A_ALPHA, A_ANY = range(N_RUN)
 _SURF0 = 3 * N_CHANNEL
 _AERO0 = _SURF0 + 3 * N_SURFACE
+N_OUT = _AERO0 + N_RUN
 
 
 @njit(cache=True)
@@ -317,7 +328,7 @@ def _all(t, x, cmd, diag, flags, ppc, t_ref, band, ss_fraction, amp_thr, rate_th
             n_win += 1
             if not fin:
                 n_bad += 1
-    out = np.empty(_AERO0 + 5)
+    out = np.empty(N_OUT)
     for k in range(3):
         c_out = out[k * N_CHANNEL : (k + 1) * N_CHANNEL]
         _channel(t[:n], F[_E + k, :n], F[_LO + k, :n], F[_UP + k, :n], F[_RS + k, :n], ppc,
