@@ -148,7 +148,7 @@ def main() -> None:
     plant, x0, _ = _setup()
     MP = plant.nominal().pack()
     ctl = get_controller("nppc")
-    CP = ctl.pack()
+    CP = ctl().pack()
     CS = np.zeros(ctl.state_size)
     cmd = x0[6:9].copy()
     cmd[0] += 1e-4

@@ -328,9 +328,10 @@ def load_controller(ref: str, options: Mapping[str, Any] | None = None) -> Loade
 
 
 def _describe(obj: Any) -> str:
-    desc = getattr(obj, "description", None) or (getattr(obj, "__doc__", None) or "")
-    if not isinstance(obj, type) and not getattr(obj, "description", None):
-        desc = type(obj).__doc__ or ""
+    """One line: ``description``, else the first line of the class docstring."""
+    desc = getattr(obj, "description", None)
+    if not desc:
+        desc = (obj if isinstance(obj, type) else type(obj)).__doc__ or ""
     text = str(desc).strip()
     return text.splitlines()[0] if text else "third-party controller"
 
