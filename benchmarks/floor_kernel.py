@@ -543,21 +543,10 @@ def _axpy(x, a, k):
 
 
 @njit(inline="always")
-def _rk4_sum(x, h6, k1, k2, k3, k4):
-    return (
-        x[0] + h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0]),
-        x[1] + h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1]),
-        x[2] + h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2]),
-        x[3] + h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3]),
-        x[4] + h6 * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4]),
-        x[5] + h6 * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5]),
-        x[6] + h6 * (k1[6] + 2.0 * (k2[6] + k3[6]) + k4[6]),
-        x[7] + h6 * (k1[7] + 2.0 * (k2[7] + k3[7]) + k4[7]),
-        x[8] + h6 * (k1[8] + 2.0 * (k2[8] + k3[8]) + k4[8]),
-        x[9] + h6 * (k1[9] + 2.0 * (k2[9] + k3[9]) + k4[9]),
-        x[10] + h6 * (k1[10] + 2.0 * (k2[10] + k3[10]) + k4[10]),
-        x[11] + h6 * (k1[11] + 2.0 * (k2[11] + k3[11]) + k4[11]),
-    )
+def _add(x, k):
+    return (x[0] + k[0], x[1] + k[1], x[2] + k[2], x[3] + k[3], x[4] + k[4],
+            x[5] + k[5], x[6] + k[6], x[7] + k[7], x[8] + k[8], x[9] + k[9],
+            x[10] + k[10], x[11] + k[11])  # fmt: skip
 
 
 TERMINATION = ("completed", "nonfinite_state", "diverged")
@@ -614,11 +603,17 @@ def _run(x0, u0, G, alpha_cmd, n_steps, out):  # pragma: no cover - compiled per
         if k == n_steps:
             break
         _fold(w, de, da, dr)
-        k1 = _derivative(x, w, de, da, dr)
-        k2 = _derivative(_axpy(x, half, k1), w, de, da, dr)
-        k3 = _derivative(_axpy(x, half, k2), w, de, da, dr)
-        k4 = _derivative(_axpy(x, DT, k3), w, de, da, dr)
-        x = _rk4_sum(x, h6, k1, k2, k3, k4)
+        # RK4 with a running sum k1 + 2 k2 + 2 k3 + k4: only x, the sum and the last
+        # stage are live across a call (keeping k1..k4 costs 8 % in spills)
+        kk = _derivative(x, w, de, da, dr)
+        acc = kk
+        kk = _derivative(_axpy(x, half, kk), w, de, da, dr)
+        acc = _axpy(acc, 2.0, kk)
+        kk = _derivative(_axpy(x, half, kk), w, de, da, dr)
+        acc = _axpy(acc, 2.0, kk)
+        kk = _derivative(_axpy(x, DT, kk), w, de, da, dr)
+        acc = _add(acc, kk)
+        x = _axpy(x, h6, acc)
         finite = True
         for j in range(12):
             if not math.isfinite(x[j]):
@@ -864,23 +859,28 @@ def _best(fn, repeat: int, clock=time.perf_counter) -> float:
     return min(ts)
 
 
-def floor_run_times(repeat: int = 7, kernel: SimpleNamespace | None = None) -> list[float]:
-    """Wall seconds of each of ``repeat`` 100 s runs (after one warm-up run)."""
+def floor_run_times(repeat: int = 7, kernel: SimpleNamespace | None = None,
+                    clock=time.perf_counter) -> list[float]:  # fmt: skip
+    """Seconds of each of ``repeat`` 100 s runs (after one warm-up run) on ``clock``.
+
+    ``clock=time.thread_time`` gives CPU time, which a loaded machine's descheduling
+    does not inflate.
+    """
     k = kernel or floor()
     x0, u0, G = setup()
     out = np.zeros((N_STEPS + 1, 15))
     k.run(x0, u0, G, x0[6], N_STEPS, out)
     ts = []
     for _ in range(repeat):
-        t = time.perf_counter()
+        t = clock()
         k.run(x0, u0, G, x0[6], N_STEPS, out)
-        ts.append(time.perf_counter() - t)
+        ts.append(clock() - t)
     return ts
 
 
-def floor_run_seconds(repeat: int = 7) -> float:
+def floor_run_seconds(repeat: int = 7, clock=time.perf_counter) -> float:
     """Best of ``repeat`` 100 s (20,000-step RK4) floor runs, in seconds (this process)."""
-    return min(floor_run_times(repeat))
+    return min(floor_run_times(repeat, clock=clock))
 
 
 def _derivative_loop(kernel: SimpleNamespace):
@@ -1412,8 +1412,10 @@ def main() -> None:
             print(f"# ---- {name} ----\n{src}")
         return
     ts = floor_run_times(args.repeat)
-    print(f"floor 100 s run (20,000 RK4 steps): best {min(ts) * 1e3:.2f} ms, median "
-          f"{np.median(ts) * 1e3:.2f} ms of {args.repeat}  (note: 8.3-8.9 ms)")  # fmt: skip
+    cs = floor_run_times(args.repeat, clock=time.thread_time)
+    print(f"floor 100 s run (20,000 RK4 steps): best {min(ts) * 1e3:.2f} ms wall, "
+          f"{min(cs) * 1e3:.2f} ms CPU; median {np.median(ts) * 1e3:.2f} ms wall of "
+          f"{args.repeat}  (note: 8.3-8.9 ms; load average {os.getloadavg()[0]:.1f})")  # fmt: skip
     if args.quick:
         return
     d = floor_derivative_seconds()
