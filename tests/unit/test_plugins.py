@@ -323,3 +323,22 @@ def test_builtins_load_like_plugins() -> None:
         np.testing.assert_array_equal(by_name.params(), by_spec.params())
         back = pickle.loads(pickle.dumps(by_name))
         assert back.ref == name and type(back.obj) is type(by_name.obj)
+
+
+def test_builtin_loops_are_disk_cached_and_plugin_loops_are_not(copied_example: Path) -> None:
+    """One loop (and one prange kernel) per controller; only the package's own cached."""
+    from numba.core.caching import NullCache
+
+    from ghvppc.campaign.prange import parallel_loop
+    from ghvppc.control.registry import get_controller, names
+    from ghvppc.simulate.loop import controller_loop
+
+    loops = {n: controller_loop(get_controller(n)) for n in names()}  # built, not compiled
+    assert len({loop.py_func.__qualname__ for loop in loops.values()}) == len(loops)
+    for n, loop in loops.items():
+        assert controller_loop(get_controller(n)()) is loop  # class or instance: one loop
+        assert not isinstance(loop._cache, NullCache), n
+        assert not isinstance(parallel_loop(get_controller(n))._cache, NullCache), n
+    plugin = load_controller(f"{copied_example}:AttitudePD")
+    assert isinstance(controller_loop(plugin.obj)._cache, NullCache)
+    assert isinstance(parallel_loop(plugin.obj)._cache, NullCache)
