@@ -33,6 +33,7 @@ from ghvppc.campaign.worker import (
     error_row,
     result_row,
 )
+from ghvppc.simulate.engine import samples_needed
 from ghvppc.simulate.loop import controller_loop, kernels_cacheable, specialise
 
 __all__ = ["PrangeExecutor", "StackedBuffers", "run_specs_parallel", "simulate_stacked"]
@@ -99,21 +100,13 @@ class StackedBuffers:
     """
 
     def __init__(self, k: int, m: int) -> None:
-        from ghvppc.control.diagnostics import N_DIAG
-        from ghvppc.simulate.engine import check_memory
-        from ghvppc.vehicle.layout import N_STATE
+        from ghvppc.simulate.engine import LOOP_SAMPLE_BYTES, LoopBuffers, check_memory
 
-        per_sample = 8 * (1 + N_STATE + 3 + 3 + 3 + N_DIAG + 1)
-        check_memory(2 * k * m * per_sample, f"prange buffers for 2 x {k} runs of {m} samples",
+        check_memory(2 * k * m * LOOP_SAMPLE_BYTES,
+                     f"prange buffers for 2 x {k} runs of {m} samples",
                      "use --executor processes or fewer --jobs")  # fmt: skip
         self.k, self.m = int(k), int(m)
-        self.t = np.zeros((k, m))
-        self.x = np.zeros((k, m, N_STATE))
-        self.cmd = np.zeros((k, m, 3))
-        self.cmd_dot = np.zeros((k, m, 3))
-        self.u = np.zeros((k, m, 3))
-        self.diag = np.zeros((k, m, N_DIAG))
-        self.flag = np.zeros((k, m), dtype=np.int64)
+        self.out = LoopBuffers.allocate(m, runs=k)
 
     def fits(self, k: int, m: int) -> bool:
         """Whether ``k`` runs of ``m`` samples fit."""
@@ -148,7 +141,7 @@ def simulate_stacked(specs: list[Any], buf: StackedBuffers | None = None) -> lis
     the views are valid until ``buf`` is used again.
     """
     from ghvppc.integrate.tableaus import get_tableau
-    from ghvppc.simulate.engine import compiled_kernels, result_from, samples_needed
+    from ghvppc.simulate.engine import compiled_kernels, result_from
     from ghvppc.simulate.loop import default_health
 
     if not specs:
@@ -182,12 +175,11 @@ def simulate_stacked(specs: list[Any], buf: StackedBuffers | None = None) -> lis
     t_ends = np.zeros(k)
     many = parallel_loop(compiled_kernels(specs[0].controller))
     many(x0s, t0s, dts, nsteps, Ps, Ds, tab.A, tab.b, tab.c, cts, cvs, taus, CPs,
-         CSs, MPs, Hs, decims, buf.t[:k], buf.x[:k], buf.cmd[:k], buf.cmd_dot[:k],
-         buf.u[:k], buf.diag[:k], buf.flag[:k], saved, codes, t_ends)  # fmt: skip
+         CSs, MPs, Hs, decims, *buf.out.first(k).arrays(), saved, codes, t_ends)  # fmt: skip
     return [
         result_from(
             s,
-            _row(buf, i),
+            buf.out.run(i),
             int(saved[i]),
             int(codes[i]),
             float(t_ends[i]),
@@ -196,14 +188,6 @@ def simulate_stacked(specs: list[Any], buf: StackedBuffers | None = None) -> lis
         )  # fmt: skip
         for i, s in enumerate(specs)
     ]
-
-
-def _row(buf: StackedBuffers, i: int) -> Any:
-    """Run ``i`` of stacked buffers as :class:`~ghvppc.simulate.engine.LoopBuffers` (views)."""
-    from ghvppc.simulate.engine import LoopBuffers
-
-    return LoopBuffers(buf.t[i], buf.x[i], buf.cmd[i], buf.cmd_dot[i], buf.u[i], buf.diag[i],
-                       buf.flag[i])  # fmt: skip
 
 
 def run_specs_parallel(specs: list[Any]) -> list[Any]:
@@ -358,7 +342,7 @@ class PrangeExecutor(Executor):
         prev: tuple[list[Any], Any] | None = None
         flip = 0
         for part in self._chunks(tasks, done):
-            m = max(p[3].n_steps // p[3].decimation + 3 for p in part)
+            m = max(samples_needed(p[3]) for p in part)
             buf = self._bufs[flip]
             if buf is None or not buf.fits(len(part), m):
                 buf = StackedBuffers(max(self.chunk, len(part)), m)

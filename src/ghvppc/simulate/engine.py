@@ -26,9 +26,11 @@ from ghvppc.simulate.loop import TERMINATION_REASONS, controller_loop, default_h
 from ghvppc.vehicle.layout import N_STATE, S_H, S_V
 from ghvppc.vehicle.params import PlantParams
 
-#: bytes kept per stored sample: the loop's buffers (t, x, cmd, cmd_dot, u, diag, flag),
-#: the result's trimmed copies of them and its recomputed Mach and dynamic pressure
-SAMPLE_BYTES = 2 * 8 * (1 + N_STATE + 3 + 3 + 3 + N_DIAG + 1) + 2 * 8
+#: bytes of one sample in the loop's output buffers (t, x, cmd, cmd_dot, u, diag, flag)
+LOOP_SAMPLE_BYTES = 8 * (1 + N_STATE + 3 + 3 + 3 + N_DIAG + 1)
+#: bytes kept per stored sample: the loop's buffers, the result's trimmed copies of
+#: them and its recomputed Mach and dynamic pressure
+SAMPLE_BYTES = 2 * LOOP_SAMPLE_BYTES + 2 * 8
 
 
 class MemoryLimitError(ValueError):
@@ -250,17 +252,33 @@ class LoopBuffers:
     flag: NDArray[np.int64]
 
     @classmethod
-    def allocate(cls, capacity: int) -> LoopBuffers:
-        """Uninitialised buffers for ``capacity`` samples (the loop writes every row it keeps)."""
-        m = int(capacity)
+    def allocate(cls, capacity: int, runs: int | None = None) -> LoopBuffers:
+        """Uninitialised buffers for ``capacity`` samples (the loop writes every row it keeps).
+
+        ``runs``: a stack of that many runs (a leading axis, as the prange executor
+        passes them to its parallel loop); :meth:`run` is one run's view.
+        """
+        rows = (int(capacity),) if runs is None else (int(runs), int(capacity))
         e = np.empty
-        return cls(e(m), e((m, N_STATE)), e((m, 3)), e((m, 3)), e((m, 3)), e((m, N_DIAG)),
-                   e(m, dtype=np.int64))  # fmt: skip
+        return cls(e(rows), e((*rows, N_STATE)), e((*rows, 3)), e((*rows, 3)), e((*rows, 3)),
+                   e((*rows, N_DIAG)), e(rows, dtype=np.int64))  # fmt: skip
 
     @property
     def capacity(self) -> int:
-        """Samples the buffers hold."""
-        return int(self.t.shape[0])
+        """Samples the buffers hold (per run)."""
+        return int(self.t.shape[-1])
+
+    def arrays(self) -> tuple[NDArray[Any], ...]:
+        """``(t, x, cmd, cmd_dot, u, diag, flag)``: the loop's output arguments, in order."""
+        return (self.t, self.x, self.cmd, self.cmd_dot, self.u, self.diag, self.flag)
+
+    def run(self, i: int) -> LoopBuffers:
+        """Run ``i`` of stacked buffers (views)."""
+        return LoopBuffers(*(a[i] for a in self.arrays()))
+
+    def first(self, k: int) -> LoopBuffers:
+        """Runs ``[0, k)`` of stacked buffers (views)."""
+        return LoopBuffers(*(a[:k] for a in self.arrays()))
 
 
 def samples_needed(spec: RunSpec) -> int:
@@ -283,8 +301,6 @@ def run_into(spec: RunSpec, out: LoopBuffers) -> tuple[int, int, float]:
     MP = (spec.model_plant or spec.plant.nominal()).pack()
     H = spec.health if spec.health is not None else default_health()
     n = spec.n_steps
-    out_t, out_x, out_cmd, out_cmd_dot = out.t, out.x, out.cmd, out.cmd_dot
-    out_u, out_diag, out_flag = out.u, out.diag, out.flag
     x0 = np.ascontiguousarray(spec.x0, dtype=np.float64)
     ct = np.ascontiguousarray(spec.cmd_times, dtype=np.float64)
     cv = np.ascontiguousarray(spec.cmd_values, dtype=np.float64)
@@ -295,7 +311,7 @@ def run_into(spec: RunSpec, out: LoopBuffers) -> tuple[int, int, float]:
         saved, code, t_end = run_python_controller(
             x0, spec.t0, spec.dt, n, P, D, tab, ct, cv, spec.tau_prefilter,
             python_controller, H, spec.decimation,
-            out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag,
+            *out.arrays(),
         )  # fmt: skip
     else:
         CS = np.zeros(max(int(spec.controller_state_size), 1))
@@ -303,7 +319,7 @@ def run_into(spec: RunSpec, out: LoopBuffers) -> tuple[int, int, float]:
         args = (
             x0, spec.t0, spec.dt, n, P, D, tab.A, tab.b, tab.c, ct, cv, spec.tau_prefilter,
             CP, CS, MP, H, spec.decimation,
-            out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag,
+            *out.arrays(),
         )  # fmt: skip
         saved, code, t_end = compiled_loop(spec.controller)(*args)
     return int(saved), int(code), float(t_end)
