@@ -80,6 +80,8 @@ def generate_source(table: AeroTable) -> str:
     src = "\n".join(head) + "\n" + "".join(body)
     grad_lines = []
     names = []
+    jac_lines: list[str] = []
+    jac_names: list[str] = []
     for i, name in enumerate(PIECE_NAMES):
         sel = int(table.delta_sel[i])
         dvar = _DELTA_NAMES.get(sel)
@@ -101,6 +103,12 @@ def generate_source(table: AeroTable) -> str:
         grad_lines.append(f"    # {name}\n    val[{i}] = {_expr(vals)}\n")
         grad_lines.append(f"    d_alpha[{i}] = {_expr(d_a)}\n")
         grad_lines.append(f"    d_delta[{i}] = {_expr(d_d)}\n")
+        jac_lines.append(f"    # {name}\n    p{i} = {_expr(vals)}\n")
+        if d_d:
+            jac_lines.append(f"    d{i} = {_expr(d_d)}\n")
+            jac_names.append(f"d{i}")
+        else:
+            jac_names.append("0.0")
     src += "    return (\n        " + ",\n        ".join(names) + ",\n    )\n"
     src += (
         "\n\n"
@@ -119,6 +127,19 @@ def generate_source(table: AeroTable) -> str:
         '    """Pieces with d/d(alpha_poly) and d/d(own deflection, deg); see pieces()."""\n'
     )
     src += "".join(body) + "".join(grad_lines)
+    src += (
+        "\n\n"
+        f"@njit(cache=True, fastmath={_FASTMATH})\n"
+        "def pieces_jac_tuple(mach, alpha_poly, de, da, dr):  # pragma: no cover - compiled\n"
+        f'    """The {len(PIECE_NAMES)} pieces, then d(piece)/d(own deflection, deg) of each,'
+        " as a tuple.\n"
+        "\n"
+        "    The affine model's kernel: ``pieces_grad`` without d/d(alpha_poly) and without\n"
+        "    arrays (entries i and 28 + i of the tuple are val[i] and d_delta[i] of\n"
+        '    ``pieces_grad``; 0.0 for a piece without a deflection)."""\n'
+    )
+    src += "".join(body) + "".join(jac_lines)
+    src += "    return (\n        " + ",\n        ".join(names + jac_names) + ",\n    )\n"
     return src
 
 

@@ -49,9 +49,8 @@ from numpy.typing import NDArray
 
 from ghvppc._jit import njit
 from ghvppc._layout import Layout, entry
-from ghvppc.aero.kernels import N_PIECES
+from ghvppc.atmosphere.us76 import density_and_sound_speed
 from ghvppc.vehicle.eom import (
-    air_data,
     attitude_drift,
     attitude_gs,
     euler_rates,
@@ -83,12 +82,13 @@ from ghvppc.vehicle.layout import (
     S_R,
     S_V,
 )
-from ghvppc.vehicle.moments import cg_moment_coefficients
+from ghvppc.vehicle.moments import cg_moments_jacobian
 
 __all__ = [
     "AFFINE_TRIG",
     "N_AFFINE_SCRATCH",
     "affine_model",
+    "affine_terms",
     "evaluate_affine",
     "gs_matrix",
     "gs_solve",
@@ -100,18 +100,6 @@ __all__ = [
 AFFINE_SCRATCH = Layout(
     "affine-model scratch",
     [
-        entry("AS_PIECES", "pieces", "1", "aero pieces", size=N_PIECES),
-        entry(
-            "AS_D_ALPHA",
-            "d_pieces_d_alpha",
-            "1",
-            "d piece / d alpha_poly (per polynomial unit)",
-            size=N_PIECES,
-        ),
-        entry(
-            "AS_D_DELTA", "d_pieces_d_delta", "1/deg", "d piece / d its deflection", size=N_PIECES
-        ),
-        entry("AS_JAC", "jacobian", "1/rad", "d (Cl, Cm, Cn) / d delta (3x3 row-major)", size=9),
         entry("AS_SIN_ALPHA", "sin_alpha", "1", "sin(alpha)"),
         entry("AS_COS_ALPHA", "cos_alpha", "1", "cos(alpha)"),
         entry("AS_SIN_BETA", "sin_beta", "1", "sin(beta)"),
@@ -120,15 +108,11 @@ AFFINE_SCRATCH = Layout(
     size_const="N_AFFINE_SCRATCH",
 )
 # <layout AFFINE_SCRATCH>
-AS_PIECES = 0  # 28 x pieces [1]
-AS_D_ALPHA = 28  # 28 x d_pieces_d_alpha [1]
-AS_D_DELTA = 56  # 28 x d_pieces_d_delta [1/deg]
-AS_JAC = 84  # 9 x jacobian [1/rad]
-AS_SIN_ALPHA = 93  # sin_alpha [1]
-AS_COS_ALPHA = 94  # cos_alpha [1]
-AS_SIN_BETA = 95  # sin_beta [1]
-AS_COS_BETA = 96  # cos_beta [1]
-N_AFFINE_SCRATCH = 97  # floats in affine-model scratch
+AS_SIN_ALPHA = 0  # sin_alpha [1]
+AS_COS_ALPHA = 1  # cos_alpha [1]
+AS_SIN_BETA = 2  # sin_beta [1]
+AS_COS_BETA = 3  # cos_beta [1]
+N_AFFINE_SCRATCH = 4  # floats in affine-model scratch
 # </layout>
 AFFINE_SCRATCH.verify(globals())
 #: offset of the stored ``sin(alpha)`` inside the scratch array (then cos alpha, sin beta, cos beta)
@@ -182,34 +166,34 @@ def gs_solve(alpha, beta, y0, y1, y2):
     )
 
 
-@njit(cache=True)
-def affine_model(x, MP, scratch, gs, fs, gf, ff):
-    """Evaluate ``g_s, f_s, g_f, f_f`` of the affine model at the measured state.
+@njit(cache=True, inline="always")
+def affine_terms(x, MP):
+    """The affine model at the measured state as scalars (the controllers' hot path).
+
+    Inlined into the caller and passing no array on, so nothing is reference-counted
+    or reshaped per sample.  :func:`affine_model` writes the same values to arrays.
 
     Parameters
     ----------
     x : ndarray, shape (18,)
-        Measured state (its deflections x[12:15] are the expansion point).
+        Measured state (its deflections are the expansion point).
     MP : ndarray
         Nominal packed plant parameters.
-    scratch : ndarray, shape (>= N_AFFINE_SCRATCH,)
-        Work space (no allocation per call).
-    gs, gf : ndarray, shape (3, 3)
-        Outputs, rows and columns in the orders ``[alpha, beta, mu] x [q, r, p]`` and
-        ``[q, r, p] x [delta_e, delta_a, delta_r]``.
-    fs, ff : ndarray, shape (3,)
-        Outputs: angle drift (rad/s) and rate drift (rad/s^2).
 
     Returns
     -------
     tuple of float
-        ``(mach, qbar)`` of the nominal atmosphere.
+        ``(gf00, gf01, gf02, gf10, gf11, gf12, gf20, gf21, gf22, ff0, ff1, ff2,
+        fs0, fs1, fs2, sin_alpha, cos_alpha, sin_beta, cos_beta, mach, qbar)``:
+        ``g_f`` row-major, ``f_f``, ``f_s`` (see :func:`affine_model`; ``g_s`` follows
+        from the four trigonometric values, :func:`gs_solve_trig`).
     """
     v = x[S_V]
     alpha = x[S_ALPHA]
     beta = x[S_BETA]
     mu = x[S_MU]
     gamma = x[S_GAMMA]
+    h = x[S_H]
     p = x[S_P]
     q = x[S_Q]
     r = x[S_R]
@@ -218,15 +202,17 @@ def affine_model(x, MP, scratch, gs, fs, gf, ff):
     dr = x[S_DR]
     b = MP[P_B]
     c = MP[P_C]
-    mach, qbar, _rho, _a = air_data(x)
-    val = scratch[AS_PIECES : AS_PIECES + N_PIECES]
-    dal = scratch[AS_D_ALPHA : AS_D_ALPHA + N_PIECES]
-    ddl = scratch[AS_D_DELTA : AS_D_DELTA + N_PIECES]
-    jac = scratch[AS_JAC : AS_JAC + 9].reshape((3, 3))
+    rho, a_snd = density_and_sound_speed(h)
+    mach = v / a_snd
+    qbar = 0.5 * rho * v * v
+    sa = math.sin(alpha)
+    ca = math.cos(alpha)
     v2 = 2.0 * v
-    cll, cm_cg, cn_cg, cl_, cd, cy = cg_moment_coefficients(
-        mach, alpha, beta, de, da, dr, p * b / v2, q * c / v2, r * b / v2,
-        MP[P_ALPHA_SCALE], b, c, MP[P_XCG], val, dal, ddl, jac,
+    cll, cm_cg, cn_cg, cl_, cd, cy, j00, j01, j02, j10, j11, j12, j20, j21, j22 = (
+        cg_moments_jacobian(
+            mach, alpha, beta, de, da, dr, p * b / v2, q * c / v2, r * b / v2,
+            MP[P_ALPHA_SCALE], b, c, MP[P_XCG], sa, ca,
+        )
     )  # fmt: skip
     jx = MP[P_JX]
     jy = MP[P_JY]
@@ -239,20 +225,71 @@ def affine_model(x, MP, scratch, gs, fs, gf, ff):
     pdot, qdot, rdot = euler_rates(
         jx, jy, jz, p, q, r, qs * b * cll, qs * c * cm_cg, qs * b * cn_cg
     )
-    for j in range(3):
-        gf[0, j] = kq * jac[1, j]
-        gf[1, j] = kr * jac[2, j]
-        gf[2, j] = kp * jac[0, j]
-    ff[0] = qdot - (gf[0, 0] * de + gf[0, 1] * da + gf[0, 2] * dr)
-    ff[1] = rdot - (gf[1, 0] * de + gf[1, 1] * da + gf[1, 2] * dr)
-    ff[2] = pdot - (gf[2, 0] * de + gf[2, 1] * da + gf[2, 2] * dr)
-
-    sa = math.sin(alpha)
-    ca = math.cos(alpha)
+    # rows [q, r, p] <- Jacobian rows (Cm, Cn, Cl)
+    g00 = kq * j10
+    g01 = kq * j11
+    g02 = kq * j12
+    g10 = kr * j20
+    g11 = kr * j21
+    g12 = kr * j22
+    g20 = kp * j00
+    g21 = kp * j01
+    g22 = kp * j02
+    ff0 = qdot - (g00 * de + g01 * da + g02 * dr)
+    ff1 = rdot - (g10 * de + g11 * da + g12 * dr)
+    ff2 = pdot - (g20 * de + g21 * da + g22 * dr)
     sb = math.sin(beta)
     cb = math.cos(beta)
     inv_cb = 1.0 / cb
-    g01, g02, g11, g12, g21, g22 = attitude_gs(sa, ca, sb, inv_cb)
+    # nominal force and gravity drift of the wind angles: the plant's own functions
+    inv_v = 1.0 / v
+    inv_mv = inv_v / MP[P_MASS]
+    g, _rad = gravity_at(MP[P_GM], MP[P_RE], h)
+    _dw, _cw, _lw, qw, rw, chi_force = wind_axis_terms(
+        qs * cl_, qs * cd, qs * cy, 0.0, 0.0, 0.0, g, inv_v, inv_mv,
+        math.cos(gamma), sb, cb, math.sin(mu), math.cos(mu),
+    )  # fmt: skip
+    fs0, fs1, fs2 = attitude_drift(qw, rw, chi_force, sb, inv_cb, math.sin(gamma))
+    return (
+        g00, g01, g02, g10, g11, g12, g20, g21, g22, ff0, ff1, ff2, fs0, fs1, fs2,
+        sa, ca, sb, cb, mach, qbar,
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def affine_model(x, MP, scratch, gs, fs, gf, ff):
+    """Evaluate ``g_s, f_s, g_f, f_f`` of the affine model at the measured state.
+
+    The array form of :func:`affine_terms` (same values).
+
+    Parameters
+    ----------
+    x : ndarray, shape (18,)
+        Measured state (its deflections x[12:15] are the expansion point).
+    MP : ndarray
+        Nominal packed plant parameters.
+    scratch : ndarray, shape (>= N_AFFINE_SCRATCH,)
+        Receives ``sin/cos`` of alpha and beta (for :func:`gs_solve_trig`).
+    gs, gf : ndarray, shape (3, 3)
+        Outputs, rows and columns in the orders ``[alpha, beta, mu] x [q, r, p]`` and
+        ``[q, r, p] x [delta_e, delta_a, delta_r]``.
+    fs, ff : ndarray, shape (3,)
+        Outputs: angle drift (rad/s) and rate drift (rad/s^2).
+
+    Returns
+    -------
+    tuple of float
+        ``(mach, qbar)`` of the nominal atmosphere.
+    """
+    t = affine_terms(x, MP)
+    for i in range(gf.shape[0]):
+        for j in range(gf.shape[1]):
+            gf[i, j] = t[i * gf.shape[1] + j]
+    for k in range(3):
+        ff[k] = t[9 + k]
+        fs[k] = t[12 + k]
+    sa, ca, sb, cb = t[15], t[16], t[17], t[18]
+    g01, g02, g11, g12, g21, g22 = attitude_gs(sa, ca, sb, 1.0 / cb)
     gs[0, 0] = 1.0
     gs[0, 1] = g01
     gs[0, 2] = g02
@@ -266,16 +303,7 @@ def affine_model(x, MP, scratch, gs, fs, gf, ff):
     scratch[AS_COS_ALPHA] = ca
     scratch[AS_SIN_BETA] = sb
     scratch[AS_COS_BETA] = cb
-    # nominal force and gravity drift of the wind angles: the plant's own functions
-    inv_v = 1.0 / v
-    inv_mv = inv_v / MP[P_MASS]
-    g, _rad = gravity_at(MP[P_GM], MP[P_RE], x[S_H])
-    _dw, _cw, _lw, qw, rw, chi_force = wind_axis_terms(
-        qs * cl_, qs * cd, qs * cy, 0.0, 0.0, 0.0, g, inv_v, inv_mv,
-        math.cos(gamma), sb, cb, math.sin(mu), math.cos(mu),
-    )  # fmt: skip
-    fs[0], fs[1], fs[2] = attitude_drift(qw, rw, chi_force, sb, inv_cb, math.sin(gamma))
-    return mach, qbar
+    return t[19], t[20]
 
 
 def evaluate_affine(

@@ -46,15 +46,7 @@ import math
 from ghvppc._jit import njit
 from ghvppc._layout import Layout, entry
 from ghvppc.actuators.servo import clip
-from ghvppc.control.affine import (
-    AS_COS_ALPHA,
-    AS_COS_BETA,
-    AS_SIN_ALPHA,
-    AS_SIN_BETA,
-    N_AFFINE_SCRATCH,
-    affine_model,
-    gs_solve_trig,
-)
+from ghvppc.control.affine import affine_terms, gs_solve_trig
 from ghvppc.control.diagnostics import (
     G_E,
     G_EPS,
@@ -69,7 +61,7 @@ from ghvppc.control.diagnostics import (
     G_SIGMA_O,
 )
 from ghvppc.control.limits import limit_commands
-from ghvppc.control.linalg3 import solve3_regularised
+from ghvppc.control.linalg3 import solve3_regularised_s
 from ghvppc.ppc.params import CP_SIZE as PPC_CONV_SIZE
 from ghvppc.ppc.params import CS_SIZE as PPC_CONV_STATE
 from ghvppc.ppc.params import CS_T0 as PPC_CONV_T0
@@ -205,17 +197,6 @@ ISMC_STATE = Layout(
             f"per-channel ghvppc.ppc states (NS_* or CS_*), {PPC_STATE_STRIDE} each",
             size=3 * PPC_STATE_STRIDE,
         ),
-        entry("IS_GS", "g_s", "1", "scratch: g_s (3x3 row-major)", size=9),
-        entry("IS_GF", "g_f", "rad/s^2", "scratch: g_f (3x3 row-major, per rad)", size=9),
-        entry("IS_FS", "f_s", "rad/s", "scratch: f_s", size=3, labels=_CH),
-        entry("IS_FF", "f_f", "rad/s^2", "scratch: f_f", size=3, labels=_RATE),
-        entry(
-            "IS_SCRATCH",
-            "affine_scratch",
-            "1",
-            "affine-model work space (AFFINE_SCRATCH)",
-            size=N_AFFINE_SCRATCH,
-        ),
     ],
     size_const="N_ISMC_STATE",
 )
@@ -229,12 +210,7 @@ IS_DLS = 11  # dls_used [1]
 IS_DECAY = 12  # decay [1]
 IS_DECAY_DT = 13  # decay_dt [s]
 IS_PPC = 14  # 21 x ppc [1]
-IS_GS = 35  # 9 x g_s [1]
-IS_GF = 44  # 9 x g_f [rad/s^2]
-IS_FS = 53  # 3 x f_s [rad/s]
-IS_FF = 56  # 3 x f_f [rad/s^2]
-IS_SCRATCH = 59  # 97 x affine_scratch [1]
-N_ISMC_STATE = 156  # floats in ISMC state
+N_ISMC_STATE = 35  # floats in ISMC state
 # </layout>
 ISMC_STATE.verify(globals())
 
@@ -368,11 +344,8 @@ def ismc_step(mode, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
     diag : ndarray
         Diagnostics (:mod:`ghvppc.control.diagnostics`).
     """
-    gs = CS[IS_GS : IS_GS + 9].reshape((3, 3))
-    gf = CS[IS_GF : IS_GF + 9].reshape((3, 3))
-    fs = CS[IS_FS : IS_FS + 3]
-    ff = CS[IS_FF : IS_FF + 3]
-    affine_model(x, MP, CS[IS_SCRATCH : IS_SCRATCH + N_AFFINE_SCRATCH], gs, fs, gf, ff)
+    (g00, g01, g02, g10, g11, g12, g20, g21, g22, ff0, ff1, ff2, fs0, fs1, fs2,
+     sa, ca, sb, cb, _mach, _qbar) = affine_terms(x, MP)  # fmt: skip
     sw = int(CP[IP_SWITCH])
 
     # ---------------- outer loop: angles -> virtual rate command -----------------------
@@ -413,7 +386,7 @@ def ismc_step(mode, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
         s = switch_fn(sw, sigma, CP[IP_PHI_O + i])
         edot = (-(tc - tc_ref) - c_o * ev - CP[IP_K1 + i] * s - CP[IP_K2 + i] * sigma) / td
         edot -= CP[IP_DSE + i] * s
-        yi = cmd_dot[i] - fs[i] + edot
+        yi = cmd_dot[i] - (fs0 if i == 0 else (fs1 if i == 1 else fs2)) + edot
         if i == 0:
             y0 = yi
         elif i == 1:
@@ -428,10 +401,7 @@ def ismc_step(mode, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
         diag[G_RESET + i] = reset
         diag[G_OUTSIDE + i] = outside
         diag[G_SIGMA_O + i] = sigma
-    wq, wr, wp = gs_solve_trig(
-        CS[IS_SCRATCH + AS_SIN_ALPHA], CS[IS_SCRATCH + AS_COS_ALPHA],
-        CS[IS_SCRATCH + AS_SIN_BETA], CS[IS_SCRATCH + AS_COS_BETA], y0, y1, y2,
-    )  # fmt: skip
+    wq, wr, wp = gs_solve_trig(sa, ca, sb, cb, y0, y1, y2)
 
     # ---------------- omega_dot_d: first-order filter on omega_v ------------------------
     tau = CP[IP_TAU_W]
@@ -468,7 +438,8 @@ def ismc_step(mode, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
         c_i = CP[IP_C_I + i]
         sig = ew + c_i * CS[IS_INT_I + i]
         s = switch_fn(sw, sig, CP[IP_PHI_I + i])
-        vi = wdd - ff[i] - c_i * ew - (CP[IP_DFE + i] + CP[IP_K3 + i]) * s - CP[IP_K4 + i] * sig
+        ffi = ff0 if i == 0 else (ff1 if i == 1 else ff2)
+        vi = wdd - ffi - c_i * ew - (CP[IP_DFE + i] + CP[IP_K3 + i]) * s - CP[IP_K4 + i] * sig
         if i == 0:
             v0 = vi
         elif i == 1:
@@ -476,7 +447,9 @@ def ismc_step(mode, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
         else:
             v2 = vi
         diag[G_SIGMA_I + i] = sig
-    u0, u1, u2, used = solve3_regularised(gf, v0, v1, v2, CP[IP_RCOND], CP[IP_DLS])
+    u0, u1, u2, used = solve3_regularised_s(
+        g00, g01, g02, g10, g11, g12, g20, g21, g22, v0, v1, v2, CP[IP_RCOND], CP[IP_DLS]
+    )
     CS[IS_DLS] = used
 
     # ---------------- limits, anti-windup ----------------------------------------------

@@ -138,8 +138,8 @@ QS_GS = 13  # 9 x g_s [1]
 QS_GF = 22  # 9 x g_f [rad/s^2]
 QS_FS = 31  # 3 x f_s [rad/s]
 QS_FF = 34  # 3 x f_f [rad/s^2]
-QS_SCRATCH = 37  # 97 x affine_scratch [1]
-N_PID_STATE = 134  # floats in PID state
+QS_SCRATCH = 37  # 4 x affine_scratch [1]
+N_PID_STATE = 41  # floats in PID state
 # </layout>
 PID_STATE.verify(globals())
 

@@ -58,6 +58,9 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
+#: exp_performance switches from expm1 to exp at rate t = ln 2 (E = 1/2)
+_LN2 = math.log(2.0)
+
 
 # =========================================================================== kernels
 @numba.njit(cache=True, inline="always")
@@ -84,7 +87,14 @@ def exp_performance(t: float, v0: float, v_inf: float, rate: float) -> tuple[flo
     ``v(t) = (v0 - v_inf) exp(-rate t) + v_inf``,
     ``v'(t) = -rate (v0 - v_inf) exp(-rate t)``.
     Evaluated as ``v0 E + v_inf (1 - E)``, ``E = exp(-rate t)``, for full relative
-    accuracy when v0 and v_inf are positive.
+    accuracy when v0 and v_inf are positive, with one transcendental call: for
+    ``x = rate t >= ln 2`` (``E <= 1/2``) ``E = exp(-x)`` and ``1 - E`` by subtraction,
+    whose relative error is at most ``u + u_exp E / (1 - E) <= u + u_exp`` (``u`` the
+    unit roundoff, ``u_exp`` the error bound of ``exp``); for ``x < ln 2``
+    ``1 - E = -expm1(-x)`` (error ``u_expm1``) and ``E = 1 + expm1(-x)``, whose error
+    is at most ``u + u_expm1 |expm1| / E <= u + u_expm1`` since ``|expm1| < 1/2 < E``.
+    Both quantities thus keep full relative accuracy (about two ulp); ``v(0) = v0``
+    exactly.
 
     Parameters
     ----------
@@ -100,10 +110,15 @@ def exp_performance(t: float, v0: float, v_inf: float, rate: float) -> tuple[flo
     tuple of float
         ``(v, v_dot)``.
     """
-    decay = math.exp(-rate * t)
-    # v0 E + v_inf (1 - E) with 1 - E = -expm1(-rate t): no cancellation for v0, v_inf > 0
-    # and v(0) = v0 exactly.
-    return v0 * decay - v_inf * math.expm1(-rate * t), -rate * (v0 - v_inf) * decay
+    x = rate * t
+    if x >= _LN2:
+        decay = math.exp(-x)
+        rest = 1.0 - decay
+    else:
+        em1 = math.expm1(-x)
+        decay = 1.0 + em1
+        rest = -em1
+    return v0 * decay + v_inf * rest, -rate * (v0 - v_inf) * decay
 
 
 @numba.njit(cache=True, inline="always")

@@ -4,7 +4,10 @@ Both transforms are evaluated by one clamped kernel, :func:`t2_eval`.  Writing
 ``a = e - rho_L`` and ``b = rho_U - e`` (``d = a + b = rho_U - rho_L``,
 ``kappa = a / d``):
 
-* ``eps = ln(kappa / (1 - kappa)) = ln a - ln b``,
+* ``eps = ln(kappa / (1 - kappa)) = ln(a / b)``, evaluated with one logarithm as
+  ``log1p((a - b) / b)`` when ``b/2 <= a <= 2b`` (``a - b`` is then exact) and as
+  ``log(a / b)`` otherwise: a few ulp relative to ``eps`` everywhere, where
+  ``ln a - ln b`` cancels for ``a ~ b`` (absolute error ``u |ln a|``),
 * ``d eps / d e = 1/a + 1/b = 1 / (kappa (1 - kappa) d)`` (> 0),
 * ``d eps / d t = -rho_L_dot / a - rho_U_dot / b``
   ``= [-rho_L_dot d - a (rho_U_dot - rho_L_dot)] / (d^2 kappa (1 - kappa))``.
@@ -135,9 +138,16 @@ def t2_eval(
     elif a < a_min:
         a = a_min
         b = d - a_min
-    eps = math.log(a) - math.log(b)
-    deps_de = 1.0 / a + 1.0 / b
-    deps_dt = -rho_L_dot / a - rho_U_dot / b
+    if 0.5 * b <= a <= 2.0 * b:
+        # |eps| <= ln 2: a - b is exact (Sterbenz), so log1p keeps eps's relative accuracy
+        eps = math.log1p((a - b) / b)
+    else:
+        # |eps| > ln 2: the ratio's rounding is an absolute error of u, below u |eps| / ln 2
+        eps = math.log(a / b)
+    ia = 1.0 / a
+    ib = 1.0 / b
+    deps_de = ia + ib
+    deps_dt = -rho_L_dot * ia - rho_U_dot * ib
     return eps, deps_de, deps_dt, outside
 
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 
 from ghvppc._jit import njit
-from ghvppc.aero._kernel_generated import pieces_grad
+from ghvppc.aero._kernel_generated import pieces_grad, pieces_jac_tuple
 from ghvppc.aero.kernels import (
     CD_DA,
     CD_DE,
@@ -27,10 +27,34 @@ from ghvppc.aero.kernels import (
     CY_DA,
     CY_DE,
     CY_DR,
+    N_PIECES,
     RAD2DEG,
     assemble_totals,
 )
 from ghvppc.vehicle.eom import cg_transfer
+
+
+@njit(cache=True, inline="always")
+def _cg_jacobian(dd, o, sa, ca, kx_c, kx_b):
+    """Rows (Cl_cg, Cm_cg, Cn_cg) x columns (e, a, r) of the deflection Jacobian, per rad.
+
+    ``dd[o + i]`` is d(piece i)/d(its deflection, deg): the scratch array of
+    :func:`cg_moment_coefficients` (``o = 0``) or the tuple of ``pieces_jac_tuple``
+    (``o = N_PIECES``).  The transfer to the c.g. is linear: :func:`cg_transfer` maps
+    the derivatives (the rudder has no lift piece: its dCL/d delta_r is 0).
+    Returned row-major (9 floats).
+    """
+    jm0, jn0 = cg_transfer(dd[o + CM_DE], dd[o + CN_DE], dd[o + CL_DE], dd[o + CD_DE],
+                           dd[o + CY_DE], sa, ca, kx_c, kx_b)  # fmt: skip
+    jm1, jn1 = cg_transfer(dd[o + CM_DA], dd[o + CN_DA], dd[o + CL_DA], dd[o + CD_DA],
+                           dd[o + CY_DA], sa, ca, kx_c, kx_b)  # fmt: skip
+    jm2, jn2 = cg_transfer(dd[o + CM_DR], dd[o + CN_DR], 0.0, dd[o + CD_DR],
+                           dd[o + CY_DR], sa, ca, kx_c, kx_b)  # fmt: skip
+    return (
+        dd[o + CLL_DE] * RAD2DEG, dd[o + CLL_DA] * RAD2DEG, dd[o + CLL_DR] * RAD2DEG,
+        jm0 * RAD2DEG, jm1 * RAD2DEG, jm2 * RAD2DEG,
+        jn0 * RAD2DEG, jn1 * RAD2DEG, jn2 * RAD2DEG,
+    )  # fmt: skip
 
 
 @njit(cache=True)
@@ -57,20 +81,36 @@ def cg_moment_coefficients(
     ca = math.cos(alpha)
     kx_c = xcg / c
     kx_b = xcg / b
-    # pieces grouped by deflection: (lift, drag, side, roll, pitch, yaw)
-    for j in range(3):
-        if j == 0:
-            il, idr, iy, ir, ip, iw = CL_DE, CD_DE, CY_DE, CLL_DE, CM_DE, CN_DE
-        elif j == 1:
-            il, idr, iy, ir, ip, iw = CL_DA, CD_DA, CY_DA, CLL_DA, CM_DA, CN_DA
-        else:
-            il, idr, iy, ir, ip, iw = -1, CD_DR, CY_DR, CLL_DR, CM_DR, CN_DR
-        dcl = d_delta[il] if il >= 0 else 0.0
-        jac[0, j] = d_delta[ir] * RAD2DEG
-        # the transfer to the c.g. is linear: the same function maps the derivatives
-        jm, jn = cg_transfer(d_delta[ip], d_delta[iw], dcl, d_delta[idr], d_delta[iy],
-                             sa, ca, kx_c, kx_b)  # fmt: skip
-        jac[1, j] = jm * RAD2DEG
-        jac[2, j] = jn * RAD2DEG
+    jt = _cg_jacobian(d_delta, 0, sa, ca, kx_c, kx_b)
+    for i in range(jac.shape[0]):
+        for j in range(jac.shape[1]):
+            jac[i, j] = jt[i * jac.shape[1] + j]
     cm_cg, cn_cg = cg_transfer(cm, cn, cl_, cd, cy, sa, ca, kx_c, kx_b)
     return cll, cm_cg, cn_cg, cl_, cd, cy
+
+
+@njit(cache=True)
+def cg_moments_jacobian(
+    mach, alpha, beta, de, da, dr, phat, qhat, rhat, alpha_scale, b, c, xcg, sa, ca
+):  # fmt: skip
+    """:func:`cg_moment_coefficients` from scalars only, for the controllers' hot path.
+
+    No array crosses the call (an array argument costs reference counting and a
+    slower call): the pieces and their deflection derivatives come from the
+    generated ``pieces_jac_tuple`` (no d/d(alpha)), and ``sa, ca = sin(alpha),
+    cos(alpha)`` are the caller's.  The same formulas as
+    :func:`cg_moment_coefficients`, whose Jacobian it returns flattened.
+
+    Returns
+    -------
+    tuple of float
+        ``(Cl_cg, Cm_cg, Cn_cg, CL, CD, CY, j00, j01, j02, j10, j11, j12, j20, j21, j22)``
+        with ``jIJ = jac[I, J]`` of :func:`cg_moment_coefficients`.
+    """
+    pj = pieces_jac_tuple(mach, alpha * alpha_scale, de * RAD2DEG, da * RAD2DEG, dr * RAD2DEG)
+    cl_, cd, cy, cll, cm, cn = assemble_totals(pj, beta, phat, qhat, rhat)
+    kx_c = xcg / c
+    kx_b = xcg / b
+    j00, j01, j02, j10, j11, j12, j20, j21, j22 = _cg_jacobian(pj, N_PIECES, sa, ca, kx_c, kx_b)
+    cm_cg, cn_cg = cg_transfer(cm, cn, cl_, cd, cy, sa, ca, kx_c, kx_b)
+    return cll, cm_cg, cn_cg, cl_, cd, cy, j00, j01, j02, j10, j11, j12, j20, j21, j22
