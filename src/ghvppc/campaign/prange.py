@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterable, Iterator
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -133,12 +132,20 @@ def _check_specs(specs: list[Any]) -> None:
         raise ValueError("a prange chunk runs one controller's compiled loop")
 
 
-def simulate_stacked(specs: list[Any], buf: StackedBuffers | None = None) -> list[Any]:
-    """Simulate ``specs`` in parallel threads; results that *view* ``buf`` (no copies).
+def simulate_stacked(
+    specs: list[Any],
+    buf: StackedBuffers | None = None,
+    *,
+    views: bool = True,
+    air_data: bool = False,
+) -> list[Any]:
+    """Simulate ``specs`` in parallel threads; by default results that *view* ``buf``.
 
-    Each result equals :func:`ghvppc.simulate.engine.run` of its spec except that
-    ``mach``/``qbar`` are empty (as :func:`ghvppc.campaign.worker.simulate_view`);
-    the views are valid until ``buf`` is used again.
+    Each result is :func:`ghvppc.simulate.engine.result_from` of its run: with the
+    defaults it equals :func:`ghvppc.simulate.engine.run` of its spec except that
+    ``mach``/``qbar`` are empty (as :func:`ghvppc.campaign.worker.simulate_view`)
+    and the views are valid until ``buf`` is used again; ``views=False,
+    air_data=True`` gives results with their own arrays, equal to ``run``'s.
     """
     from ghvppc.integrate.tableaus import get_tableau
     from ghvppc.simulate.engine import compiled_kernels, result_from
@@ -183,8 +190,8 @@ def simulate_stacked(specs: list[Any], buf: StackedBuffers | None = None) -> lis
             int(saved[i]),
             int(codes[i]),
             float(t_ends[i]),
-            views=True,
-            air_data=False,
+            views=views,
+            air_data=air_data,
         )  # fmt: skip
         for i, s in enumerate(specs)
     ]
@@ -198,8 +205,6 @@ def run_specs_parallel(specs: list[Any]) -> list[Any]:
     dynamic pressure included).  Specs of several controllers run as one parallel
     call per controller (each its own compiled code).
     """
-    from ghvppc.simulate.engine import LoopBuffers, _recompute_air_data
-
     groups: dict[Any, list[int]] = {}
     for i, s in enumerate(specs):
         groups.setdefault(_group_key(s), []).append(i)
@@ -209,14 +214,7 @@ def run_specs_parallel(specs: list[Any]) -> list[Any]:
             for i, r in zip(idx, run_specs_parallel([specs[i] for i in idx]), strict=True):
                 res[i] = r
         return res
-    out = []
-    for r in simulate_stacked(specs):
-        copy = LoopBuffers(r.t.copy(), r.x.copy(), r.cmd.copy(), r.cmd_dot.copy(), r.u.copy(),
-                           r.diag.copy(), r.flags.copy())  # fmt: skip
-        mach, qbar = _recompute_air_data(copy.x)
-        out.append(replace(r, t=copy.t, x=copy.x, cmd=copy.cmd, cmd_dot=copy.cmd_dot, u=copy.u,
-                           diag=copy.diag, flags=copy.flag, mach=mach, qbar=qbar))  # fmt: skip
-    return out
+    return simulate_stacked(specs, views=False, air_data=True)
 
 
 def _simulate(specs: list[Any], threads: int, buf: StackedBuffers) -> list[Any]:
