@@ -84,13 +84,18 @@ def stage_costs(spec: Any, n: int = 10, batch: int | None = None) -> dict[str, f
     case, ctrl = spec.case, spec.controllers[0]
     grid = series_grid(*case.timing(), spec.series.every)
     kernel = [0.0]
-    real_loop = engine.run_loop
+    real_loop = engine.compiled_loop
 
-    def timed_loop(*args: Any) -> Any:
-        t = time.thread_time()
-        out = real_loop(*args)
-        kernel[0] += time.thread_time() - t
-        return out
+    def timed_loop(controller: Any) -> Any:
+        loop = real_loop(controller)
+
+        def timed(*args: Any) -> Any:
+            t = time.thread_time()
+            out = loop(*args)
+            kernel[0] += time.thread_time() - t
+            return out
+
+        return timed
 
     acc: dict[str, float] = {}
 
@@ -100,7 +105,7 @@ def stage_costs(spec: Any, n: int = 10, batch: int | None = None) -> dict[str, f
         return t1
 
     rows, series = [], []
-    engine.run_loop = timed_loop
+    engine.compiled_loop = timed_loop
     try:
         for i in range(n + 1):
             if i == 1:  # the first run warms caches
@@ -130,7 +135,7 @@ def stage_costs(spec: Any, n: int = 10, batch: int | None = None) -> dict[str, f
             ScenarioResult.wrap(full, info).metrics()
             tick("(before: xarray metrics)", t)
     finally:
-        engine.run_loop = real_loop
+        engine.compiled_loop = real_loop
     out = {k: v / n for k, v in acc.items()}
     out["kernel (run_loop)"] = kernel[0] / n
     out["simulate call"] -= out["kernel (run_loop)"]
@@ -175,9 +180,9 @@ def _campaign(spec: Any, executor: Any) -> tuple[float, Any]:
 
 def _cli(scenario: str, controller: str, runs: int, extra: list[str]) -> float:
     with tempfile.TemporaryDirectory(prefix="ghvppc-bench-") as tmp:
-        cmd = [sys.executable, "-m", "ghvppc", "campaign", scenario, "--controllers", controller,
-               "--runs", str(runs), "--seed", "1", "--out", str(Path(tmp) / "c"), "--quiet",
-               *extra]  # fmt: skip
+        cmd = [sys.executable, "-m", "ghvppc.cli.main", "campaign", scenario,
+               "--controllers", controller, "--runs", str(runs), "--seed", "1",
+               "--out", str(Path(tmp) / "c"), "--quiet", *extra]  # fmt: skip
         t = time.perf_counter()
         subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
         return time.perf_counter() - t
@@ -188,7 +193,8 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=200)
     ap.add_argument("--stage-runs", type=int, default=10)
     ap.add_argument("--cli", type=int, default=0, help="also time the N-run CLI command")
-    ap.add_argument("--cli-executors", action="store_true", help="--cli with each --executor")
+    ap.add_argument("--cli-executors", action="store_true",
+                    help="--cli also with --executor processes")  # fmt: skip
     ap.add_argument("--scenario", default="faithful-reentry")
     ap.add_argument("--controller", default="nppc")
     ap.add_argument("--workers", type=int, default=None)
@@ -277,9 +283,8 @@ def main() -> None:
     if args.cli:
         runs_cli = args.cli
         variants: list[tuple[str, list[str]]] = [("default executor", [])]
-        if args.cli_executors:
-            variants += [("--executor processes", ["--executor", "processes"]),
-                         ("--executor prange", ["--executor", "prange"])]  # fmt: skip
+        if args.cli_executors:  # the default is prange (auto): compare the process pool
+            variants += [("--executor processes", ["--executor", "processes"])]
         print(f"\nghvppc campaign {args.scenario} --controllers {args.controller} "
               f"--runs {runs_cli} (subprocess: import, summary and plots included):")  # fmt: skip
         scale = runs_cli / 1000
