@@ -203,7 +203,9 @@ def test_killing_a_campaign_driver_leaves_no_process_alive(tmp_path):
     out = tmp_path / "c"
     argv = [sys.executable, "-m", "ghvppc.cli.main", "campaign", "faithful-reentry", "--runs",
             "400", "-c", "pid", "--workers", "2", "--set", "duration=5", "--batch-size", "1",
-            "--no-plots", "-q", "--seed", "1", "--out", str(out)]  # fmt: skip
+            "--no-plots", "-q", "--seed", "1", "--out", str(out),
+            "--executor", "processes"]  # fmt: skip
+    # the pool's processes are what this is about (the default prange starts none)
     proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)  # fmt: skip
     procs: dict[int, str | None] = {}
