@@ -2,9 +2,14 @@
 
 Usage::
 
-    python benchmarks/floor_kernel.py            # figures: run, derivative, compile, prange
-    python benchmarks/floor_kernel.py --validate # trajectory vs ghvppc, derivative vs NumPy
-    python benchmarks/floor_kernel.py --quick    # run time only
+    python benchmarks/floor_kernel.py              # run, derivative, compile, prange figures
+    python benchmarks/floor_kernel.py --quick      # run time only (wall and CPU)
+    python benchmarks/floor_kernel.py --validate   # trajectory vs ghvppc, derivative vs NumPy
+    python benchmarks/floor_kernel.py --techniques # each technique switched off, one process
+    python benchmarks/floor_kernel.py --roundoff   # folded vs 28 pieces vs exact sums
+    python benchmarks/floor_kernel.py --aero       # aero stages vs ghvppc's kernels
+    python benchmarks/floor_kernel.py --source     # the generated polynomial/fold code
+    perf record python benchmarks/floor_kernel.py --perf 400   # perf map names the JIT code
 
 and, from another benchmark (same process, so ratios are fair)::
 
@@ -20,26 +25,32 @@ and deflections in degrees inside the polynomials).  RK4 at 0.005 s for 100 s,
 ideal actuators (deflection moved toward the +-20 deg command by at most
 10 rad/s x dt once per step, then held over the step), and a fixed
 pitch/lateral state feedback ``u = u0 + G z``, ``z = (alpha - alpha0, beta, mu,
-p, q, r)``, with the LQR gains of ``benchmarks/bench_plant.py`` (the gains are
-the one input taken from ghvppc, so that the trajectories can be compared).
+p, q, r)``, with the trim and the LQR gains of ``benchmarks/bench_plant.py`` (the
+one input taken from ghvppc, so that the trajectories can be compared).
 numba, no ``fastmath``; the state is checked for NaN/inf and divergence every
 step.
 
-What makes it fast (each switchable, see ``OPTIONS`` and ``floor-findings.md``):
+What makes it fast (each switchable, see :data:`OPTIONS` and ``docs/speed.md``):
 
 * **folding**: the control is held over the RK step, so the 17 deflection pieces
   are folded once per step into the coefficients of polynomials in (Mach, alpha):
-  ``W[m, col] = W_const[m, col] + sum_l c_l delta^l`` for every (Mach, alpha)
-  monomial ``m`` of a deflection piece (exact algebra; round-off differs at the
-  1e-16 level, measured in ``--validate``);
+  ``W[m, col] = W0[m, col] + sum_t c_t delta_t^l_t`` for every (Mach, alpha)
+  monomial ``m`` of a deflection piece (exact algebra; the round-off class is
+  unchanged, ``--roundoff``);
 * **one matrix-vector product**: the 22 shared monomials (Mach^1..7, alpha^1..7
   by chained products, 7 mixed ones, and 1) times a zero-padded 22 x 16 matrix
   with one accumulator per column, summed in monomial order (no reassociation:
-  LLVM's SLP vectoriser turns the 16 columns into four AVX2 lanes);
+  LLVM's SLP vectoriser, switched on for these functions only, turns the 16
+  columns into four AVX2 lanes);
 * **no array traffic in the hot path**: states and stage derivatives are tuples;
-  the only array a compiled helper sees is the run's own matrix ``W``;
+  the matrix reaches the compiled helpers as a bare pointer (no reference count);
 * **algebra done once**: 1/V, 1/(m V), 1/cos(beta) once per derivative, tan as
-  sin/cos, reciprocals of the constants.
+  sin/cos, reciprocals of the constants; RK4 as a running stage sum (fewer values
+  live across the derivative calls).
+
+The polynomial, fold and derivative functions are generated as Python source from
+the packaged JSON and compiled with ``exec`` + ``njit`` (``--source`` prints them);
+nothing else is ever executed.
 """
 
 from __future__ import annotations
