@@ -81,11 +81,11 @@ def derivative_seconds(plant, x0, n_calls):
     """Best-of-3 seconds per compiled call of the plant derivative at ``x0`` (no control)."""
     from numba import njit
 
-    from ghvppc.vehicle.eom import derivative
+    from ghvppc.vehicle.eom import derivative, new_work
 
     P = plant.pack()
     D = plant.disturbance_table()
-    pc = np.empty(28)
+    pc = new_work()
     xd = np.empty(18)
     u = np.zeros(3)
 
@@ -114,12 +114,12 @@ def _child_compile() -> None:
 
 
 def _child_python(n_calls: int) -> None:
-    from ghvppc.vehicle.eom import derivative
+    from ghvppc.vehicle.eom import derivative, new_work
 
     plant, x0, _CP = _setup()
     P = plant.pack()
     D = plant.disturbance_table()
-    pc = np.empty(28)
+    pc = new_work()
     xd = np.empty(18)
     u = np.zeros(3)
     t = time.perf_counter()

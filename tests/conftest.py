@@ -24,7 +24,7 @@ from numba import njit
 import ghvppc
 from ghvppc.integrate.tableaus import get_tableau
 from ghvppc.simulate.loop import rk_step
-from ghvppc.vehicle.eom import actuator_sample
+from ghvppc.vehicle.eom import N_WORK, actuator_sample
 from ghvppc.vehicle.layout import N_DCOL, N_STATE
 from ghvppc.vehicle.params import PlantParams
 from ghvppc.vehicle.trim import trim
@@ -91,7 +91,7 @@ def rk_run(x0, u, P, D, dt, n_steps, A, b, c, every, pin, sample):  # pragma: no
     xn = np.empty(n)
     K = np.empty((b.shape[0], n))
     xs = np.empty(n)
-    pc = np.empty(28)
+    pc = np.full(N_WORK, np.nan)
     out = np.empty((n_steps // every + 1, n))
     out[0, :] = x
     for k in range(n_steps):

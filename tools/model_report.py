@@ -21,7 +21,7 @@ import numpy as np
 
 from ghvppc.aero import pieces
 from ghvppc.vehicle import layout as L
-from ghvppc.vehicle.eom import derivative
+from ghvppc.vehicle.eom import derivative, new_work
 from ghvppc.vehicle.linearize import jacobians
 from ghvppc.vehicle.params import PlantParams
 from ghvppc.vehicle.trim import trim
@@ -37,7 +37,7 @@ NO_D = np.zeros((0, L.N_DCOL))
 
 def rates(x: np.ndarray, P: np.ndarray) -> np.ndarray:
     out = np.zeros(L.N_STATE)
-    derivative(0.0, x, x[12:15].copy(), P, NO_D, np.empty(28), out)
+    derivative(0.0, x, x[12:15].copy(), P, NO_D, new_work(), out)
     return out
 
 

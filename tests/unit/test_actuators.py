@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from ghvppc.vehicle import layout as L
-from ghvppc.vehicle.eom import actuator_sample, derivative
+from ghvppc.vehicle.eom import actuator_sample, derivative, new_work
 from ghvppc.vehicle.params import ActuatorParams, PlantParams
 
 LIM = math.radians(20.0)
@@ -57,7 +57,7 @@ def test_ideal_actuator_holds_deflection_over_the_step():
     x = _x0((0.1, -0.05, 0.2))
     x[L.S_H] = 33000.0
     xd = np.zeros(L.N_STATE)
-    derivative(0.0, x, np.array([0.3, 0.3, 0.3]), P, np.zeros((0, L.N_DCOL)), np.empty(28), xd)
+    derivative(0.0, x, np.array([0.3, 0.3, 0.3]), P, np.zeros((0, L.N_DCOL)), new_work(), xd)
     assert np.all(xd[12:18] == 0.0)
 
 

@@ -138,3 +138,85 @@ def test_named_piece_gradient_sign_sanity(name):
         assert dal[i] > 0
     else:
         assert dde[i] < 0
+
+
+def test_aero_work_layout_matches_the_generated_fold() -> None:
+    """The declared work-array layout and the generated fold kernels agree on offsets."""
+    from ghvppc.aero import _kernel_generated as g
+    from ghvppc.aero import kernels as k
+
+    assert k.AW_MATRIX == g.FOLD_HEAD
+    assert k.N_AERO_WORK_LAYOUT == g.N_AERO_WORK == g.FOLD_HEAD + g.N_MONO * g.N_FOLD_COLUMNS
+
+
+def _direct_and_folded(n: int = 300, seed: int = 7):
+    """Totals at random points of the fit range: 28 pieces + assemble vs the folded kernels."""
+    from numba import njit
+
+    from ghvppc.aero import kernels as k
+    from ghvppc.aero._kernel_generated import pieces_tuple
+
+    @njit
+    def both(pts, w, out):
+        for i in range(pts.shape[0]):
+            m, a, de, da, dr, beta, ph, qh, rh = pts[i]
+            d = k.assemble_totals(pieces_tuple(m, a, de, da, dr), beta, ph, qh, rh)
+            k.ensure_fold(w, de, da, dr)
+            f = k.folded_totals(w, m, a, beta, ph, qh, rh)
+            for j in range(6):
+                out[i, 0, j] = d[j]
+                out[i, 1, j] = f[j]
+
+    rng = np.random.default_rng(seed)
+    pts = np.column_stack([
+        rng.uniform(4.0, 24.0, n), rng.uniform(0.0, 12.0, n),
+        rng.uniform(-20.0, 20.0, n), rng.uniform(-20.0, 20.0, n), rng.uniform(-20.0, 20.0, n),
+        rng.uniform(-0.1, 0.1, n), rng.uniform(-0.01, 0.01, n), rng.uniform(-0.01, 0.01, n),
+        rng.uniform(-0.01, 0.01, n),
+    ])  # fmt: skip
+    out = np.empty((n, 2, 6))
+    both(pts, np.full(k.N_AERO_WORK, np.nan), out)
+    return pts, out
+
+
+def test_folded_totals_equal_the_28_pieces():
+    """Folding the deflection pieces is exact algebra: both evaluations agree to round-off.
+
+    Tolerance: each total is a sum of at most ~120 terms of size <= max|term|; two
+    evaluation orders of such a sum differ by at most ~2 x 120 x eps x max|term|.  The
+    largest term magnitude is bounded by |total| + the cancelling parts; 1e-12 absolute
+    (coefficients are O(1e-1), totals O(1e-2..1)) is ~5000 eps and still fails any
+    real error (a wrong or missing term changes a total by >= 1e-9 over the range).
+    """
+    _pts, out = _direct_and_folded()
+    np.testing.assert_allclose(out[:, 1], out[:, 0], rtol=0, atol=1e-12)
+
+
+def test_fold_cache_is_not_state():
+    """Reusing a work array across deflections gives the same bits as a fresh array."""
+    from numba import njit
+
+    from ghvppc.aero import kernels as k
+
+    @njit
+    def totals(w, de):
+        k.ensure_fold(w, de, -de, 0.5 * de)
+        return k.folded_totals(w, 10.0, 5.0, 0.02, 0.001, 0.002, 0.003)
+
+    w = np.full(k.N_AERO_WORK, np.nan)
+    seq = [totals(w, d) for d in (1.0, -3.0, 1.0, 7.5, 7.5)]
+    fresh = [totals(np.full(k.N_AERO_WORK, np.nan), d) for d in (1.0, -3.0, 1.0, 7.5, 7.5)]
+    assert seq == fresh
+
+
+def test_short_work_array_is_refused():
+    from numba import njit
+
+    from ghvppc.aero import kernels as k
+
+    @njit
+    def go(w):
+        k.ensure_fold(w, 0.0, 0.0, 0.0)
+
+    with pytest.raises(ValueError, match="too short"):
+        go(np.zeros(28))

@@ -24,7 +24,7 @@ from hypothesis import strategies as st
 
 from ghvppc.control.affine import evaluate_affine, gs_matrix, gs_solve
 from ghvppc.control.linalg3 import rcond3, solve3, solve3_regularised
-from ghvppc.vehicle.eom import derivative
+from ghvppc.vehicle.eom import derivative, new_work
 from ghvppc.vehicle.params import PlantParams
 from ghvppc.vehicle.trim import trim
 
@@ -41,7 +41,7 @@ def _state(variant: str, alpha_deg: float, beta: float, mu: float, rates, dd, ga
 
 
 def _plant_rates(x, P):
-    pc = np.empty(28)
+    pc = new_work()
     xd = np.empty(18)
     derivative(0.0, x, x[12:15].copy(), P, np.zeros((0, 7)), pc, xd)
     return xd

@@ -88,12 +88,12 @@ def trimmed():
 
 def _angular_acceleration(plant, x):
     """(p, q, r)-dot of the plant at state ``x`` (its surfaces at ``x``'s actuator states)."""
-    from ghvppc.vehicle.eom import derivative
+    from ghvppc.vehicle.eom import derivative, new_work
     from ghvppc.vehicle.layout import N_STATE, S_DE, S_P
 
     xd = np.empty(N_STATE)
     P = plant.pack()
-    derivative(0.0, x, x[S_DE : S_DE + 3].copy(), P, plant.disturbance_table(), np.empty(28), xd)
+    derivative(0.0, x, x[S_DE : S_DE + 3].copy(), P, plant.disturbance_table(), new_work(), xd)
     return xd[S_P : S_P + 3]
 
 

@@ -48,7 +48,7 @@ def test_lift_uncertainty_is_delta_s_alpha_g_over_v_scaled():
     true = nom.model_copy(update={"uncertainty": unc})
     ds, _df = model_deviations(np.zeros(1), x[None, :], np.zeros((1, 3)), true.pack(),
                                true.disturbance_table(), nom.pack())  # fmt: skip
-    from ghvppc.vehicle.eom import forces_moments
+    from ghvppc.vehicle.eom import forces_moments, new_work
 
-    lift = forces_moments(0.0, x, nom.pack(), np.zeros(28))[0]
+    lift = forces_moments(0.0, x, nom.pack(), new_work())[0]
     assert ds[0, 0] == pytest.approx(-0.1 * lift / (nom.vehicle.mass * x[0]), rel=1e-9)

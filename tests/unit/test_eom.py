@@ -34,7 +34,7 @@ from scipy.linalg import expm
 import ghvppc.aero as aero
 from ghvppc.atmosphere import atmosphere, gravity
 from ghvppc.vehicle import layout as L
-from ghvppc.vehicle.eom import derivative, forces_moments
+from ghvppc.vehicle.eom import derivative, forces_moments, new_work
 from ghvppc.vehicle.params import (
     DisturbanceEvent,
     PlantParams,
@@ -48,7 +48,7 @@ def xdot_of(x, plant, t=0.0, D=NO_D, u=None):
     out = np.zeros(L.N_STATE)
     P = plant.pack() if isinstance(plant, PlantParams) else plant
     u = x[12:15].copy() if u is None else u
-    derivative(t, x, u, P, D, np.empty(28), out)
+    derivative(t, x, u, P, D, new_work(), out)
     return out
 
 
@@ -212,7 +212,7 @@ def test_euler_equation_gyroscopic_terms(plant):
     v = plant.vehicle
     x = state(alpha=3, beta=1, p=0.4, q=-0.2, r=0.3, de=2, da=-3, dr=4)
     got = xdot_of(x, plant)
-    _, _, _, lroll, mpitch, nyaw, _, _ = forces_moments(0.0, x, plant.pack(), np.empty(28))
+    _, _, _, lroll, mpitch, nyaw, _, _ = forces_moments(0.0, x, plant.pack(), new_work())
     p, q, r = x[9:12]
     for rate, j, aero_m, gyro in (
         (got[L.S_P], v.Jx, lroll, (v.Jy - v.Jz) * q * r),

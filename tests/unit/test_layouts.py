@@ -322,10 +322,8 @@ def test_literal_index_counter_counts_what_its_docstring_says(tmp_path: Path) ->
     )
 
 
-#: literal sites still allowed in src/: the compiled loop's own work array (one
-#: allocation holding the state copies, the aero pieces, the command triples and the
-#: diagnostics rows; the speed issue's code) sizes its fixed tail with a literal
-_ALLOWED = {("src/ghvppc/simulate/loop.py", "size"): 1}
+#: literal sites still allowed in src/ (none: the loop's work array is a layout too)
+_ALLOWED: dict[tuple[str, str], int] = {}
 
 
 def test_no_literal_index_into_packed_arrays_in_src() -> None:

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from ghvppc.aero import B_SPAN_M, C_MAC_M, load_table
-from ghvppc.vehicle.eom import forces_moments
+from ghvppc.vehicle.eom import forces_moments, new_work
 from ghvppc.vehicle.moments import cg_moment_coefficients
 from ghvppc.vehicle.params import PlantParams
 
@@ -78,7 +78,7 @@ def test_moments_match_forces_moments(variant):
     P = plant.pack()
     v = plant.vehicle
     rng = np.random.default_rng(9)
-    pc = np.empty(28)
+    pc = new_work()
     for _ in range(30):
         x = np.zeros(18)
         x[0] = rng.uniform(2000, 6500)

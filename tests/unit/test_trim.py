@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from ghvppc.vehicle import layout as L
-from ghvppc.vehicle.eom import derivative, forces_moments
+from ghvppc.vehicle.eom import derivative, forces_moments, new_work
 from ghvppc.vehicle.moments import cg_moment_coefficients
 from ghvppc.vehicle.params import PlantParams
 from ghvppc.vehicle.trim import TrimResult, trim
@@ -28,7 +28,7 @@ CASES = [("faithful", a) for a in (0.0, 1.0, 2.0)] + [("paper", a) for a in (0.0
 
 def _rates(x, plant):
     xd = np.zeros(L.N_STATE)
-    derivative(0.0, x, x[12:15].copy(), plant.pack(), np.zeros((0, L.N_DCOL)), np.empty(28), xd)
+    derivative(0.0, x, x[12:15].copy(), plant.pack(), np.zeros((0, L.N_DCOL)), new_work(), xd)
     return xd
 
 
@@ -48,7 +48,7 @@ def test_trim_zeroes_moments_through_derivative(variant, alpha_deg):
     assert np.all(np.abs(acc) < 1e-10), acc
     # the same from the moment coefficients recomputed at the trimmed deflections
     v = plant.vehicle
-    *_, mach, qbar = forces_moments(0.0, x, plant.pack(), np.empty(28))
+    *_, mach, qbar = forces_moments(0.0, x, plant.pack(), new_work())
     out = cg_moment_coefficients(
         mach, alpha, 0.0, *tr.deflections, 0.0, 0.0, 0.0, plant.alpha_factor, v.b, v.c, v.x_cg,
         np.empty(28), np.empty(28), np.empty(28), np.empty((3, 3)),

@@ -36,7 +36,7 @@ def test_full_amplitude_zeroes_the_perturbed_pitch_acceleration():
     Independent check through the compiled equations of motion with eq. (28) active
     at time t: |q_dot(delta)| must be below the slope times the root tolerance.
     """
-    from ghvppc.vehicle.eom import derivative
+    from ghvppc.vehicle.eom import derivative, new_work
     from ghvppc.vehicle.layout import N_DCOL, N_STATE, S_ALPHA, S_DA, S_DE, S_H, S_Q, S_V
 
     sc = load_scenario("paper-reentry")
@@ -50,7 +50,7 @@ def test_full_amplitude_zeroes_the_perturbed_pitch_acceleration():
         x[S_V], x[S_H], x[S_ALPHA] = sc.initial.V, sc.initial.h, d.alpha_cmd[0]
         x[S_DE] = x[S_DA] = delta
         out = np.zeros(N_STATE)
-        derivative(t, x, x[12:15].copy(), P, np.zeros((0, N_DCOL)), np.empty(28), out)
+        derivative(t, x, x[12:15].copy(), P, np.zeros((0, N_DCOL)), new_work(), out)
         return float(out[S_Q])
 
     h = 1e-6

@@ -14,7 +14,7 @@ import pytest
 
 from ghvppc.atmosphere import gravity
 from ghvppc.vehicle import layout as L
-from ghvppc.vehicle.eom import derivative, disturbances, forces_moments, uncertainty
+from ghvppc.vehicle.eom import derivative, disturbances, forces_moments, new_work, uncertainty
 from ghvppc.vehicle.params import (
     EQ28_PHASES,
     DisturbanceEvent,
@@ -28,7 +28,7 @@ NO_D = np.zeros((0, L.N_DCOL))
 
 def xdot_of(x, plant, t=0.0, D=NO_D):
     out = np.zeros(L.N_STATE)
-    derivative(t, x, x[12:15].copy(), plant.pack(), D, np.empty(28), out)
+    derivative(t, x, x[12:15].copy(), plant.pack(), D, new_work(), out)
     return out
 
 
@@ -117,7 +117,7 @@ def test_mass_uncertainty_scales_aero_part_of_v_dot(plant):
     assert aero_heavy == pytest.approx(aero_nom / 1.1, rel=1e-12)
     # gravity enters the wind-axis angles with the TRUE mass: q_w = L/(mV) - g cos/V
     xa = state(gamma=-4, alpha=3)
-    lift = forces_moments(0.0, xa, plant.pack(), np.empty(28))[0]
+    lift = forces_moments(0.0, xa, plant.pack(), new_work())[0]
     m = plant.vehicle.mass * 1.1
     expect = -(lift - m * g * math.cos(xa[1])) / (m * xa[0])
     assert xdot_of(xa, heavy)[L.S_ALPHA] == pytest.approx(expect, rel=1e-9)
@@ -147,8 +147,8 @@ def test_eq28_factors_multiply_the_forces():
     nom = PlantParams()
     unc = PlantParams(uncertainty=Uncertainty.eq28())
     x = STATE_1
-    a = forces_moments(t, x, nom.pack(), np.empty(28))
-    b = forces_moments(t, x, unc.pack(), np.empty(28))
+    a = forces_moments(t, x, nom.pack(), new_work())
+    b = forces_moments(t, x, unc.pack(), new_work())
     P = unc.pack()
     assert b[0] / a[0] == pytest.approx(uncertainty(t, P, L.U_CL), rel=1e-13)
     assert b[1] / a[1] == pytest.approx(uncertainty(t, P, L.U_CD), rel=1e-13)
@@ -160,8 +160,8 @@ def test_qbar_and_inertia_uncertainty():
     x = state(alpha=3, beta=2, p=0.1, q=0.05, r=-0.1)
     nom = PlantParams()
     q_up = PlantParams(uncertainty=Uncertainty(qbar=Perturbation(constant=0.2)))
-    a = forces_moments(0.0, x, nom.pack(), np.empty(28))
-    b = forces_moments(0.0, x, q_up.pack(), np.empty(28))
+    a = forces_moments(0.0, x, nom.pack(), new_work())
+    b = forces_moments(0.0, x, q_up.pack(), new_work())
     for k in range(6):
         assert b[k] == pytest.approx(1.2 * a[k], rel=1e-13)
     j_up = PlantParams(uncertainty=Uncertainty(Jy=Perturbation(constant=-0.25)))

@@ -32,7 +32,7 @@ import pytest
 
 from ghvppc.atmosphere import density_and_sound_speed
 from ghvppc.vehicle import layout as L
-from ghvppc.vehicle.eom import forces_moments
+from ghvppc.vehicle.eom import forces_moments, new_work
 from ghvppc.vehicle.params import PlantParams, VehicleParams
 
 VACUUM_H = 1.0e8
@@ -61,7 +61,7 @@ def test_aero_is_exactly_off_in_vacuum():
     rho, _a = density_and_sound_speed(VACUUM_H)
     assert rho == 0.0
     lift, drag, side, lr, mp, ny, mach, qbar = forces_moments(
-        0.0, _x0(), PlantParams().pack(), np.empty(28)
+        0.0, _x0(), PlantParams().pack(), new_work()
     )
     assert (lift, drag, side, lr, mp, ny, qbar) == (0.0,) * 7
     assert np.isfinite(mach)
@@ -107,8 +107,8 @@ def test_euler_part_with_aero_on_matches_torque_free_terms(integrate):
     x = _x0()
     x[L.S_H] = 33000.0
     xd = np.zeros(L.N_STATE)
-    derivative(0.0, x, x[12:15].copy(), P, np.zeros((0, L.N_DCOL)), np.empty(28), xd)
-    *_, lr, mp, ny, _m, _q = forces_moments(0.0, x, P, np.empty(28))
+    derivative(0.0, x, x[12:15].copy(), P, np.zeros((0, L.N_DCOL)), new_work(), xd)
+    *_, lr, mp, ny, _m, _q = forces_moments(0.0, x, P, new_work())
     v = plant.vehicle
     j = np.array([v.Jx, v.Jy, v.Jz])
     w = x[9:12]

@@ -51,7 +51,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ghvppc.vehicle import layout as L
-from ghvppc.vehicle.eom import derivative
+from ghvppc.vehicle.eom import derivative, new_work
 
 DT = 0.005
 #: a tighter DOP853 run estimates the 1e-12 reference's own error (SciPy's floor is 100 eps)
@@ -63,7 +63,7 @@ LATERAL = [L.S_CHI, L.S_Y, L.S_BETA, L.S_MU, L.S_P, L.S_R]
 def _dop853(x0, plant, T, t_eval, tol=1e-12):
     P = plant.pack()
     D = np.zeros((0, L.N_DCOL))
-    pc = np.empty(28)
+    pc = new_work()
     xd = np.zeros(L.N_STATE)
     u = x0[12:15].copy()
 

@@ -140,7 +140,155 @@ def generate_source(table: AeroTable) -> str:
     )
     src += "".join(body) + "".join(jac_lines)
     src += "    return (\n        " + ",\n        ".join(names + jac_names) + ",\n    )\n"
+    src += fold_source(table)
     return src
+
+
+#: columns of the folded matrix: a total's deflection-held base, or a piece that
+#: multiplies beta or a non-dimensional rate (16 with two zero columns: four AVX2 lanes)
+FOLD_COLUMNS: tuple[str, ...] = (
+    "CL", "CD", "CY0", "CY_beta", "Cl0", "Cl_beta", "Cl_p", "Cl_r",
+    "Cm0", "Cm_q", "Cn0", "Cn_beta", "Cn_p", "Cn_r", "pad0", "pad1",
+)  # fmt: skip
+_PIECE_COLUMN = {
+    "CL_alpha": "CL", "CL_de": "CL", "CL_da": "CL",
+    "CD_alpha": "CD", "CD_de": "CD", "CD_da": "CD", "CD_dr": "CD",
+    "CY_beta": "CY_beta", "CY_de": "CY0", "CY_da": "CY0", "CY_dr": "CY0",
+    "Cl_beta": "Cl_beta", "Cl_de": "Cl0", "Cl_da": "Cl0", "Cl_dr": "Cl0",
+    "Cl_p": "Cl_p", "Cl_r": "Cl_r",
+    "Cm_alpha": "Cm0", "Cm_de": "Cm0", "Cm_da": "Cm0", "Cm_dr": "Cm0", "Cm_q": "Cm_q",
+    "Cn_beta": "Cn_beta", "Cn_de": "Cn0", "Cn_da": "Cn0", "Cn_dr": "Cn0",
+    "Cn_p": "Cn_p", "Cn_r": "Cn_r",
+}  # fmt: skip
+#: head of the work array: a tag saying the matrix is filled, then the deflections
+#: (deg) its deflection entries were folded for
+FOLD_HEAD = 4
+#: an arbitrary, unmistakable double marking a filled work array
+FOLD_TAG = float.fromhex("0x1.5a5a5a5a5a5a5p+511")
+
+
+def _monomials(table: AeroTable) -> list[tuple[int, int]]:
+    """(Mach power, alpha power) of every monomial the database uses, sorted."""
+    return sorted({(int(m), int(a)) for m, a in zip(table.p_mach, table.p_alpha, strict=True)})
+
+
+def _mono_name(km: int, ka: int) -> str:
+    if km == 0 and ka == 0:
+        return "1.0"
+    if km == 0:
+        return f"a{ka}"
+    if ka == 0:
+        return f"m{km}"
+    return f"m{km}a{ka}"
+
+
+def fold_source(table: AeroTable) -> str:
+    """Source of the folded kernels (deflections held over an RK step).
+
+    The work array ``w`` holds ``FOLD_HEAD`` numbers, then the matrix ``W`` of
+    ``N_MONO x 16`` coefficients (row-major, row = monomial of (Mach, alpha), column =
+    :data:`FOLD_COLUMNS`).  Entry ``W[m, col]`` is the sum over the pieces feeding
+    ``col`` of the coefficients of monomial ``m`` times their deflection power: exact
+    algebra of the same polynomials (round-off differs).  The left/right elevon terms of
+    an entry are added together first, so antisymmetric pieces cancel exactly for equal
+    deflections.
+    """
+    monos = _monomials(table)
+    row = {mono: i for i, mono in enumerate(monos)}
+    ncol = len(FOLD_COLUMNS)
+    col = {c: j for j, c in enumerate(FOLD_COLUMNS)}
+    const: dict[tuple[int, int], list[float]] = {}
+    defl: dict[tuple[int, int], dict[int, list[str]]] = {}
+    for i, name in enumerate(PIECE_NAMES):
+        sel = int(table.delta_sel[i])
+        j = col[_PIECE_COLUMN[name]]
+        for k in range(int(table.offsets[i]), int(table.offsets[i + 1])):
+            c = float(table.coef[k])
+            cell = (row[(int(table.p_mach[k]), int(table.p_alpha[k]))], j)
+            kd = int(table.p_delta[k])
+            if kd == 0 or sel < 0:
+                const.setdefault(cell, []).append(c)
+            else:
+                term = f"{c!r} * {_DELTA_NAMES[sel]}{kd}"
+                defl.setdefault(cell, {}).setdefault(sel, []).append(term)
+    head = FOLD_HEAD
+    lines = [
+        "",
+        "",
+        f"N_MONO = {len(monos)}",
+        f"N_FOLD_COLUMNS = {ncol}",
+        f"FOLD_HEAD = {head}",
+        f"FOLD_TAG = float.fromhex({FOLD_TAG.hex()!r})",
+        f"N_AERO_WORK = FOLD_HEAD + {len(monos) * ncol}",
+        "",
+        "",
+        "@njit(cache=True)",
+        "def fold_constants(w):  # pragma: no cover - compiled",
+        '    """Write the entries of ``W`` that no deflection changes (once per work array)."""',
+    ]
+    for r in range(len(monos)):
+        for j in range(ncol):
+            if (r, j) in defl:
+                continue
+            v = sum(const.get((r, j), []), 0.0) if len(const.get((r, j), [])) <= 1 else None
+            if v is None:
+                terms = const[(r, j)]
+                expr = " + ".join(repr(t) for t in terms)
+            else:
+                expr = repr(float(v))
+            lines.append(f"    w[{head + r * ncol + j}] = {expr}")
+    lines += [
+        "",
+        "",
+        "@njit(cache=True)",
+        "def fold_deflections(de, da, dr, w):  # pragma: no cover - compiled",
+        '    """Write the entries of ``W`` that depend on the deflections (deg), and the key."""',
+        _powers("de", "de"),
+        _powers("da", "da"),
+        _powers("dr", "dr"),
+    ]
+    for (r, j), by_sel in sorted(defl.items()):
+        parts = []
+        cs = const.get((r, j), [])
+        if cs:
+            parts.append("(" + " + ".join(repr(t) for t in cs) + ")")
+        elevons = [f"({' + '.join(by_sel[s])})" for s in (0, 1) if s in by_sel]
+        if elevons:
+            parts.append("(" + " + ".join(elevons) + ")")
+        if 2 in by_sel:
+            parts.append(f"({' + '.join(by_sel[2])})")
+        lines.append(f"    w[{head + r * ncol + j}] = " + " + ".join(parts))
+    lines += [
+        "    w[1] = de",
+        "    w[2] = da",
+        "    w[3] = dr",
+        "    w[0] = FOLD_TAG",
+        "",
+        "",
+        "@njit(cache=True, fastmath={'contract'})",
+        "def folded_columns(w, mach, alpha_poly):  # pragma: no cover - compiled",
+        '    """The 14 used columns of ``W`` times the monomials at (Mach, alpha_poly).',
+        "",
+        "    One accumulator per column, summed in monomial order (no reassociation), so",
+        "    LLVM's SLP vectoriser can treat four columns as one AVX2 vector.",
+        '    """',
+        _powers("m", "mach"),
+        _powers("a", "alpha_poly"),
+    ]
+    for km, ka in monos:
+        if km and ka:
+            lines.append(f"    m{km}a{ka} = m{km} * a{ka}")
+    used = [j for j, c in enumerate(FOLD_COLUMNS) if not c.startswith("pad")]
+    started: set[int] = set()
+    for r, (km, ka) in enumerate(monos):
+        mono = _mono_name(km, ka)
+        for j in range(ncol):
+            idx = head + r * ncol + j
+            term = f"w[{idx}]" if mono == "1.0" else f"w[{idx}] * {mono}"
+            lines.append(f"    s{j} = s{j} + {term}" if j in started else f"    s{j} = {term}")
+            started.add(j)
+    lines.append("    return (" + ", ".join(f"s{j}" for j in used) + ")")
+    return "\n".join(lines) + "\n"
 
 
 def write_generated(path: Path = GENERATED_PATH) -> Path:

@@ -15,6 +15,16 @@ import math
 import numpy as np
 
 from ghvppc._jit import njit
+from ghvppc._layout import Layout, entry
+from ghvppc.aero._kernel_generated import (
+    FOLD_TAG,
+    N_AERO_WORK,
+    N_FOLD_COLUMNS,
+    N_MONO,
+    fold_constants,
+    fold_deflections,
+)
+from ghvppc.aero._kernel_generated import folded_columns as folded_columns
 from ghvppc.aero._kernel_generated import pieces as eval_pieces
 from ghvppc.aero._kernel_generated import pieces_grad as eval_pieces_grad  # noqa: F401  (re-export)
 from ghvppc.aero.layout import CD_ALPHA as CD_ALPHA
@@ -87,6 +97,74 @@ def assemble_totals(pc, beta, phat, qhat, rhat):
         pc[CN_BETA] * beta + (pc[CN_DE] + pc[CN_DA]) + pc[CN_DR] + pc[CN_P] * phat + pc[CN_R] * rhat
     )
     return cl_, cd, cy, cll, cm, cn
+
+
+#: the work array of the folded aero kernels (:func:`ensure_fold`)
+AERO_WORK = Layout(
+    "aero work array",
+    [
+        entry("AW_TAG", "tag", "1", "FOLD_TAG once the matrix is filled (anything else: empty)"),
+        entry("AW_DE", "delta_e", "deg", "left elevon the deflection entries were folded for"),
+        entry("AW_DA", "delta_a", "deg", "right elevon the deflection entries were folded for"),
+        entry("AW_DR", "delta_r", "deg", "rudder the deflection entries were folded for"),
+        entry(
+            "AW_MATRIX",
+            "matrix",
+            "1",
+            "folded coefficients, N_MONO x 16 row-major",
+            size=N_MONO * N_FOLD_COLUMNS,
+        ),  # fmt: skip
+    ],
+    size_const="N_AERO_WORK_LAYOUT",
+)
+# <layout AERO_WORK>
+AW_TAG = 0  # tag [1]
+AW_DE = 1  # delta_e [deg]
+AW_DA = 2  # delta_a [deg]
+AW_DR = 3  # delta_r [deg]
+AW_MATRIX = 4  # 352 x matrix [1]
+N_AERO_WORK_LAYOUT = 356  # floats in aero work array
+# </layout>
+AERO_WORK.verify(globals())
+
+
+@njit(cache=True, inline="always")
+def reset_work(w):
+    """Mark the work array empty (the next :func:`ensure_fold` refills it)."""
+    w[AW_TAG] = np.nan
+
+
+@njit(cache=True, inline="always")
+def ensure_fold(w, de, da, dr):
+    """Make the folded matrix in the work array ``w`` current for deflections (deg).
+
+    The deflections are held over an RK step (ideal actuator), so the 17 deflection
+    pieces are folded into the (Mach, alpha) polynomial coefficients once per new
+    set of deflections, not once per stage.  ``w`` (length :data:`N_AERO_WORK`) is a
+    cache, not state: the matrix is a pure function of the deflections, so results
+    do not depend on what ``w`` held before (a fresh array is filled on first use).
+    """
+    if w.shape[0] < N_AERO_WORK:
+        raise ValueError("aero work array too short (need N_AERO_WORK entries)")
+    if w[AW_TAG] != FOLD_TAG:
+        fold_constants(w)
+        fold_deflections(de, da, dr, w)
+    elif w[AW_DE] != de or w[AW_DA] != da or w[AW_DR] != dr:
+        fold_deflections(de, da, dr, w)
+
+
+@njit(cache=True, inline="always")
+def folded_totals(w, mach, alpha_poly, beta, phat, qhat, rhat):
+    """The six totals from the folded matrix (see :func:`ensure_fold`).
+
+    Same units as :func:`assemble_totals`; returns ``(CL, CD, CY, Cl, Cm, Cn)``.
+    """
+    c = folded_columns(w, mach, alpha_poly)
+    cy = c[2] + c[3] * beta
+    cll = c[4] + c[5] * beta + c[6] * phat + c[7] * rhat
+    cm = c[8] + c[9] * qhat
+    cn = c[10] + c[11] * beta + c[12] * phat + c[13] * rhat
+    return c[0], c[1], cy, cll, cm, cn
 
 
 @njit(cache=True)

@@ -25,8 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ghvppc._jit import njit
-from ghvppc.aero.layout import N_PIECES
-from ghvppc.vehicle.eom import derivative
+from ghvppc.vehicle.eom import N_WORK, derivative
 from ghvppc.vehicle.layout import N_DCOL, N_STATE, S_ALPHA, S_BETA, S_MU, S_P, S_Q, S_R
 
 __all__ = ["model_deviations"]
@@ -36,7 +35,7 @@ FloatArray = NDArray[np.float64]
 
 @njit(cache=True)
 def _deviations(t, x, u, P, D, MP, MD, ds, df):  # pragma: no cover - compiled
-    pc = np.zeros(N_PIECES)
+    pc = np.full(N_WORK, np.nan)
     xt = np.zeros(N_STATE)
     xn = np.zeros(N_STATE)
     for k in range(t.shape[0]):

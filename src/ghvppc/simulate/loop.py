@@ -25,8 +25,8 @@ import numpy as np
 from ghvppc._borrow import borrow, keep_alive
 from ghvppc._jit import njit
 from ghvppc._jitcache import covers
+from ghvppc._layout import Layout, entry
 from ghvppc.actuators.servo import actuator_sample
-from ghvppc.aero.kernels import N_PIECES
 from ghvppc.control.diagnostics import N_DIAG
 from ghvppc.control.prefilter import prefilter_step
 from ghvppc.integrate.rk import make_rk_step
@@ -45,8 +45,40 @@ from ghvppc.simulate.health import H_MIN_H as H_MIN_H
 from ghvppc.simulate.health import H_MIN_V as H_MIN_V
 from ghvppc.simulate.health import N_HEALTH as N_HEALTH
 from ghvppc.simulate.health import default_health as default_health
-from ghvppc.vehicle.eom import air_data, derivative
-from ghvppc.vehicle.layout import P_ALPHA_SCALE, S_ALPHA, S_BETA, S_H, S_P, S_Q, S_R, S_V
+from ghvppc.vehicle.eom import N_WORK, air_data, derivative, reset_work
+from ghvppc.vehicle.layout import N_STATE, P_ALPHA_SCALE, S_ALPHA, S_BETA, S_H, S_P, S_Q, S_R, S_V
+
+#: the loop's own work array (one allocation per run; every part a borrowed view)
+LOOP_WORK = Layout(
+    "loop work array",
+    [
+        entry("LW_X_NEXT", "x_next", "SI", "state at the end of the step", size=N_STATE),
+        entry("LW_X_STAGE", "x_stage", "SI", "RK stage state", size=N_STATE),
+        entry("LW_PLANT", "plant_work", "1", "the plant derivative's work array", size=N_WORK),
+        entry("LW_RAW", "raw_command", "rad", "raw command at t", size=3),
+        entry("LW_CMD", "command", "rad", "prefiltered command", size=3),
+        entry("LW_CMD_NEXT", "command_next", "rad", "prefiltered command at t + dt", size=3),
+        entry("LW_CMD_DOT", "command_dot", "rad/s", "prefiltered command rate", size=3),
+        entry("LW_U", "u", "rad", "deflection commands", size=3),
+        entry("LW_DIAG", "diag", "1", "diagnostics row of the sample", size=N_DIAG),
+        entry("LW_NAN_DIAG", "nan_diag", "1", "diagnostics row of a failed step", size=N_DIAG),
+    ],
+    size_const="N_LOOP_WORK",
+)
+# <layout LOOP_WORK>
+LW_X_NEXT = 0  # 18 x x_next [SI]
+LW_X_STAGE = 18  # 18 x x_stage [SI]
+LW_PLANT = 36  # 356 x plant_work [1]
+LW_RAW = 392  # 3 x raw_command [rad]
+LW_CMD = 395  # 3 x command [rad]
+LW_CMD_NEXT = 398  # 3 x command_next [rad]
+LW_CMD_DOT = 401  # 3 x command_dot [rad/s]
+LW_U = 404  # 3 x u [rad]
+LW_DIAG = 407  # 36 x diag [1]
+LW_NAN_DIAG = 443  # 36 x nan_diag [1]
+N_LOOP_WORK = 479  # floats in loop work array
+# </layout>
+LOOP_WORK.verify(globals())
 
 #: the integrator step for the vehicle's right-hand side (plant and actuator states
 #: together); the one place where the plant's derivative is handed to the integrator
@@ -168,21 +200,21 @@ def run_loop(
     # ghvppc._borrow); the owners below stay alive to the end (``keep_alive``)
     x_own = x0.copy()
     K_own = np.empty((b.shape[0], n))
-    w_own = np.empty(3 * n + N_PIECES + 15 + 2 * N_DIAG)
+    w_own = np.empty(N_LOOP_WORK)
     x = borrow(x_own)
     K = borrow(K_own)
     w = borrow(w_own)
-    xn = w[0:n]
-    xs = w[n : 2 * n]
-    pc = w[2 * n : 2 * n + N_PIECES]
-    o = 2 * n + N_PIECES
-    raw = w[o : o + 3]
-    yf = w[o + 3 : o + 6]
-    yf_next = w[o + 6 : o + 9]
-    ydot = w[o + 9 : o + 12]
-    u = w[o + 12 : o + 15]
-    diag = w[o + 15 : o + 15 + N_DIAG]
-    nan_diag = w[o + 15 + N_DIAG : o + 15 + 2 * N_DIAG]
+    xn = w[LW_X_NEXT : LW_X_NEXT + N_STATE]
+    xs = w[LW_X_STAGE : LW_X_STAGE + N_STATE]
+    pc = w[LW_PLANT : LW_PLANT + N_WORK]  # the plant's work array (a cache: first entry NaN)
+    reset_work(pc)
+    raw = w[LW_RAW : LW_RAW + 3]
+    yf = w[LW_CMD : LW_CMD + 3]
+    yf_next = w[LW_CMD_NEXT : LW_CMD_NEXT + 3]
+    ydot = w[LW_CMD_DOT : LW_CMD_DOT + 3]
+    u = w[LW_U : LW_U + 3]
+    diag = w[LW_DIAG : LW_DIAG + N_DIAG]
+    nan_diag = w[LW_NAN_DIAG : LW_NAN_DIAG + N_DIAG]
     for k in range(3):
         ydot[k] = 0.0
         u[k] = 0.0

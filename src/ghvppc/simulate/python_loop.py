@@ -16,7 +16,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ghvppc.aero.layout import N_PIECES
 from ghvppc.control.diagnostics import N_DIAG
 from ghvppc.scenarios.commands import command_at
 from ghvppc.simulate.loop import (
@@ -27,6 +26,7 @@ from ghvppc.simulate.loop import (
     begin_step,
     record,
 )
+from ghvppc.vehicle.eom import new_work
 
 __all__ = ["run_python_controller"]
 
@@ -102,7 +102,7 @@ def run_python_controller(
     xn = np.empty(n)
     K = np.empty((b.shape[0], n))
     xs = np.empty(n)
-    pc = np.empty(N_PIECES)
+    pc = new_work()
     raw = np.empty(3)
     yf = np.empty(3)
     yf_next = np.empty(3)

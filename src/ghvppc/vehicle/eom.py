@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ghvppc._jit import njit
 from ghvppc.actuators.layout import (
     N_ACT_STATE,
@@ -34,8 +36,8 @@ from ghvppc.actuators.layout import (
     P_ACT_ZETA,
 )
 from ghvppc.actuators.servo import actuator_sample, servo_rates
-from ghvppc.aero._kernel_generated import pieces_tuple as _pieces
-from ghvppc.aero.kernels import RAD2DEG, assemble_totals
+from ghvppc.aero.kernels import N_AERO_WORK, RAD2DEG, ensure_fold, folded_totals
+from ghvppc.aero.kernels import reset_work as reset_work
 from ghvppc.atmosphere.us76 import density_and_sound_speed
 from ghvppc.vehicle.layout import (
     CH_FD,
@@ -102,6 +104,14 @@ from ghvppc.vehicle.layout import (
     UT_ASIN,
     UT_C,
 )
+
+#: length of the plant derivative's work array (the folded aero matrix and its key)
+N_WORK = N_AERO_WORK
+
+
+def new_work() -> np.ndarray:
+    """A work array for :func:`derivative` / :func:`forces_moments` (NaN-filled)."""
+    return np.full(N_WORK, np.nan)
 
 
 @njit(cache=True, inline="always")
@@ -290,23 +300,30 @@ def euler_rates(jx, jy, jz, p, q, r, l_roll, m_pitch, n_yaw):
 @njit(cache=True, inline="always")
 def aero_forces(
     v, h, alpha, beta, p, q, r, de, da, dr, alpha_scale, b, c, s, xcg,
-    f_qbar, f_cl, f_cd, f_cy, f_cll, f_cm, f_cn,
+    f_qbar, f_cl, f_cd, f_cy, f_cll, f_cm, f_cn, w,
 ):  # fmt: skip
     """Aerodynamic forces and moments about the c.g. from scalars only.
 
-    The hot-path core of :func:`forces_moments`: it takes no arrays, so nothing
-    is reference-counted when it is inlined into the RK stages.  ``f_*`` are the
-    multiplicative uncertainty factors ``1 + Delta_i``.  Angles and deflections
-    in rad.  Returns ``(L, D, Y, Lroll, M, N, mach, qbar)``.
+    The hot-path core of :func:`forces_moments`.  ``f_*`` are the multiplicative
+    uncertainty factors ``1 + Delta_i``.  Angles and deflections in rad.  ``w`` is
+    the work array holding the deflection-folded aero matrix
+    (:func:`ghvppc.aero.kernels.ensure_fold`, length :data:`N_WORK`).  Returns
+    ``(L, D, Y, Lroll, M, N, mach, qbar)``.
     """
     rho, a = density_and_sound_speed(h)
     mach = v / a
     qbar = 0.5 * rho * v * v
     qbar *= f_qbar
-    vals = _pieces(mach, alpha * alpha_scale, de * RAD2DEG, da * RAD2DEG, dr * RAD2DEG)
+    ensure_fold(w, de * RAD2DEG, da * RAD2DEG, dr * RAD2DEG)
     half_inv_v = 0.5 / v
-    cl_, cd, cy, cll, cm, cn = assemble_totals(
-        vals, beta, p * b * half_inv_v, q * c * half_inv_v, r * b * half_inv_v
+    cl_, cd, cy, cll, cm, cn = folded_totals(
+        w,
+        mach,
+        alpha * alpha_scale,
+        beta,
+        p * b * half_inv_v,
+        q * c * half_inv_v,
+        r * b * half_inv_v,
     )
     cl_ *= f_cl
     cd *= f_cd
@@ -339,8 +356,8 @@ def _factors(hs, hc, P):
 def forces_moments(t, x, P, pc):
     """True aerodynamic forces and moments about the c.g. at state ``x``.
 
-    ``pc`` is the caller's scratch array of length 28 (kept in the signature; the
-    pieces are held in registers, not written to it).  Returns
+    ``pc`` is the work array (length :data:`N_WORK`, e.g. :func:`new_work`) that
+    caches the deflection-folded aero matrix.  Returns
     ``(L, D, Y, Lroll, M, N, mach, qbar)`` with L, D stability-axis lift and drag
     and Y the body side force (N), moments in N m.  Includes the multiplicative
     uncertainties on qbar and the six coefficients.
@@ -350,7 +367,7 @@ def forces_moments(t, x, P, pc):
     return aero_forces(
         x[S_V], x[S_H], x[S_ALPHA], x[S_BETA], x[S_P], x[S_Q], x[S_R], x[S_DE], x[S_DA], x[S_DR],
         P[P_ALPHA_SCALE], P[P_B], P[P_C], P[P_S], P[P_XCG],
-        fq, fcl, fcd, fcy, fcll, fcm, fcn,
+        fq, fcl, fcd, fcy, fcll, fcm, fcn, pc,
     )  # fmt: skip
 
 
@@ -372,15 +389,16 @@ def derivative(t, x, u, P, D, pc, xdot):
         Packed plant parameters.
     D : ndarray, shape (n, 7)
         Disturbance event table.
-    pc : ndarray, shape (28,)
-        Scratch for the aero pieces.
+    pc : ndarray, shape (N_WORK,)
+        Work array: a cache of the aero matrix folded for the current deflections
+        (:func:`ghvppc.aero.kernels.ensure_fold`); results do not depend on its
+        contents.  :func:`new_work` makes one.
     xdot : ndarray, shape (18,)
         Output.
     """
     # Every array element is read here, in straight-line code before any branch or
-    # loop, and xdot is written once at the end: numba's reference-count pruning then
-    # removes the atomic incref/decref pairs that binding the arrays to this inlined
-    # function's arguments would otherwise cost (4 RK stages x 5 arrays per step).
+    # loop, and xdot is written once at the end (fewer reference-count pairs when the
+    # arrays are ordinary numpy arrays; the simulation loop passes borrowed views).
     v = x[S_V]
     gamma = x[S_GAMMA]
     chi = x[S_CHI]
@@ -424,10 +442,15 @@ def derivative(t, x, u, P, D, pc, xdot):
     zeta = P[P_ACT_ZETA]
 
     fdd, fdy, fdl, mdx, mdy, mdz = disturbances(t, D)
+    # (each call stays below 30 arguments: CPython passes longer calls as *args, which
+    # numba cannot inline and which cost a tuple per call)
+    lift, drag, side, l_roll, m_pitch, n_yaw, _mach, _qbar = aero_forces(
+        v, h, alpha, beta, p, q, r, d0, d1, d2, alpha_scale, b, c, s, xcg,
+        fq, fcl, fcd, fcy, fcll, fcm, fcn, pc,
+    )  # fmt: skip
     rb = rigid_body_rates(
-        v, gamma, chi, h, xpos, alpha, beta, mu, p, q, r, d0, d1, d2,
-        m, jx, jy, jz, fq, fcl, fcd, fcy, fcll, fcm, fcn,
-        alpha_scale, b, c, s, xcg, re, gm, flat, fdd, fdy, fdl, mdx, mdy, mdz,
+        v, gamma, chi, h, xpos, alpha, beta, mu, p, q, r, m, jx, jy, jz,
+        lift, drag, side, l_roll + mdx, m_pitch + mdy, n_yaw + mdz, re, gm, flat, fdd, fdy, fdl,
     )  # fmt: skip
     act = servo_rates(order, lim, rate, tau, wn, zeta, d0, d1, d2, dd0, dd1, dd2, u0, u1, u2)
     for k in range(N_PLANT):
@@ -436,23 +459,19 @@ def derivative(t, x, u, P, D, pc, xdot):
         xdot[S_DE + k] = act[k]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rigid_body_rates(
-    v, gamma, chi, h, xpos, alpha, beta, mu, p, q, r, de, da, dr,
-    m, jx, jy, jz, fq, fcl, fcd, fcy, fcll, fcm, fcn,
-    alpha_scale, b, c, s, xcg, re, gm, flat, fdd, fdy, fdl, mdx, mdy, mdz,
+    v, gamma, chi, h, xpos, alpha, beta, mu, p, q, r, m, jx, jy, jz,
+    lift, drag, side, l_roll, m_pitch, n_yaw, re, gm, flat, fdd, fdy, fdl,
 ):  # fmt: skip
-    """The twelve rigid-body rates from scalars only (the body of :func:`derivative`).
+    """The twelve rigid-body rates from the forces and moments (scalars only).
 
-    Mass, inertias and the ``f_*`` uncertainty factors already include eq. (28);
-    ``flat`` selects the flat-Earth position equations.  Returns the rates in the
-    order of ``xdot[0:12]``.
+    ``lift, drag, side`` are the aerodynamic forces (stability-axis lift and drag, body
+    side force), ``l_roll, m_pitch, n_yaw`` the total body moments about the c.g.
+    (aerodynamic plus disturbance), ``fdd, fdy, fdl`` the disturbance forces; mass and
+    inertias already include eq. (28).  ``flat`` selects the flat-Earth position
+    equations.  Returns the rates in the order of ``xdot[0:12]``.
     """
-    lift, drag, side, l_roll, m_pitch, n_yaw, _mach, _qbar = aero_forces(
-        v, h, alpha, beta, p, q, r, de, da, dr, alpha_scale, b, c, s, xcg,
-        fq, fcl, fcd, fcy, fcll, fcm, fcn,
-    )  # fmt: skip
-
     sb = math.sin(beta)
     cb = math.cos(beta)
     sa = math.sin(alpha)
@@ -494,7 +513,7 @@ def rigid_body_rates(
     mu_dot = g21 * r + g22 * p + fs2
 
     # body-axis Euler equations with a diagonal inertia tensor
-    p_dot, q_dot, r_dot = euler_rates(jx, jy, jz, p, q, r, l_roll + mdx, m_pitch + mdy, n_yaw + mdz)
+    p_dot, q_dot, r_dot = euler_rates(jx, jy, jz, p, q, r, l_roll, m_pitch, n_yaw)
     return (
         v_dot, gam_dot, chi_dot, h_dot, x_dot, y_dot,
         alpha_dot, beta_dot, mu_dot, p_dot, q_dot, r_dot,
@@ -502,6 +521,7 @@ def rigid_body_rates(
 
 
 __all__ = [
+    "N_WORK",
     "actuator_sample",
     "aero_forces",
     "air_data",
@@ -510,6 +530,8 @@ __all__ = [
     "cg_transfer",
     "euler_rates",
     "gravity_at",
+    "new_work",
+    "reset_work",
     "wind_axis_terms",
     "derivative",
     "disturbances",

@@ -40,7 +40,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ghvppc.aero.layout import N_PIECES
 from ghvppc.vehicle import layout as L
 from ghvppc.vehicle.params import PlantParams
 
@@ -141,8 +140,10 @@ def _derivative_c() -> Callable[..., Any]:
 
 
 def _rates(f, x: NDArray[Any], P: NDArray[np.float64], t: float) -> NDArray[Any]:
+    from ghvppc.vehicle.eom import N_WORK
+
     out = np.zeros(L.N_STATE, dtype=x.dtype)
-    pc = np.zeros(N_PIECES, dtype=x.dtype)
+    pc = np.full(N_WORK, np.nan, dtype=x.dtype)
     D = np.zeros((0, L.N_DCOL))
     f(t, x, x[L.DEFLECTIONS.span].copy(), P, D, pc, out)
     return out
@@ -195,15 +196,13 @@ def jacobians(
 
 def state_derivative(x: NDArray[np.float64], plant: PlantParams, t: float = 0.0) -> NDArray:
     """``xdot[:12]`` of the nominal plant with the deflections held (compiled kernel)."""
-    from ghvppc.vehicle.eom import derivative
+    from ghvppc.vehicle.eom import derivative, new_work
 
     x = np.asarray(x, dtype=np.float64)
     P = plant.nominal().pack()
     P[L.P_ACT_ORDER] = 0.0
     out = np.zeros(L.N_STATE)
-    derivative(
-        t, x, x[L.DEFLECTIONS.span].copy(), P, np.zeros((0, L.N_DCOL)), np.empty(N_PIECES), out
-    )
+    derivative(t, x, x[L.DEFLECTIONS.span].copy(), P, np.zeros((0, L.N_DCOL)), new_work(), out)
     return out[: L.N_PLANT]
 
 
