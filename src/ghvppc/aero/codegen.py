@@ -269,8 +269,9 @@ def fold_source(table: AeroTable) -> str:
         "def folded_columns(w, mach, alpha_poly):  # pragma: no cover - compiled",
         '    """The 14 used columns of ``W`` times the monomials at (Mach, alpha_poly).',
         "",
-        "    One accumulator per column, summed in monomial order (no reassociation), so",
-        "    LLVM's SLP vectoriser can treat four columns as one AVX2 vector.",
+        "    One accumulator per column, summed in monomial order; only the entries a",
+        "    column can have (156 of 352) are read.  ``contract`` lets LLVM fuse each",
+        "    multiply-add (no reassociation: the order of every sum is fixed).",
         '    """',
         _powers("m", "mach"),
         _powers("a", "alpha_poly"),
@@ -282,7 +283,9 @@ def fold_source(table: AeroTable) -> str:
     started: set[int] = set()
     for r, (km, ka) in enumerate(monos):
         mono = _mono_name(km, ka)
-        for j in range(ncol):
+        for j in used:
+            if (r, j) not in const and (r, j) not in defl:
+                continue  # structurally zero: no piece of this column has the monomial
             idx = head + r * ncol + j
             term = f"w[{idx}]" if mono == "1.0" else f"w[{idx}] * {mono}"
             lines.append(f"    s{j} = s{j} + {term}" if j in started else f"    s{j} = {term}")

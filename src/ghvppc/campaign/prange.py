@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from ghvppc._jit import prange, vectorizing
+from ghvppc._jit import prange
 from ghvppc.campaign.base import Executor, Outcome, cpu_count
 from ghvppc.campaign.worker import (
     BatchOutput,
@@ -181,9 +181,8 @@ def simulate_stacked(
     codes = np.zeros(k, dtype=np.int64)
     t_ends = np.zeros(k)
     many = parallel_loop(compiled_kernels(specs[0].controller))
-    with vectorizing():
-        many(x0s, t0s, dts, nsteps, Ps, Ds, tab.A, tab.b, tab.c, cts, cvs, taus, CPs,
-             CSs, MPs, Hs, decims, *buf.out.first(k).arrays(), saved, codes, t_ends)  # fmt: skip
+    many(x0s, t0s, dts, nsteps, Ps, Ds, tab.A, tab.b, tab.c, cts, cvs, taus, CPs,
+         CSs, MPs, Hs, decims, *buf.out.first(k).arrays(), saved, codes, t_ends)  # fmt: skip
     return [
         result_from(
             s,

@@ -15,7 +15,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ghvppc._jit import vectorizing
 from ghvppc.atmosphere.us76 import atmosphere
 from ghvppc.control.diagnostics import N_DIAG
 from ghvppc.control.errors import ControllerError
@@ -223,8 +222,7 @@ def compiled_loop(controller: Any) -> Any:
 
     def run_compiled(*args: Any) -> Any:
         try:
-            with vectorizing():
-                return loop(*args)
+            return loop(*args)
         except TypingError as exc:
             lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
             why = next((ln for ln in lines if not ln.startswith("Failed in")), "typing error")
