@@ -70,9 +70,9 @@ def generate_source(table: AeroTable) -> str:
         "def pieces_tuple(mach, alpha_poly, de, da, dr):  # pragma: no cover - compiled",
         '    """Values of the 28 pieces as a tuple (order of ghvppc.aero.database.PIECE_NAMES).',
         "",
-        "    Returns a tuple, not an array: the plant derivative calls this four times per",
-        "    RK4 step, and an array argument costs two atomic reference-count operations",
-        "    per call (benchmarks/bench_floor.py).",
+        "    Returns a tuple, not an array (an array argument costs reference counting).",
+        "    The public evaluation and the per-piece totals use it; the plant derivative",
+        "    evaluates the folded kernels below (:func:`ghvppc.aero.kernels.ensure_fold`).",
         '    """',
     ]
     body = [_powers("m", "mach"), _powers("a", "alpha_poly")]

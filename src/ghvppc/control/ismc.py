@@ -60,7 +60,7 @@ from ghvppc.control.diagnostics import (
     G_SIGMA_I,
     G_SIGMA_O,
 )
-from ghvppc.control.limits import limit_commands
+from ghvppc.control.limits import limit_commands, limit_entries
 from ghvppc.control.linalg3 import solve3_regularised_s
 from ghvppc.ppc.params import CP_SIZE as PPC_CONV_SIZE
 from ghvppc.ppc.params import CS_SIZE as PPC_CONV_STATE
@@ -100,11 +100,7 @@ ISMC_PARAMS = Layout(
     [
         entry("IP_SWITCH", "switching", "1", "switching function: 0 sign, 1 tanh, 2 sat"),
         entry("IP_TAU_W", "tau_rate_filter", "s", "time constant of the omega_v filter"),
-        entry("IP_LIMIT", "limit", "rad", "deflection amplitude limit used by the controller"),
-        entry("IP_RATE", "rate_limit", "rad/s", "deflection rate limit (saturation flag)"),
-        entry("IP_RCOND", "rcond_min", "1", "minimum rcond of g_f for the direct solve"),
-        entry("IP_DLS", "dls_damping", "1", "relative damping of the least-squares fallback"),
-        entry("IP_ANTIWINDUP", "antiwindup", "1", "0 off, 1 conditional integration"),
+        *limit_entries("IP"),
         entry(
             "IP_EPS_REF",
             "eps_reference",

@@ -11,9 +11,32 @@ from __future__ import annotations
 import math
 
 from ghvppc._jit import njit
+from ghvppc._layout import Entry, entry
 from ghvppc.actuators.servo import clip
 from ghvppc.control.diagnostics import G_SAT
 from ghvppc.vehicle.layout import P_ACT_ORDER, S_DE
+
+
+def limit_entries(prefix: str) -> list[Entry]:
+    """The command-limit and allocation entries every dual-loop controller packs.
+
+    Deflection amplitude and rate limit (read by :func:`limit_commands`), the
+    conditioning threshold and damping of the regularised 3x3 solve
+    (:func:`ghvppc.control.linalg3.solve3_regularised`) and the anti-windup switch,
+    with constants ``{prefix}_LIMIT``, ``{prefix}_RATE``, ``{prefix}_RCOND``,
+    ``{prefix}_DLS``, ``{prefix}_ANTIWINDUP``: declared once for ISMC and PID.
+    """
+    return [
+        entry(
+            f"{prefix}_LIMIT", "limit", "rad", "deflection amplitude limit used by the controller"
+        ),
+        entry(f"{prefix}_RATE", "rate_limit", "rad/s", "deflection rate limit (saturation flag)"),
+        entry(f"{prefix}_RCOND", "rcond_min", "1", "minimum rcond of g_f for the direct solve"),
+        entry(
+            f"{prefix}_DLS", "dls_damping", "1", "relative damping of the least-squares fallback"
+        ),
+        entry(f"{prefix}_ANTIWINDUP", "antiwindup", "1", "0 off, 1 conditional integration"),
+    ]
 
 
 @njit(cache=True, inline="always")

@@ -44,7 +44,7 @@ from ghvppc.control.affine import (
 )
 from ghvppc.control.diagnostics import G_E, G_OMEGA_V, G_SIGMA_I, G_SIGMA_O
 from ghvppc.control.ismc import channel_errors
-from ghvppc.control.limits import limit_commands
+from ghvppc.control.limits import limit_commands, limit_entries
 from ghvppc.control.linalg3 import solve3_regularised
 from ghvppc.vehicle.layout import S_DE, S_P, S_Q, S_R
 
@@ -55,11 +55,7 @@ _RATE = ("q", "r", "p")
 PID_PARAMS = Layout(
     "PID parameters",
     [
-        entry("QP_LIMIT", "limit", "rad", "deflection amplitude limit"),
-        entry("QP_RATE", "rate_limit", "rad/s", "deflection rate limit (saturation flag)"),
-        entry("QP_RCOND", "rcond_min", "1", "minimum rcond of g_f for the direct solve"),
-        entry("QP_DLS", "dls_damping", "1", "relative damping of the least-squares fallback"),
-        entry("QP_ANTIWINDUP", "antiwindup", "1", "0 off, 1 conditional integration"),
+        *limit_entries("QP"),
         entry("QP_TAU_D", "tau_derivative", "s", "dirty-derivative time constant of the D term"),
         entry("QP_FF", "feedforward", "1", "1: command-rate feedforward in the angle loop"),
         entry("QP_KP_A", "kp_angle", "1/s", "angle-loop P gain", size=3, labels=_CH),
