@@ -8,8 +8,12 @@ metrics package's keys, the post-shock window and the claim extras).  Floats are
 exactly as ``float.hex`` strings; ints, strings and ``None`` as themselves.
 
 ``tests/validation/test_golden.py`` re-runs every entry and requires the same values
-bit for bit.  Whoever changes results *on purpose* regenerates the file in the same
-commit and says why in the commit message::
+bit for bit on a machine like the one that recorded them (same target CPU and
+features, numba, llvmlite and C library: :func:`machine`, stored in the file); on
+another machine, within the cross-machine round-off bound (:data:`CROSS_REL`: the
+generated aero kernels let LLVM fuse and reassociate for the host CPU).  Whoever
+changes results *on purpose* regenerates the file in the same commit and says why in
+the commit message::
 
     python tools/golden.py            # rewrite tests/validation/golden/golden.json
     python tools/golden.py --check    # compare only, print every difference, exit 1 if any
@@ -36,7 +40,87 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 GOLDEN = ROOT / "tests" / "validation" / "golden" / "golden.json"
-FORMAT = 1
+FORMAT = 2
+
+
+#: cross-machine comparison (a golden file recorded on another CPU): relative
+#: difference allowed for values above :data:`CROSS_FLOOR` in magnitude, absolute below it.
+#: Why a tolerance at all: numba compiles for the host CPU, and the generated aero
+#: kernels allow FMA contraction and reassociation (``fastmath`` contract/reassoc,
+#: never NaN-changing flags), so another CPU (other vector width, other fusion
+#: choices) rounds a few operations differently; the closed loop carries those ulps
+#: along.  Measured between two CPUs (session-3 machine vs AMD EPYC znver3, 41 runs):
+#: relative 9.5e-12 (final states) and 1.6e-11 (metrics); absolute, for values below
+#: 1e-9, 6.6e-17 (final states) and 1.9e-15 (metrics): docs/testing.md.  The bounds
+#: below leave a factor 50-60 of margin and still fail on any change of the model,
+#: which moves results by far more than 1e-9 relative.
+CROSS_REL = 1e-9
+CROSS_FLOOR = 1e-9
+CROSS_ABS = 1e-13
+
+
+def machine() -> dict[str, str]:
+    """What compiled round-off depends on besides the source: the target CPU numba
+    compiles for (its name and a digest of its features), numba, llvmlite, the C library."""
+    import hashlib
+    import platform
+
+    import llvmlite
+    import llvmlite.binding as ll
+    import numba
+
+    cpu = numba.config.CPU_NAME or ll.get_host_cpu_name()
+    feats = numba.config.CPU_FEATURES or ll.get_host_cpu_features().flatten()
+    return {
+        "cpu": str(cpu),
+        "features": hashlib.sha256(str(feats).encode()).hexdigest()[:16],
+        "numba": numba.__version__,
+        "llvmlite": llvmlite.__version__,
+        "libc": "-".join(platform.libc_ver()),
+    }
+
+
+def same_machine(doc: Mapping[str, Any]) -> bool:
+    """Whether the golden document ``doc`` was recorded on a machine like this one."""
+    return bool(doc.get("machine") == machine())
+
+
+def within_cross_machine(expected: Mapping[str, Any], actual: Mapping[str, Any]) -> list[str]:
+    """Differences beyond the cross-machine round-off bound (empty when within it).
+
+    Termination, sample count and times exact; non-finite and non-numeric values
+    exact; numbers within :data:`CROSS_REL` (|value| > :data:`CROSS_FLOOR`) or
+    :data:`CROSS_ABS` (below).
+    """
+    diffs: list[str] = []
+    for k in ("termination", "termination_time", "n_samples", "final_time"):
+        if expected[k] != actual[k]:
+            diffs.append(f"{k}: recorded {expected[k]!r}, now {actual[k]!r}")
+
+    def check(what: str, a: Any, b: Any) -> None:
+        fa, fb = _num(a), _num(b)
+        if fa is None or fb is None or not (math.isfinite(fa) and math.isfinite(fb)):
+            if a != b:
+                diffs.append(f"{what}: recorded {_show(a)}, now {_show(b)}")
+            return
+        big = max(abs(fa), abs(fb))
+        if big > CROSS_FLOOR:
+            if abs(fa - fb) > CROSS_REL * big:
+                diffs.append(f"{what}: recorded {fa!r}, now {fb!r} (relative "
+                             f"{abs(fa - fb) / big:.3g} > {CROSS_REL:g})")  # fmt: skip
+        elif abs(fa - fb) > CROSS_ABS:
+            diffs.append(f"{what}: recorded {fa!r}, now {fb!r} (absolute {abs(fa - fb):.3g} > "
+                         f"{CROSS_ABS:g})")  # fmt: skip
+
+    for i, (a, b) in enumerate(zip(expected["final_state"], actual["final_state"], strict=True)):
+        check(f"final_state[{i}]", a, b)
+    em, am = expected["metrics"], actual["metrics"]
+    for k, v in em.items():
+        if k not in am:
+            diffs.append(f"metric {k}: recorded {_show(v)}, no longer computed")
+        else:
+            check(f"metric {k}", v, am[k])
+    return diffs
 
 
 def encode(v: Any) -> Any:
@@ -191,6 +275,7 @@ def dump(records: list[dict[str, Any]], path: Path = GOLDEN) -> None:
         "{",
         f' "format": {FORMAT},',
         ' "regenerate": "python tools/golden.py (say why in the commit message)",',
+        f' "machine": {json.dumps(machine(), sort_keys=True)},',
         ' "runs": {',
     ]
     items = list(runs.items())
@@ -244,8 +329,14 @@ def main(argv: list[str] | None = None) -> int:
         dump(records, args.path)
         print(f"wrote {len(records)} runs to {args.path}")
         return 0
-    recorded = load(args.path)["runs"]
+    doc = load(args.path)
+    recorded = doc["runs"]
     now = {key_of(r): r for r in records}
+    same = same_machine(doc)
+    if not same:
+        print(f"recorded on another machine ({doc.get('machine')}; this one {machine()}): "
+              "comparing within the cross-machine round-off bound, not bit for bit")  # fmt: skip
+    diff = compare if same else within_cross_machine
     bad = 0
     for k in sorted(set(recorded) | set(now)):
         if k not in now:
@@ -255,7 +346,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{k}: planned but not recorded")
             bad += 1
         else:
-            d = compare(recorded[k], now[k])
+            d = diff(recorded[k], now[k])
             for line in d:
                 print(f"{k}: {line}")
             bad += bool(d)

@@ -4,8 +4,12 @@ The record (``tests/validation/golden/golden.json``, written by ``tools/golden.p
 holds, for each packaged scenario x each of its controllers (every shock amplitude of a
 sweep, and the nominal-plant run of a reentry scenario): termination, sample count,
 final state and every metric, floats as ``float.hex``.  The comparison is exact (no
-tolerance): the simulation is deterministic (fixed-step RK4, seeded draws, no threads in
-the loop), so any difference is a change of results.  If the change is intended, run
+tolerance) on a machine like the recording one (``machine`` in the file): the simulation
+is deterministic (fixed-step RK4, seeded draws, no threads in the loop), so any
+difference is a change of results.  On another CPU the compiled aero kernels round a
+few operations differently (FMA contraction for the host), so there the records must
+agree within the cross-machine bound of ``tools/golden.py`` (terminations and sample
+counts still exact).  If the change is intended, run
 ``python tools/golden.py`` and commit the new file with the reason in the same commit.
 """
 
@@ -31,7 +35,11 @@ def _tool() -> Any:
 
 
 golden = _tool()
-RECORDED: dict[str, Any] = golden.load()["runs"]
+DOC: dict[str, Any] = golden.load()
+RECORDED: dict[str, Any] = DOC["runs"]
+#: bit for bit on a machine like the recording one; within the cross-machine round-off
+#: bound on another (tools/golden.py: CROSS_REL and why)
+SAME_MACHINE = golden.same_machine(DOC)
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +64,8 @@ def test_every_packaged_scenario_and_controller_is_recorded():
 @pytest.mark.parametrize("key", sorted(RECORDED))
 def test_run_reproduces_bit_for_bit(key, current):
     assert key in current, f"{key} is no longer planned"
-    diffs = golden.compare(RECORDED[key], current[key])
+    cmp = golden.compare if SAME_MACHINE else golden.within_cross_machine
+    diffs = cmp(RECORDED[key], current[key])
     assert not diffs, (
         f"{key} changed ({len(diffs)} values; if intended, run `python tools/golden.py` and "
         "commit it with the reason):\n" + "\n".join(diffs[:20])
@@ -75,3 +84,17 @@ def test_compare_sees_a_one_ulp_change():
     k = next(k for k, v in rec["metrics"].items() if isinstance(v, str) and "0x" in v)
     changed = {**rec, "metrics": {**rec["metrics"], k: float.hex(0.5)}}
     assert any(k in d for d in golden.compare(rec, changed))
+
+
+def test_cross_machine_bound_sees_a_real_change():
+    rec = next(iter(RECORDED.values()))
+    assert golden.within_cross_machine(rec, rec) == []
+    k = next(k for k, v in rec["metrics"].items()
+             if isinstance(v, str) and "0x" in v and abs(float.fromhex(v)) > 1.0)  # fmt: skip
+    v = float.fromhex(rec["metrics"][k])
+    near = {**rec, "metrics": {**rec["metrics"], k: float.hex(v * (1 + 1e-12))}}
+    far = {**rec, "metrics": {**rec["metrics"], k: float.hex(v * (1 + 1e-7))}}
+    assert golden.within_cross_machine(rec, near) == []
+    assert any(k in d for d in golden.within_cross_machine(rec, far))
+    other = {**rec, "n_samples": rec["n_samples"] + 1}
+    assert golden.within_cross_machine(rec, other)
