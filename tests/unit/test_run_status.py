@@ -126,3 +126,41 @@ def test_help_of_ghvppc_simulate_is_the_function_doc() -> None:
     assert f"ghvppc.simulate - {first}" in text
     assert "overrides : mapping, optional" in text
     assert inspect.signature(ghvppc.simulate) == inspect.signature(fn)
+
+
+def _air_data_reference(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mach and dynamic pressure from the recorded states, vectorised US76 (non-finite
+    altitude read as 0 m): what ``result.mach``/``result.qbar`` held before the loop
+    recorded them."""
+    from ghvppc.atmosphere.us76 import atmosphere
+    from ghvppc.vehicle.layout import S_H, S_V
+
+    h = np.where(np.isfinite(x[:, S_H]), x[:, S_H], 0.0)
+    atm = atmosphere(h)
+    v = x[:, S_V]
+    return v / atm.speed_of_sound, 0.5 * atm.density * v * v
+
+
+def test_recorded_air_data_equals_the_vectorised_atmosphere() -> None:
+    # the loop records Mach and qbar of every kept sample; bit for bit the values
+    # of the vectorised atmosphere on the recorded states (one US76 implementation)
+    for res in (
+        simulate("paper-reentry", "nppc", duration=20.0),  # diverges
+        simulate("faithful-pitch-step", "nppc", duration=2.0, output_decimation=7),
+    ):
+        mach, qbar = _air_data_reference(res.x)
+        np.testing.assert_array_equal(res.mach, mach)
+        np.testing.assert_array_equal(res.qbar, qbar)
+
+
+def test_recorded_air_data_of_a_non_finite_altitude() -> None:
+    from ghvppc.simulate.loop import recorded_air_data
+    from ghvppc.vehicle.layout import N_STATE, S_H, S_V
+
+    x = np.zeros((2, N_STATE))
+    x[:, S_V] = 4590.0
+    x[0, S_H] = np.nan
+    x[1, S_H] = 0.0
+    got = [recorded_air_data(row) for row in x]
+    mach, qbar = _air_data_reference(x)
+    assert got[0] == got[1] == (mach[0], qbar[0]) == (mach[1], qbar[1])

@@ -15,7 +15,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ghvppc.atmosphere.us76 import atmosphere
 from ghvppc.control.diagnostics import N_DIAG
 from ghvppc.control.errors import ControllerError
 from ghvppc.control.fixed import N_FIXED_PARAMS
@@ -23,7 +22,7 @@ from ghvppc.control.registry import LoadedController
 from ghvppc.integrate.tableaus import get_tableau
 from ghvppc.results.result import SimulationResult, step_time
 from ghvppc.simulate.loop import TERMINATION_REASONS, controller_loop, default_health
-from ghvppc.vehicle.layout import N_STATE, S_H, S_V
+from ghvppc.vehicle.layout import N_STATE
 from ghvppc.vehicle.params import PlantParams
 
 #: bytes of one sample in the loop's output buffers (t, x, cmd, cmd_dot, u, diag, flag)
@@ -172,15 +171,6 @@ class RunSpec:
         return int(round((self.t_final - self.t0) / self.dt))
 
 
-def _recompute_air_data(x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    h = np.where(np.isfinite(x[:, S_H]), x[:, S_H], 0.0)
-    atm = atmosphere(h)
-    v = x[:, S_V]
-    mach = v / atm.speed_of_sound
-    qbar = 0.5 * atm.density * v * v
-    return np.asarray(mach), np.asarray(qbar)
-
-
 def _view(a: NDArray[Any], n: int) -> NDArray[Any]:
     return a[: int(n)]
 
@@ -250,6 +240,8 @@ class LoopBuffers:
     u: NDArray[np.float64]
     diag: NDArray[np.float64]
     flag: NDArray[np.int64]
+    mach: NDArray[np.float64]
+    qbar: NDArray[np.float64]
 
     @classmethod
     def allocate(cls, capacity: int, runs: int | None = None) -> LoopBuffers:
@@ -261,7 +253,7 @@ class LoopBuffers:
         rows = (int(capacity),) if runs is None else (int(runs), int(capacity))
         e = np.empty
         return cls(e(rows), e((*rows, N_STATE)), e((*rows, 3)), e((*rows, 3)), e((*rows, 3)),
-                   e((*rows, N_DIAG)), e(rows, dtype=np.int64))  # fmt: skip
+                   e((*rows, N_DIAG)), e(rows, dtype=np.int64), e(rows), e(rows))  # fmt: skip
 
     @property
     def capacity(self) -> int:
@@ -269,8 +261,10 @@ class LoopBuffers:
         return int(self.t.shape[-1])
 
     def arrays(self) -> tuple[NDArray[Any], ...]:
-        """``(t, x, cmd, cmd_dot, u, diag, flag)``: the loop's output arguments, in order."""
-        return (self.t, self.x, self.cmd, self.cmd_dot, self.u, self.diag, self.flag)
+        """``(t, x, cmd, cmd_dot, u, diag, flag, mach, qbar)``: the loop's output arguments,
+        in order."""
+        return (self.t, self.x, self.cmd, self.cmd_dot, self.u, self.diag, self.flag,
+                self.mach, self.qbar)  # fmt: skip
 
     def run(self, i: int) -> LoopBuffers:
         """Run ``i`` of stacked buffers (views)."""
@@ -352,7 +346,7 @@ def result_from(
     keep = _view if views else _trimmed
     x = keep(out.x, saved)
     if air_data:
-        mach, qbar = _recompute_air_data(x)
+        mach, qbar = keep(out.mach, saved), keep(out.qbar, saved)
     else:
         mach = qbar = np.empty(0)
     return SimulationResult(

@@ -27,6 +27,7 @@ from ghvppc._jit import njit
 from ghvppc._jitcache import covers
 from ghvppc._layout import Layout, entry
 from ghvppc.actuators.servo import actuator_sample
+from ghvppc.atmosphere.us76 import density_and_sound_speed
 from ghvppc.control.diagnostics import N_DIAG
 from ghvppc.control.prefilter import prefilter_step
 from ghvppc.integrate.rk import make_rk_step
@@ -45,7 +46,7 @@ from ghvppc.simulate.health import H_MIN_H as H_MIN_H
 from ghvppc.simulate.health import H_MIN_V as H_MIN_V
 from ghvppc.simulate.health import N_HEALTH as N_HEALTH
 from ghvppc.simulate.health import default_health as default_health
-from ghvppc.vehicle.eom import N_WORK, air_data, derivative, reset_work
+from ghvppc.vehicle.eom import N_WORK, derivative, reset_work
 from ghvppc.vehicle.layout import N_STATE, P_ALPHA_SCALE, S_ALPHA, S_BETA, S_H, S_P, S_Q, S_R, S_V
 
 #: the loop's own work array (one allocation per run; every part a borrowed view)
@@ -101,8 +102,25 @@ F_ALPHA_OUT = 2
 
 
 @njit(cache=True, inline="always")
-def _validity(x, P, H):
-    mach, _qbar, _rho, _a = air_data(x)
+def recorded_air_data(x):
+    """``(mach, qbar)`` of a recorded state (nominal US76; a non-finite altitude reads as 0 m).
+
+    The values the result's ``mach`` and ``qbar`` series hold: ``v / a(h)`` and
+    ``0.5 rho(h) v v``, the operations and order of
+    :func:`ghvppc.vehicle.eom.air_data` (the failing state of a run may have a
+    non-finite altitude; it is evaluated at 0 m, its velocity kept).
+    """
+    h = x[S_H]
+    if not math.isfinite(h):
+        h = 0.0
+    rho, a = density_and_sound_speed(h)
+    v = x[S_V]
+    return v / a, 0.5 * rho * v * v
+
+
+@njit(cache=True, inline="always")
+def _validity(mach, x, P, H):
+    """Aero-database validity bits of a recorded state at Mach number ``mach``."""
     f = 0
     if mach < H[H_MACH_LO] or mach > H[H_MACH_HI]:
         f |= F_MACH_OUT
@@ -150,10 +168,13 @@ def apply_control(x, u, P, dt):
 
 @njit(cache=True, inline="always")
 def record(
-    i, t, x, yf, ydot, u, diag, flag, out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag
+    i, t, x, yf, ydot, u, diag, flag, mach, qbar,
+    out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag, out_mach, out_qbar,
 ):  # fmt: skip
     """Store one sample at row ``i``."""
     out_t[i] = t
+    out_mach[i] = mach
+    out_qbar[i] = qbar
     for k in range(x.shape[0]):
         out_x[i, k] = x[k]
     for k in range(3):
@@ -186,7 +207,7 @@ controller_step: Any = None
 def run_loop(
     x0, t0, dt, n_steps, P, D, A, b, c, cmd_times, cmd_values, tau_f,
     CP, CS, MP, H, decim,
-    out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag,
+    out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag, out_mach, out_qbar,
 ):  # fmt: skip
     """Run ``n_steps`` steps; fill the ``out_*`` arrays every ``decim`` steps.
 
@@ -239,6 +260,8 @@ def run_loop(
     out_u = borrow(out_u)
     out_diag = borrow(out_diag)
     out_flag = borrow(out_flag)
+    out_mach = borrow(out_mach)
+    out_qbar = borrow(out_qbar)
     command_at(t0, cmd_times, cmd_values, raw)
     for k in range(3):
         yf[k] = raw[k]
@@ -254,8 +277,10 @@ def run_loop(
         controller_step(t, x, yf, ydot, dt, CP, CS, MP, u, diag)
         code = apply_control(x, u, P, dt)
         if step % decim == 0 or step == n_steps or code != TERM_COMPLETED:
-            record(saved, t, x, yf, ydot, u, diag, _validity(x, P, H),
-                   out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag)  # fmt: skip
+            mach, qbar = recorded_air_data(x)
+            record(saved, t, x, yf, ydot, u, diag, _validity(mach, x, P, H), mach, qbar,
+                   out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag,
+                   out_mach, out_qbar)  # fmt: skip
             saved += 1
         if code != TERM_COMPLETED or step == n_steps:
             break
@@ -263,8 +288,10 @@ def run_loop(
         if code != TERM_COMPLETED:
             # record the failing state so the reason can be inspected
             t = t + dt
-            record(saved, t, x, yf, ydot, u, nan_diag, 0,
-                   out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag)  # fmt: skip
+            mach, qbar = recorded_air_data(x)
+            record(saved, t, x, yf, ydot, u, nan_diag, 0, mach, qbar,
+                   out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag,
+                   out_mach, out_qbar)  # fmt: skip
             saved += 1
             break
     keep_alive((x_own, K_own, w_own))

@@ -25,6 +25,7 @@ from ghvppc.simulate.loop import (
     apply_control,
     begin_step,
     record,
+    recorded_air_data,
 )
 from ghvppc.vehicle.eom import new_work
 
@@ -71,6 +72,8 @@ def run_python_controller(
     out_u: FloatArray,
     out_diag: FloatArray,
     out_flag: NDArray[np.int64],
+    out_mach: FloatArray,
+    out_qbar: FloatArray,
 ) -> tuple[int, int, float]:
     """Run ``n_steps`` steps with a Python ``controller``; same outputs as ``run_loop``.
 
@@ -84,7 +87,7 @@ def run_python_controller(
         Object with ``reset(t, x, cmd)`` and ``step(t, x, cmd, cmd_dot) -> (u, diag)``
         (:class:`ghvppc.control.protocol.Controller`); it receives copies of the
         state and commands.
-    out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag : ndarray
+    out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag, out_mach, out_qbar : ndarray
         Output buffers with room for ``n_steps // decim + 2`` samples, filled every
         ``decim`` steps (and at the end / at a failure).
 
@@ -110,7 +113,7 @@ def run_python_controller(
     u = np.zeros(3)
     diag = np.zeros(N_DIAG)
     nan_diag = np.full(N_DIAG, np.nan)
-    outs = (out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag)
+    outs = (out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag, out_mach, out_qbar)
     command_at(t0, cmd_times, cmd_values, raw)
     yf[:] = raw
     controller.reset(t0, x.copy(), yf.copy())
@@ -124,7 +127,8 @@ def run_python_controller(
         _controller_output(controller.step(t, x.copy(), yf.copy(), ydot.copy()), u, diag)
         code = int(apply_control(x, u, P, dt))
         if step % decim == 0 or step == n_steps or code != TERM_COMPLETED:
-            record(saved, t, x, yf, ydot, u, diag, _validity(x, P, H), *outs)
+            mach, qbar = recorded_air_data(x)
+            record(saved, t, x, yf, ydot, u, diag, _validity(mach, x, P, H), mach, qbar, *outs)
             saved += 1
         if code != TERM_COMPLETED or step == n_steps:
             break
@@ -133,7 +137,8 @@ def run_python_controller(
         )
         if code != TERM_COMPLETED:
             t = t + dt
-            record(saved, t, x, yf, ydot, u, nan_diag, 0, *outs)
+            mach, qbar = recorded_air_data(x)
+            record(saved, t, x, yf, ydot, u, nan_diag, 0, mach, qbar, *outs)
             saved += 1
             break
     return saved, code, t
