@@ -170,3 +170,36 @@ def test_compiled_bound_check_equals_numpy():
                 d[i, G_OUTSIDE + k] = values[int(rng.integers(0, len(values)))]
         want = bool(np.any(np.nan_to_num(d[:, G_OUTSIDE : G_OUTSIDE + 3], nan=0.0) > 0.5))
         assert ever_outside(d) is want
+
+
+def test_fused_pass_equals_the_general_blocks():
+    """``_all``'s fused pass (all samples finite) == its general blocks, on random runs.
+
+    Random errors, deflections, bounds that the error crosses now and then, reset
+    values, aero flags, uniform and non-uniform times, PPC or not: every sum, duration
+    and count (out-of-bounds intervals included) must be the same number.
+    """
+    from ghvppc.campaign import fastmetrics as fm
+    from ghvppc.control.diagnostics import G_RESET, G_RHO_L, G_RHO_U
+    from ghvppc.vehicle.layout import S_ALPHA
+
+    rng = np.random.default_rng(11)
+    for trial in range(120):
+        n = int(rng.integers(2, 2500))
+        t = np.cumsum(rng.uniform(1e-3, 1e-2, n)) if trial % 3 else 0.005 * np.arange(n)
+        x = rng.standard_normal((n, 18)) * 0.01
+        cmd = rng.standard_normal((n, 3)) * 0.01
+        diag = rng.standard_normal((n, 36)) * 0.01
+        e = x[:, S_ALPHA : S_ALPHA + 3] - cmd
+        diag[:, G_RHO_L : G_RHO_L + 3] = e - rng.uniform(-0.002, 0.02, (n, 3))
+        diag[:, G_RHO_U : G_RHO_U + 3] = e + rng.uniform(-0.002, 0.02, (n, 3))
+        diag[:, G_RESET : G_RESET + 3] = rng.uniform(0.0, 1.0, (n, 3))
+        flags = rng.integers(0, 4, n) * (rng.uniform(size=n) < 0.3)
+        F, B = fm._scratch(n)
+        t_ref = float(t[n // 2] * (trial % 4 > 1))
+        band = 0.005 + 0.015 * (trial % 5 == 0)
+        args = (t, x, cmd, diag, flags, bool(trial % 2), t_ref, band, fm.SS_FRACTION, 0.01,
+                rng.uniform(0.1, 5.0))  # fmt: skip
+        a = fm._all(*args, F, B, True)
+        b = fm._all(*args, F, B, False)
+        assert np.array_equal(a, b, equal_nan=True), trial

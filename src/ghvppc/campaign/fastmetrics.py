@@ -4,17 +4,20 @@ A campaign evaluates every run's metrics at full resolution (20,001 samples for
 a 100 s run).  :func:`ghvppc.metrics.compute_metrics` does it with ~700 NumPy
 calls on an :mod:`xarray` Dataset built for the purpose (4-20 ms a run, as much
 as the simulation itself); :func:`run_metrics` computes the same dictionary from
-the result's arrays in a few compiled passes (~0.3 ms).
+the result's arrays in compiled code: one pass that gathers the columns, then, when
+every sample is finite (the usual run), one fused pass per channel and surface
+(:func:`_fast`, ~0.9 ms for 20,001 samples, 1.6 ms through the general blocks).
 
 **Same numbers, not close numbers.**  Every elementwise operation is the one
 NumPy evaluates, in the same order (IEEE arithmetic, no ``fastmath``), and every
 sum is NumPy's own summation: ``np.sum`` of a float64 vector is ``0.0 +``
 :func:`_pairwise` (blocks of 128 with eight accumulators, halves rounded to a
 multiple of 8; ``numpy/_core/src/umath/loops_utils.h.src``), reproduced here.
-``tests/unit/test_campaign_fastmetrics.py`` compares the two implementations for
+``tests/unit/test_campaign_fastpath.py`` compares the two implementations for
 equality (``==`` on every value, ``None`` where undefined) on completed, diverged
 and non-finite runs of every built-in controller, step and reentry scenarios, and
-the summation against ``np.sum`` on random vectors of many lengths.
+the summation against ``np.sum`` on random vectors of many lengths, and the fused
+pass against the general blocks on random runs (bound crossings, flags, uneven times).
 
 What is not compiled is delegated to the very functions ``compute_metrics``
 uses: the step-response metrics of a step channel
@@ -178,7 +181,15 @@ N_CHANNEL = len(_CHANNEL_SLOTS)
 #: scratch rows: the extracted series (e, d, lo, up, reset: 3 each), then the work rows
 _E, _D, _LO, _UP, _RS = 0, 3, 6, 9, 12
 _TC, _VC, _AV, _Y, _W, _TT, _ET = 15, 16, 17, 18, 19, 20, 21
-N_SCRATCH = 22
+#: rows of the fused pass (:func:`_fast`, used instead of the work rows above): the
+#: steps dt, then per channel the terms of ISE, IAE, ITAE, the tail, the off-band and
+#: out-of-bounds durations, per surface effort, total variation, amplitude- and
+#: rate-limit durations, and the three aero-range durations
+_FDT = 15
+_FCH = _FDT + 1  # + 6 k + (0 ise, 1 iae, 2 itae, 3 tail, 4 off band, 5 outside)
+_FSF = _FCH + 18  # + 4 k + (0 effort, 1 total variation, 2 amplitude, 3 rate)
+_FAE = _FSF + 12  # + bit
+N_SCRATCH = _FAE + 3
 #: boolean scratch rows: window, mask, indicator
 _WIN, _M, _IND = 0, 1, 2
 N_BSCRATCH = 3
@@ -305,30 +316,207 @@ N_OUT = _AERO0 + N_RUN
 
 
 @njit(cache=True)
-def _all(t, x, cmd, diag, flags, ppc, t_ref, band, ss_fraction, amp_thr, rate_thr, F, B):
-    """Every compiled metric of one run; the arrays are read row by row once; no allocation."""
+def _fast_channel(t, e, lo, up, reset, ppc, i0, t_ref, band, F, row, out):  # pragma: no cover
+    """:func:`_channel` of a window where every sample (and bound) is finite, in one pass.
+
+    ``t`` is strictly increasing and ``F[_FDT]`` holds its steps, so the compaction of
+    :func:`_channel` is the identity and its tail is the suffix from ``i0``: each
+    trapezoid and duration term is the very expression :func:`_channel` evaluates on
+    the same operands, written to its own row and summed by the same :func:`_pairwise`.
+    """
+    n = t.shape[0]
+    dt = F[_FDT]
+    w_ise, w_iae, w_itae = F[row], F[row + 1], F[row + 2]
+    w_tail, w_off, w_out = F[row + 3], F[row + 4], F[row + 5]
+    for j in range(N_CHANNEL):
+        out[j] = np.nan
+    out[C_N] = n
+    e0 = e[0]
+    a0 = abs(e0)
+    d = t[0] - t_ref
+    y0 = (d if d > 0.0 else 0.0) * a0
+    mx = a0
+    fin = 0.0
+    nt = 0
+    k_off = 0
+    k_out = 0
+    n_out = 0
+    resets = 0
+    prev_out = False
+    for i in range(n):
+        if i >= i0:
+            if nt == 0 or a0 > fin:
+                fin = a0
+            nt += 1
+        if a0 > mx:
+            mx = a0
+        if ppc:
+            o = (e0 <= lo[i]) or (e0 >= up[i])
+            if o and not prev_out:
+                n_out += 1
+            prev_out = o
+            if math.isfinite(reset[i]) and reset[i] > 0.5:
+                resets += 1
+        if i == n - 1:
+            break
+        e1 = e[i + 1]
+        a1 = abs(e1)
+        d = t[i + 1] - t_ref
+        y1 = (d if d > 0.0 else 0.0) * a1
+        h = dt[i]
+        w_ise[i] = 0.5 * (e1 * e1 + e0 * e0) * h
+        w_iae[i] = 0.5 * (a1 + a0) * h
+        w_itae[i] = 0.5 * (y1 + y0) * h
+        w_tail[i] = 0.5 * (e1 + e0) * h
+        if a0 > band:
+            w_off[k_off] = h
+            k_off += 1
+        if ppc and prev_out:
+            w_out[k_out] = h
+            k_out += 1
+        e0, a0, y0 = e1, a1, y1
+    ise = 0.0 + _pairwise(w_ise, 0, n - 1)
+    span = t[n - 1] - t[0]
+    out[C_ISE] = ise
+    out[C_RMS] = math.sqrt(ise / span) if span > 0.0 else abs(e[0])
+    tail_span = t[n - 1] - t[i0]
+    tail = 0.0 + _pairwise(w_tail, i0, n - 1 - i0) if nt >= 2 else 0.0
+    out[C_SS] = tail / tail_span if tail_span > 0.0 else e[n - 1]
+    out[C_FINAL] = fin
+    out[C_IAE] = 0.0 + _pairwise(w_iae, 0, n - 1)
+    out[C_ITAE] = 0.0 + _pairwise(w_itae, 0, n - 1)
+    out[C_MAX] = mx
+    out[C_OFF] = 0.0 + _pairwise(w_off, 0, k_off)
+    if ppc:
+        out[C_OUT_T] = 0.0 + _pairwise(w_out, 0, k_out)
+        out[C_OUT_N] = n_out
+        out[C_RESETS] = resets
+
+
+@njit(cache=True)
+def _fast_surface(t, d, span, amp_thr, rate_thr, F, row, out):  # pragma: no cover - compiled
+    """:func:`_surface` of a window where every sample is finite, in one pass (as above)."""
+    n = t.shape[0]
+    dt = F[_FDT]
+    w_eff, w_tv, w_amp, w_rate = F[row], F[row + 1], F[row + 2], F[row + 3]
+    for j in range(N_SURFACE):
+        out[j] = np.nan
+    out[S_N] = n
+    d0 = d[0]
+    y0 = d0 * d0
+    mx = abs(d0)
+    k_amp = 0
+    k_rate = 0
+    for i in range(n - 1):
+        d1 = d[i + 1]
+        y1 = d1 * d1
+        a1 = abs(d1)
+        if a1 > mx:
+            mx = a1
+        h = dt[i]
+        w_eff[i] = 0.5 * (y1 + y0) * h
+        ad = abs(d1 - d0)
+        w_tv[i] = ad
+        if abs(d0) >= amp_thr:
+            w_amp[k_amp] = h
+            k_amp += 1
+        if h > 0.0 and ad / h >= rate_thr:
+            w_rate[k_rate] = h
+            k_rate += 1
+        d0, y0 = d1, y1
+    out[S_EFFORT] = 0.0 + _pairwise(w_eff, 0, n - 1)
+    out[S_TV] = 0.0 + _pairwise(w_tv, 0, n - 1)
+    out[S_MAX] = mx
+    if span > 0.0:
+        out[S_AMP] = (0.0 + _pairwise(w_amp, 0, k_amp)) / span
+        out[S_RATE] = (0.0 + _pairwise(w_rate, 0, k_rate)) / span
+
+
+@njit(cache=True)
+def _fast(t, flags, ppc, t_ref, band, ss_fraction, amp_thr, rate_thr, F, out):  # pragma: no cover
+    """Every block of :func:`_all` when the window is the whole run and all of it finite.
+
+    Preconditions (checked by :func:`_all`): at least two samples, ``t`` finite and
+    strictly increasing, every tracking error and deflection (and, for PPC, every
+    bound) finite.  A handful of passes instead of ~85 (memory traffic, loop overhead).
+    """
+    n = t.shape[0]
+    dt = F[_FDT]
+    for i in range(n - 1):
+        dt[i] = t[i + 1] - t[i]
+    span = t[n - 1] - t[0]
+    thr = t[n - 1] - ss_fraction * span
+    i0 = n - 1
+    while i0 > 0 and t[i0 - 1] >= thr:
+        i0 -= 1
+    for k in range(3):
+        _fast_channel(t, F[_E + k, :n], F[_LO + k, :n], F[_UP + k, :n], F[_RS + k, :n], ppc,
+                      i0, t_ref, band, F, _FCH + 6 * k,
+                      out[k * N_CHANNEL : (k + 1) * N_CHANNEL])  # fmt: skip
+    span_s = 0.0 + _pairwise(dt, 0, n - 1)
+    for k in range(3):
+        _fast_surface(t, F[_D + k, :n], span_s, amp_thr, rate_thr, F, _FSF + 4 * k,
+                      out[_SURF0 + k * N_SURFACE : _SURF0 + (k + 1) * N_SURFACE])  # fmt: skip
+    w0, w1, w2 = F[_FAE], F[_FAE + 1], F[_FAE + 2]
+    k0 = k1 = k2 = 0
+    for i in range(n - 1):
+        f = np.int64(np.int8(flags[i]))
+        if (f & 1) != 0:
+            w0[k0] = dt[i]
+            k0 += 1
+        if (f & 2) != 0:
+            w1[k1] = dt[i]
+            k1 += 1
+        if f != 0:
+            w2[k2] = dt[i]
+            k2 += 1
+    out[_AERO0 + A_MACH] = 0.0 + _pairwise(w0, 0, k0)
+    out[_AERO0 + A_ALPHA] = 0.0 + _pairwise(w1, 0, k1)
+    out[_AERO0 + A_ANY] = 0.0 + _pairwise(w2, 0, k2)
+    out[_AERO0 + A_N] = n
+    out[_AERO0 + A_NONFINITE] = 0
+
+
+@njit(cache=True)
+def _all(t, x, cmd, diag, flags, ppc, t_ref, band, ss_fraction, amp_thr, rate_thr, F, B,
+         fast=True):  # fmt: skip
+    """Every compiled metric of one run; the arrays are read row by row once; no allocation.
+
+    With ``fast`` (the default) a run whose every sample is finite (the usual case)
+    takes the fused pass :func:`_fast`, the same numbers; else (or with
+    ``fast=False``) the blocks :func:`_channel`, :func:`_surface` and the aero loop.
+    """
     n = t.shape[0]
     win = B[_WIN]
     n_win = 0
     n_bad = 0
+    regular = True  # every t finite and increasing, every value the metrics read finite
     for i in range(n):
         win[i] = math.isfinite(t[i])
         fin = win[i]
         for k in range(3):
             ek = x[i, S_ALPHA + k] - cmd[i, k]
             F[_E + k, i] = ek
-            F[_D + k, i] = x[i, S_DE + k]
+            dk = x[i, S_DE + k]
+            F[_D + k, i] = dk
             fin = fin and math.isfinite(ek)
+            regular = regular and math.isfinite(dk)
         if ppc:
             for k in range(3):
-                F[_LO + k, i] = diag[i, G_RHO_L + k]
-                F[_UP + k, i] = diag[i, G_RHO_U + k]
+                lo, up = diag[i, G_RHO_L + k], diag[i, G_RHO_U + k]
+                F[_LO + k, i] = lo
+                F[_UP + k, i] = up
                 F[_RS + k, i] = diag[i, G_RESET + k]
+                regular = regular and math.isfinite(lo) and math.isfinite(up)
+        regular = regular and fin and (i == 0 or t[i] > t[i - 1])
         if win[i]:
             n_win += 1
             if not fin:
                 n_bad += 1
     out = np.empty(N_OUT)
+    if fast and regular and n >= 2:
+        _fast(t, flags, ppc, t_ref, band, ss_fraction, amp_thr, rate_thr, F, out)
+        return out
     for k in range(3):
         c_out = out[k * N_CHANNEL : (k + 1) * N_CHANNEL]
         _channel(t[:n], F[_E + k, :n], F[_LO + k, :n], F[_UP + k, :n], F[_RS + k, :n], ppc,
