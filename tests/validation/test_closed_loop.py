@@ -29,6 +29,7 @@ import pytest
 from ghvppc.control.diagnostics import G_E, G_OUTSIDE, G_RESET, G_RHO_L, G_RHO_U
 from ghvppc.control.registry import names
 from ghvppc.scenarios.loader import load_scenario
+from ghvppc.simulate.engine import LoopBuffers
 from ghvppc.simulate.evaluation import (
     StepScenario,
     alpha_at_trim_deflection,
@@ -171,8 +172,8 @@ def test_nppc_and_plant_only_100s_runs_complete():
     P, D, MP, H = plant.pack(), plant.disturbance_table(), plant.nominal().pack(), default_health()
     n = 20000
     m = n + 3
-    bufs = [np.zeros(m), np.zeros((m, 18)), np.zeros((m, 3)), np.zeros((m, 3)),
-            np.zeros((m, 3)), np.zeros((m, 36)), np.zeros(m, dtype=np.int64)]  # fmt: skip
+    # the loop's output arguments, zeroed (LoopBuffers.arrays: their order and shapes)
+    bufs = [np.zeros_like(a) for a in LoopBuffers.allocate(m).arrays()]
     # plant-only reference: a fixed LQR state feedback (benchmarks/bench_plant.py style)
     import scipy.linalg
 
