@@ -13,9 +13,12 @@ within one ulp (``2u``):
 * ``t2_eval``'s eps: ``log1p((a - b)/b)`` with ``a - b`` exact: ``u`` (quotient) +
   ``2u`` (log1p), relative to eps; ``log(a/b)`` with ``|eps| > ln 2``: ``u / ln 2 +
   2u``.  Asserted: ``8u``.  ``ln a - ln b`` fails this near ``a = b`` (checked).
-* ``pieces_jac_tuple`` vs ``pieces_grad``: the same polynomials, compiled with
-  reassociation, so each may sum in another order: ``1e-14 sum|terms|`` as in
-  ``test_aero_codegen.py``.
+* ``moments_jac_tuple`` vs the 28 pieces of ``pieces_grad`` (assembled per total):
+  the same polynomials summed in other orders, with merged coefficients (one
+  rounding each, ``u |c|``).  Each evaluation errs by at most ``(n + 2) u S`` with
+  ``S`` the sum of the absolute terms of the total (or of its derivative) and ``n``
+  the depth of its sums (<= 20 here: 13-15 terms per piece, six pieces per total),
+  so the difference is below ``44 u S = 4.9e-15 S``; asserted ``1e-14 S``.
 """
 
 from __future__ import annotations
@@ -27,7 +30,9 @@ import numpy as np
 import pytest
 
 from ghvppc.aero import load_table
-from ghvppc.aero._kernel_generated import pieces_grad, pieces_jac_tuple
+from ghvppc.aero._kernel_generated import moments_jac_tuple, pieces_grad
+from ghvppc.aero.database import PIECE_NAMES
+from ghvppc.aero.kernels import assemble_totals
 from ghvppc.control.affine import affine_terms, evaluate_affine
 from ghvppc.control.linalg3 import solve3_regularised, solve3_regularised_s
 from ghvppc.ppc.performance import exp_performance
@@ -116,18 +121,45 @@ def _abs_sums(mach: float, a: float, d: tuple[float, float, float]) -> tuple[np.
     return sv, sd
 
 
-def test_pieces_jac_tuple_matches_pieces_grad() -> None:
+_TOTALS = ("CL", "CD", "CY", "Cl", "Cm", "Cn")
+_MULT_INDEX = {"beta": 0, "p": 1, "q": 2, "r": 3}
+
+
+def test_moments_jac_tuple_matches_the_pieces() -> None:
     rng = np.random.default_rng(7)
-    for _ in range(40):
+    t = load_table()
+    for _ in range(60):
         m, a = rng.uniform(3.0, 25.0), rng.uniform(-5.0, 12.0)
         d = tuple(rng.uniform(-20.0, 20.0, 3))
+        mult = tuple(rng.uniform(-0.05, 0.05, 4))  # beta, phat, qhat, rhat
         val, dal, dde = np.empty(28), np.empty(28), np.empty(28)
         pieces_grad(m, a, *d, val, dal, dde)
-        pj = np.array(pieces_jac_tuple(m, a, *d))
+        ref_val = np.array(assemble_totals(val, *mult))
         sv, sd = _abs_sums(m, a, d)
-        assert np.all(np.abs(pj[:28] - val) <= 1e-14 * sv)
-        assert np.all(np.abs(pj[28:] - dde) <= 1e-14 * sd)
-        assert np.all(pj[28:][sd == 0.0] == 0.0)
+        s_val, ref_jac, s_jac = np.zeros(6), np.zeros((3, 6)), np.zeros((3, 6))
+        for i, name in enumerate(PIECE_NAMES):
+            tot, kind = name.split("_")
+            k = _TOTALS.index(tot)
+            w = abs(mult[_MULT_INDEX[kind]]) if kind in _MULT_INDEX else 1.0
+            s_val[k] += w * sv[i]
+            sel = int(t.delta_sel[i])
+            if sel >= 0:
+                ref_jac[sel, k] += dde[i]
+                s_jac[sel, k] += sd[i]
+        got = np.array(moments_jac_tuple(m, a, *d, *mult))
+        assert np.all(np.abs(got[:6] - ref_val) <= 1e-14 * s_val)
+        assert np.all(np.abs(got[6:].reshape(3, 6) - ref_jac) <= 1e-14 * s_jac)
+        assert got[6 + 2 * 6] == 0.0  # the rudder has no lift piece
+
+
+def test_moments_jac_tuple_elevon_pair_cancels_exactly() -> None:
+    """Equal elevon deflections: the antisymmetric pairs (CY, Cl, Cn) add exactly 0."""
+    base = moments_jac_tuple(12.0, 3.0, 0.0, 0.0, 1.5, 0.01, 1e-3, 2e-3, -1e-3)
+    for de in (-20.0, -3.3, 0.7, 17.0):
+        r = moments_jac_tuple(12.0, 3.0, de, de, 1.5, 0.01, 1e-3, 2e-3, -1e-3)
+        for k in (2, 3, 5):
+            assert r[k] == base[k]
+            assert r[6 + k] == -r[12 + k]  # and their Jacobian columns are opposite
 
 
 def test_affine_terms_is_the_array_model() -> None:

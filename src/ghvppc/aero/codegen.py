@@ -80,8 +80,6 @@ def generate_source(table: AeroTable) -> str:
     src = "\n".join(head) + "\n" + "".join(body)
     grad_lines = []
     names = []
-    jac_lines: list[str] = []
-    jac_names: list[str] = []
     for i, name in enumerate(PIECE_NAMES):
         sel = int(table.delta_sel[i])
         dvar = _DELTA_NAMES.get(sel)
@@ -103,12 +101,6 @@ def generate_source(table: AeroTable) -> str:
         grad_lines.append(f"    # {name}\n    val[{i}] = {_expr(vals)}\n")
         grad_lines.append(f"    d_alpha[{i}] = {_expr(d_a)}\n")
         grad_lines.append(f"    d_delta[{i}] = {_expr(d_d)}\n")
-        jac_lines.append(f"    # {name}\n    p{i} = {_expr(vals)}\n")
-        if d_d:
-            jac_lines.append(f"    d{i} = {_expr(d_d)}\n")
-            jac_names.append(f"d{i}")
-        else:
-            jac_names.append("0.0")
     src += "    return (\n        " + ",\n        ".join(names) + ",\n    )\n"
     src += (
         "\n\n"
@@ -127,19 +119,7 @@ def generate_source(table: AeroTable) -> str:
         '    """Pieces with d/d(alpha_poly) and d/d(own deflection, deg); see pieces()."""\n'
     )
     src += "".join(body) + "".join(grad_lines)
-    src += (
-        "\n\n"
-        f"@njit(cache=True, fastmath={_FASTMATH})\n"
-        "def pieces_jac_tuple(mach, alpha_poly, de, da, dr):  # pragma: no cover - compiled\n"
-        f'    """The {len(PIECE_NAMES)} pieces, then d(piece)/d(own deflection, deg) of each,'
-        " as a tuple.\n"
-        "\n"
-        "    The affine model's kernel: ``pieces_grad`` without d/d(alpha_poly) and without\n"
-        "    arrays (entries i and 28 + i of the tuple are val[i] and d_delta[i] of\n"
-        '    ``pieces_grad``; 0.0 for a piece without a deflection)."""\n'
-    )
-    src += "".join(body) + "".join(jac_lines)
-    src += "    return (\n        " + ",\n        ".join(names + jac_names) + ",\n    )\n"
+    src += moments_jac_source(table)
     src += fold_source(table)
     return src
 
@@ -292,6 +272,186 @@ def fold_source(table: AeroTable) -> str:
             started.add(j)
     lines.append("    return (" + ", ".join(f"s{j}" for j in used) + ")")
     return "\n".join(lines) + "\n"
+
+
+#: the six totals in the order of ``assemble_totals`` / ``moments_jac_tuple``
+_TOTALS: tuple[str, ...] = ("CL", "CD", "CY", "Cl", "Cm", "Cn")
+#: the factor a whole piece multiplies (beta, rad; non-dimensional rates)
+_MULTIPLIER = {"beta": "beta", "p": "phat", "q": "qhat", "r": "rhat"}
+#: partial sums per polynomial in ``moments_jac_tuple`` (a fixed, shorter dependency
+#: chain instead of one serial sum: 88 -> 72 ns per call; 2 and 4 were no better)
+_N_PARTIAL = 3
+
+
+def _partial_sums(terms: list[str]) -> str:
+    """``terms`` summed in ``_N_PARTIAL`` interleaved partial sums, combined pairwise.
+
+    The order is fixed in the source (no reassociation flag is needed, or given):
+    term ``j`` goes to partial sum ``j mod k``, each partial sum is summed in order.
+    """
+    if not terms:
+        return "0.0"
+    k = max(1, min(_N_PARTIAL, len(terms) // 2))
+    groups = ["(" + " + ".join(terms[j::k]) + ")" for j in range(k)]
+    while len(groups) > 1:
+        pairs = [
+            f"({groups[i]} + {groups[i + 1]})" if i + 1 < len(groups) else groups[i]
+            for i in range(0, len(groups), 2)
+        ]
+        groups = pairs
+    return groups[0]
+
+
+def _ma_term(c: float, km: int, ka: int, mixed: set[tuple[int, int]]) -> str:
+    if km and ka:
+        mixed.add((km, ka))
+    name = _mono_name(km, ka)
+    return repr(c) if name == "1.0" else f"{c!r} * {name}"
+
+
+def _deriv(q: dict[int, str], var: str, negate: bool) -> str:
+    """d/d(var) of ``sum_k Q_k var^k``: ``sum_k k Q_k var^(k-1)``."""
+    ts = []
+    for kd, name in sorted(q.items()):
+        if kd == 1:
+            ts.append(name)
+        elif kd == 2:
+            ts.append(f"{name} * (2.0 * {var}1)")
+        else:
+            ts.append(f"{name} * ({float(kd)!r} * {var}{kd - 1})")
+    if not ts:
+        return "0.0"
+    s = " + ".join(ts)
+    return f"-({s})" if negate else s
+
+
+def moments_jac_source(table: AeroTable) -> str:
+    """Source of ``moments_jac_tuple``: the six totals and their deflection Jacobian.
+
+    Exact algebra of the same polynomials, arranged for one evaluation per sample (the
+    controllers' affine model): every piece is ``sum_k delta^k Q_k(Mach, alpha)``, so
+
+    * the deflection-free terms of all pieces of a total that multiply nothing (the
+      alpha piece and the ``delta^0`` terms of its three deflection pieces) are merged,
+      at generation time, into one polynomial in (Mach, alpha): one coefficient per
+      monomial (the left/right elevon pair added first, so an antisymmetric pair
+      cancels to an exact 0.0);
+    * the left and right elevon pieces of each total have equal or opposite
+      coefficients (checked here), so one ``Q_k`` serves both: the value takes
+      ``Q_k (de^k +- da^k)`` (exactly 0 for an antisymmetric pair at equal
+      deflections), the Jacobian ``k Q_k de^(k-1)`` and ``+- k Q_k da^(k-1)``;
+    * the pieces multiplying beta or a rate are evaluated as polynomials and
+      multiplied; monomials are shared (powers by chained products, mixed monomials
+      once).
+
+    Each polynomial is summed in :data:`_N_PARTIAL` partial sums in a fixed order,
+    compiled with ``contract`` only (fused multiply-adds, no reassociation), so the
+    result does not depend on the compile context.
+    """
+
+    def terms_of(piece: str) -> list[tuple[float, int, int, int]]:
+        i = PIECE_NAMES.index(piece)
+        return [
+            (float(table.coef[k]), int(table.p_mach[k]), int(table.p_alpha[k]),
+             int(table.p_delta[k]))
+            for k in range(int(table.offsets[i]), int(table.offsets[i + 1]))
+        ]  # fmt: skip
+
+    mixed: set[tuple[int, int]] = set()
+    body: list[str] = []
+    out_val: list[str] = []
+    out_e: list[str] = []
+    out_a: list[str] = []
+    out_r: list[str] = []
+    for tot in _TOTALS:
+        parts = [p for p in PIECE_NAMES if p.split("_")[0] == tot]
+        e_t, a_t = terms_of(f"{tot}_de"), terms_of(f"{tot}_da")
+        if [t[1:] for t in e_t] != [t[1:] for t in a_t]:
+            raise ValueError(f"{tot}: the elevon pieces have different monomials")
+        if all(x[0] == y[0] for x, y in zip(e_t, a_t, strict=True)):
+            pair, negate = "s", False
+        elif all(x[0] == -y[0] for x, y in zip(e_t, a_t, strict=True)):
+            pair, negate = "n", True
+        else:
+            raise ValueError(f"{tot}: elevon pieces neither symmetric nor antisymmetric")
+        base: dict[tuple[int, int], float] = {}
+        for (ce, km, ka, kd), (ca, *_rest) in zip(e_t, a_t, strict=True):
+            if kd == 0:
+                base[(km, ka)] = base.get((km, ka), 0.0) + (ce + ca)
+        rudder = terms_of(f"{tot}_dr") if f"{tot}_dr" in parts else []
+        for piece_terms in ([t for p in parts if p.endswith("_alpha") for t in terms_of(p)],
+                            [t for t in rudder if t[3] == 0]):  # fmt: skip
+            for c, km, ka, _kd in piece_terms:
+                base[(km, ka)] = base.get((km, ka), 0.0) + c
+        merged = [_ma_term(base[k], *k, mixed) for k in sorted(base) if base[k] != 0.0]
+        body.append(f"    # {tot}\n    {tot}_0 = {_partial_sums(merged)}\n")
+        value = [f"{tot}_0"]
+
+        def q_polys(
+            terms: list[tuple[float, int, int, int]], tag: str, tot: str = tot
+        ) -> dict[int, str]:
+            by_power: dict[int, list[str]] = {}
+            for c, km, ka, kd in terms:
+                if kd > 0:
+                    by_power.setdefault(kd, []).append(_ma_term(c, km, ka, mixed))
+            names = {}
+            for kd in sorted(by_power):
+                name = f"{tot}_{tag}{kd}"
+                body.append(f"    {name} = {_partial_sums(by_power[kd])}\n")
+                names[kd] = name
+            return names
+
+        qe = q_polys(e_t, "e")
+        value += [f"{name} * {pair}{kd}" for kd, name in qe.items()]
+        qr = q_polys(rudder, "r")
+        value += [f"{name} * dr{kd}" for kd, name in qr.items()]
+        for p in parts:
+            kind = p.split("_")[1]
+            if kind in _MULTIPLIER:
+                terms = [_ma_term(c, km, ka, mixed) for c, km, ka, _kd in terms_of(p)]
+                body.append(f"    {tot}_{kind} = {_partial_sums(terms)}\n")
+                value.append(f"{tot}_{kind} * {_MULTIPLIER[kind]}")
+        body.append(f"    {tot} = " + " + ".join(value) + "\n")
+        body.append(f"    d{tot}_de = {_deriv(qe, 'de', False)}\n")
+        body.append(f"    d{tot}_da = {_deriv(qe, 'da', negate)}\n")
+        out_val.append(tot)
+        out_e.append(f"d{tot}_de")
+        out_a.append(f"d{tot}_da")
+        if qr:
+            body.append(f"    d{tot}_dr = {_deriv(qr, 'dr', False)}\n")
+            out_r.append(f"d{tot}_dr")
+        else:
+            out_r.append("0.0")
+    pre = _powers("m", "mach") + _powers("a", "alpha_poly")
+    pre += "    de1 = de\n    de2 = de1 * de1\n    da1 = da\n    da2 = da1 * da1\n"
+    pre += "    s1 = de1 + da1\n    s2 = de2 + da2\n    n1 = de1 - da1\n    n2 = de2 - da2\n"
+    pre += _powers("dr", "dr")
+    pre += "".join(f"    m{km}a{ka} = m{km} * a{ka}\n" for km, ka in sorted(mixed))
+    outs = out_val + out_e + out_a + out_r
+    head = [
+        "",
+        "",
+        "@njit(cache=True, fastmath={'contract'})",
+        "def moments_jac_tuple(mach, alpha_poly, de, da, dr, beta, phat, qhat, rhat):"
+        "  # pragma: no cover - compiled",
+        '    """The six totals and their deflection Jacobian, for the controllers\' affine model.',
+        "",
+        "    Same units as ``assemble_totals`` (deflections in deg, beta in rad, rates",
+        "    non-dimensional).  Returns 24 floats: ``(CL, CD, CY, Cl, Cm, Cn)``, then their",
+        "    derivatives with respect to ``de`` (per deg, same order), to ``da``, to ``dr``",
+        "    (dCL/d dr = 0.0: the rudder has no lift piece).  Generated by",
+        "    ``moments_jac_source`` (merged deflection-free terms, one polynomial per",
+        '    deflection power shared by value and Jacobian, fixed-order partial sums)."""',
+    ]
+    return (
+        "\n".join(head)
+        + "\n"
+        + pre
+        + "".join(body)
+        + "    return (\n        "
+        + (",\n        ".join(outs))
+        + ",\n    )\n"
+    )
 
 
 def write_generated(path: Path = GENERATED_PATH) -> Path:

@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 
 from ghvppc._jit import njit
-from ghvppc.aero._kernel_generated import pieces_grad, pieces_jac_tuple
+from ghvppc.aero._kernel_generated import moments_jac_tuple, pieces_grad
 from ghvppc.aero.kernels import (
     CD_DA,
     CD_DE,
@@ -27,7 +27,6 @@ from ghvppc.aero.kernels import (
     CY_DA,
     CY_DE,
     CY_DR,
-    N_PIECES,
     RAD2DEG,
     assemble_totals,
 )
@@ -39,10 +38,9 @@ def _cg_jacobian(dd, o, sa, ca, kx_c, kx_b):
     """Rows (Cl_cg, Cm_cg, Cn_cg) x columns (e, a, r) of the deflection Jacobian, per rad.
 
     ``dd[o + i]`` is d(piece i)/d(its deflection, deg): the scratch array of
-    :func:`cg_moment_coefficients` (``o = 0``) or the tuple of ``pieces_jac_tuple``
-    (``o = N_PIECES``).  The transfer to the c.g. is linear: :func:`cg_transfer` maps
-    the derivatives (the rudder has no lift piece: its dCL/d delta_r is 0).
-    Returned row-major (9 floats).
+    :func:`cg_moment_coefficients` (``o = 0``).  The transfer to the c.g. is
+    linear: :func:`cg_transfer` maps the derivatives (the rudder has no lift piece:
+    its dCL/d delta_r is 0).  Returned row-major (9 floats).
     """
     jm0, jn0 = cg_transfer(dd[o + CM_DE], dd[o + CN_DE], dd[o + CL_DE], dd[o + CD_DE],
                            dd[o + CY_DE], sa, ca, kx_c, kx_b)  # fmt: skip
@@ -96,9 +94,11 @@ def cg_moments_jacobian(
     """:func:`cg_moment_coefficients` from scalars only, for the controllers' hot path.
 
     No array crosses the call (an array argument costs reference counting and a
-    slower call): the pieces and their deflection derivatives come from the
-    generated ``pieces_jac_tuple`` (no d/d(alpha)), and ``sa, ca = sin(alpha),
-    cos(alpha)`` are the caller's.  The same formulas as
+    slower call): the totals and their deflection Jacobian come from the generated
+    ``moments_jac_tuple`` (the same polynomials as the 28 pieces, arranged for one
+    evaluation: merged deflection-free terms, one polynomial per deflection power
+    shared by value and Jacobian; equal to the piece sums to round-off), and
+    ``sa, ca = sin(alpha), cos(alpha)`` are the caller's.  The same transfer as
     :func:`cg_moment_coefficients`, whose Jacobian it returns flattened.
 
     Returns
@@ -107,10 +107,23 @@ def cg_moments_jacobian(
         ``(Cl_cg, Cm_cg, Cn_cg, CL, CD, CY, j00, j01, j02, j10, j11, j12, j20, j21, j22)``
         with ``jIJ = jac[I, J]`` of :func:`cg_moment_coefficients`.
     """
-    pj = pieces_jac_tuple(mach, alpha * alpha_scale, de * RAD2DEG, da * RAD2DEG, dr * RAD2DEG)
-    cl_, cd, cy, cll, cm, cn = assemble_totals(pj, beta, phat, qhat, rhat)
+    (cl_, cd, cy, cll, cm, cn,
+     l_e, d_e, y_e, ll_e, m_e, n_e,
+     l_a, d_a, y_a, ll_a, m_a, n_a,
+     _l_r, d_r, y_r, ll_r, m_r, n_r) = moments_jac_tuple(
+        mach, alpha * alpha_scale, de * RAD2DEG, da * RAD2DEG, dr * RAD2DEG,
+        beta, phat, qhat, rhat,
+    )  # fmt: skip
     kx_c = xcg / c
     kx_b = xcg / b
-    j00, j01, j02, j10, j11, j12, j20, j21, j22 = _cg_jacobian(pj, N_PIECES, sa, ca, kx_c, kx_b)
+    # the transfer to the c.g. is linear: cg_transfer maps the derivatives too
+    jm0, jn0 = cg_transfer(m_e, n_e, l_e, d_e, y_e, sa, ca, kx_c, kx_b)
+    jm1, jn1 = cg_transfer(m_a, n_a, l_a, d_a, y_a, sa, ca, kx_c, kx_b)
+    jm2, jn2 = cg_transfer(m_r, n_r, 0.0, d_r, y_r, sa, ca, kx_c, kx_b)
     cm_cg, cn_cg = cg_transfer(cm, cn, cl_, cd, cy, sa, ca, kx_c, kx_b)
-    return cll, cm_cg, cn_cg, cl_, cd, cy, j00, j01, j02, j10, j11, j12, j20, j21, j22
+    return (
+        cll, cm_cg, cn_cg, cl_, cd, cy,
+        ll_e * RAD2DEG, ll_a * RAD2DEG, ll_r * RAD2DEG,
+        jm0 * RAD2DEG, jm1 * RAD2DEG, jm2 * RAD2DEG,
+        jn0 * RAD2DEG, jn1 * RAD2DEG, jn2 * RAD2DEG,
+    )  # fmt: skip
