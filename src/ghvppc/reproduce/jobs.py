@@ -215,7 +215,7 @@ def job_metrics(ds: Any, info: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def save_dataset(ds: Any, path: Path, options: Any = None) -> Path:
-    """Write ``ds`` atomically as netCDF-4/HDF5 (h5netcdf; h5py is a dependency).
+    """Write ``ds`` atomically as netCDF-4/HDF5 (:func:`ghvppc.results.netcdf.write_netcdf`).
 
     ``options`` is a :class:`ghvppc.results.netcdf.NetcdfOptions` (default:
     compressed, every sample, float64).

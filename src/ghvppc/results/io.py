@@ -15,7 +15,14 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-__all__ = ["atomic_path", "new_file", "write_atomic", "write_netcdf_atomic", "write_text_atomic"]
+__all__ = [
+    "atomic_path",
+    "new_file",
+    "write_atomic",
+    "write_bytes_atomic",
+    "write_netcdf_atomic",
+    "write_text_atomic",
+]
 
 #: mode of new files before the umask (the usual ``0666 & ~umask``)
 FILE_MODE = 0o666
@@ -85,6 +92,11 @@ def write_netcdf_atomic(ds: Any, path: str | os.PathLike[str], **kwargs: Any) ->
     else:
         ds.to_netcdf(buf, **kwargs)
         data = buf.getvalue()
+    return write_bytes_atomic(path, data)
+
+
+def write_bytes_atomic(path: str | os.PathLike[str], data: bytes) -> Path:
+    """Atomically write ``data`` (one ``write``, then ``fsync``) as the file ``path``."""
 
     def write(p: Path) -> None:
         with open(p, "wb") as fh:

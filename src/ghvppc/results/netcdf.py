@@ -7,18 +7,22 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ghvppc.results.io import write_netcdf_atomic
+from ghvppc.results.io import write_bytes_atomic, write_netcdf_atomic
 
 __all__ = [
     "MIN_COMPRESS_SAMPLES",
     "ZLIB_LEVEL",
     "NetcdfOptions",
+    "fast_writable",
+    "netcdf4_image",
     "prepare_dataset",
     "write_netcdf",
 ]
 
-#: zlib level of the compressed files (lossless; 4 is the usual size/speed balance)
-ZLIB_LEVEL = 4
+#: zlib level of the compressed files (lossless).  With the shuffle filter, level 1 gives
+#: files 1 % larger than level 4 for about 40 % less zlib time (measured on the 41 runs of
+#: a reproduction: 61.0 vs 60.4 MB; docs/speed-reproduce.md)
+ZLIB_LEVEL = 1
 #: fewer samples than this are stored contiguous, unfiltered: HDF5's per-variable chunk
 #: index (~1.5 kB) outweighs what zlib saves (measured: 201 samples 143 kB plain, 239 kB
 #: compressed; 3001 samples 1.29 MB plain, 0.77 MB compressed)
@@ -91,8 +95,158 @@ def prepare_dataset(ds: Any, options: NetcdfOptions) -> tuple[Any, dict[str, Any
 def write_netcdf(
     ds: Any, path: str | os.PathLike[str], options: NetcdfOptions | None = None
 ) -> Path:
-    """Write ``ds`` atomically as netCDF-4/HDF5 (h5netcdf), compressed by default."""
+    """Write ``ds`` atomically as netCDF-4/HDF5, compressed by default.
+
+    A run's dataset (every variable on the one ``time`` dimension, numeric, with
+    scalar attributes) is written by :func:`netcdf4_image` through h5py directly,
+    in the layout h5netcdf gives it (about 3-8x less time per file); anything else
+    goes through xarray and h5netcdf.  Either way the file is rendered in memory,
+    then written with one ordinary write to a temporary file in the same folder
+    and renamed onto ``path``.
+    """
     out, encoding = prepare_dataset(ds, options or NetcdfOptions())
-    # rendered in memory, then one ordinary write: a full disk is one OSError (ENOSPC),
-    # not an HDF5 error cascade (and, in a worker, a crash)
-    return write_netcdf_atomic(out, path, engine="h5netcdf", encoding=encoding)
+    if not fast_writable(out):
+        # rendered in memory, then one ordinary write: a full disk is one OSError (ENOSPC),
+        # not an HDF5 error cascade (and, in a worker, a crash)
+        return write_netcdf_atomic(out, path, engine="h5netcdf", encoding=encoding)
+    data = netcdf4_image(out, encoding)
+    return write_bytes_atomic(path, data)
+
+
+# =========================================================================== h5py writer
+#: dtype kinds the direct writer stores (bool, strings, dates, objects go through xarray)
+_FAST_KINDS = frozenset("fiu")
+
+
+def _attr_ok(value: Any) -> bool:
+    import numpy as np
+
+    if isinstance(value, (bool, np.bool_)):
+        return False  # xarray has its own rules for these: leave them to it
+    return isinstance(value, (str, int, float, np.integer, np.floating))
+
+
+def fast_writable(ds: Any) -> bool:
+    """Whether :func:`netcdf4_image` writes ``ds`` the way xarray + h5netcdf would.
+
+    True for a dataset whose variables (at least one besides the coordinate) are all
+    one-dimensional on a ``time`` dimension of at least one sample, with ``time`` its
+    only coordinate, float or integer dtypes, and attributes (of the dataset and of
+    each variable) that are strings, integers or floats, none of them an encoding
+    attribute (``_FillValue``, ``scale_factor``, ``add_offset``, ``dtype``, ``calendar``,
+    ``coordinates``, ``missing_value``, ``_Unsigned``).
+    """
+    import numpy as np
+
+    if set(ds.dims) != {"time"} or list(ds.coords) != ["time"] or len(ds.data_vars) == 0:
+        return False
+    if ds.sizes["time"] < 1:
+        return False
+    if not all(isinstance(k, str) and not k.startswith("_") and _attr_ok(v)
+               for k, v in ds.attrs.items()):  # fmt: skip
+        return False
+    reserved = {"_FillValue", "scale_factor", "add_offset", "dtype", "calendar",
+                "coordinates", "missing_value", "_Unsigned"}  # fmt: skip
+    for name, var in ds.variables.items():
+        if not isinstance(name, str) or "/" in name or var.dims != ("time",):
+            return False
+        if np.dtype(var.dtype).kind not in _FAST_KINDS:
+            return False
+        for k, v in var.attrs.items():
+            if not isinstance(k, str) or not _attr_ok(v) or k.startswith("_"):
+                return False
+            if k in reserved:
+                return False
+    return True
+
+
+def _set_attr(attrs: Any, key: str, value: Any) -> None:
+    """One attribute as h5netcdf stores it: a string as a scalar UTF-8 string, a number
+    as a one-element array (as netCDF-C does)."""
+    import numpy as np
+
+    if isinstance(value, str):
+        attrs[key] = value
+    else:
+        attrs[key] = np.atleast_1d(value)
+
+
+def netcdf4_image(ds: Any, encoding: dict[str, Any] | None = None) -> bytes:
+    """The netCDF-4 file of a :func:`fast_writable` dataset, as bytes (h5py, in memory).
+
+    The objects are those h5netcdf 1.x writes for the same dataset through
+    ``xarray.Dataset.to_netcdf(engine="h5netcdf", encoding=...)``: link and attribute
+    creation order tracked; ``time`` a dimension scale (``CLASS``, ``NAME``,
+    ``REFERENCE_LIST``, ``_Netcdf4Dimid = 0``) that every other variable lists in its
+    ``DIMENSION_LIST``; ``_Netcdf4Coordinates = [0]`` on every variable; float
+    variables with a NaN ``_FillValue`` (attribute and fill value), integers without;
+    numeric attributes as one-element arrays, strings as scalar UTF-8 strings; the
+    variables in the dataset's order, attributes in their order, ``_NCProperties`` on
+    the root group.  ``encoding`` (per variable, as :func:`prepare_dataset` gives it)
+    may set ``zlib``, ``complevel``, ``shuffle`` and ``chunksizes``; a variable without
+    one is stored contiguous and unfiltered.
+    """
+    import secrets
+
+    import h5py
+    import numpy as np
+
+    from ghvppc import __version__
+
+    encoding = encoding or {}
+    n = int(ds.sizes["time"])
+    # the core driver keeps the whole file in memory (nothing is written to the name,
+    # which is unique so that HDF5 never sees two open files of one name)
+    name = f"ghvppc-netcdf-{os.getpid()}-{secrets.token_hex(8)}.nc"
+    f = h5py.File(name, "w", driver="core", backing_store=False, track_order=True)
+    try:
+
+        def create(name: str, var: Any) -> Any:
+            values = np.ascontiguousarray(var.values)
+            enc = encoding.get(name, {})
+            kw: dict[str, Any] = {"track_order": True}
+            if values.dtype.kind == "f":
+                kw["fillvalue"] = values.dtype.type(np.nan)
+            if enc.get("zlib"):
+                kw.update(compression="gzip", compression_opts=int(enc.get("complevel", 4)),
+                          shuffle=bool(enc.get("shuffle", True)),
+                          chunks=tuple(enc.get("chunksizes") or (n,)))  # fmt: skip
+            # anonymous: linked in the dataset's order below (link creation order is
+            # the variables' order when read back)
+            return f.create_dataset(None, data=values, **kw)
+
+        tvar = ds.variables["time"]
+        tds = create("time", tvar)
+        tds.attrs["_Netcdf4Dimid"] = np.int32(0)
+        h5py.h5ds.set_scale(tds.id, b"time")
+        made = {}
+        for name, var in ds.variables.items():
+            if name == "time":
+                continue
+            dset = create(name, var)
+            _set_attr(dset.attrs, "_Netcdf4Coordinates", np.int32(0))
+            if dset.dtype.kind == "f":
+                dset.attrs["_FillValue"] = np.atleast_1d(dset.dtype.type(np.nan))
+            for k, v in var.attrs.items():
+                _set_attr(dset.attrs, k, v)
+            h5py.h5ds.attach_scale(dset.id, tds.id, 0)
+            made[name] = dset
+        _set_attr(tds.attrs, "_Netcdf4Coordinates", np.int32(0))
+        if tds.dtype.kind == "f":
+            tds.attrs["_FillValue"] = np.atleast_1d(tds.dtype.type(np.nan))
+        for k, v in tvar.attrs.items():
+            _set_attr(tds.attrs, k, v)
+        made["time"] = tds
+        for name in ds.variables:
+            f[name] = made[name]
+        for k, v in ds.attrs.items():
+            _set_attr(f.attrs, k, v)
+        props = (f"version=2,ghvppc={__version__},hdf5={h5py.version.hdf5_version},"
+                 f"h5py={h5py.__version__}")  # fmt: skip
+        f.attrs["_NCProperties"] = np.array(
+            props, dtype=h5py.string_dtype(encoding="ascii", length=len(props))
+        )
+        f.flush()
+        return bytes(f.id.get_file_image())
+    finally:
+        f.close()

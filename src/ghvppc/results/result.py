@@ -170,7 +170,7 @@ class SimulationResult:
         decimate: int = 1,
         float32: bool = False,
     ) -> Path:
-        """Write the netCDF file atomically (h5netcdf; zlib + shuffle, lossless, by default).
+        """Write the netCDF-4 file atomically (zlib + shuffle, lossless, by default).
 
         ``decimate`` keeps every n-th sample (and the last); ``float32`` narrows the
         series (lossy).  See :class:`ghvppc.results.netcdf.NetcdfOptions`.
