@@ -43,20 +43,20 @@ GOLDEN = ROOT / "tests" / "validation" / "golden" / "golden.json"
 FORMAT = 2
 
 
-#: cross-machine comparison (a golden file recorded on another CPU): relative
-#: difference allowed for values above :data:`CROSS_FLOOR` in magnitude, absolute below it.
-#: Why a tolerance at all: numba compiles for the host CPU, and the generated aero
-#: kernels allow FMA contraction and reassociation (``fastmath`` contract/reassoc,
-#: never NaN-changing flags), so another CPU (other vector width, other fusion
-#: choices) rounds a few operations differently; the closed loop carries those ulps
-#: along.  Measured between two CPUs (session-3 machine vs AMD EPYC znver3, 41 runs):
-#: relative 9.5e-12 (final states) and 1.6e-11 (metrics); absolute, for values below
-#: 1e-9, 6.6e-17 (final states) and 1.9e-15 (metrics): docs/testing.md.  The bounds
-#: below leave a factor 50-60 of margin and still fail on any change of the model,
-#: which moves results by far more than 1e-9 relative.
+#: cross-machine comparison (a golden file recorded on another CPU): a number may move
+#: by ``CROSS_REL * max(|a|, |b|) + CROSS_ABS``.  Why a tolerance at all: numba
+#: compiles for the host CPU, and the generated aero kernels allow FMA contraction and
+#: reassociation (``fastmath`` contract/reassoc, never NaN-changing flags), so another
+#: CPU (other vector width, other fusion choices) rounds a few operations differently
+#: and the closed loop carries those ulps along.  Measured between two CPUs (session-3
+#: machine vs AMD EPYC znver3, 41 runs): relative 9.5e-12 (final states) and 1.6e-11
+#: (metrics) for values above 1e-9; absolute 6.6e-17 and 1.9e-15 below.  The absolute
+#: part covers the metrics that are themselves small differences (a steady-state error
+#: of 1e-8 rad carries the round-off of 0.1 rad signals: re-ordering the aero sums
+#: moved one by 1.4e-13): docs/reliability.md.  A change of the model moves results by
+#: far more.
 CROSS_REL = 1e-9
-CROSS_FLOOR = 1e-9
-CROSS_ABS = 1e-13
+CROSS_ABS = 1e-12
 
 
 def machine() -> dict[str, str]:
@@ -89,8 +89,7 @@ def within_cross_machine(expected: Mapping[str, Any], actual: Mapping[str, Any])
     """Differences beyond the cross-machine round-off bound (empty when within it).
 
     Termination, sample count and times exact; non-finite and non-numeric values
-    exact; numbers within :data:`CROSS_REL` (|value| > :data:`CROSS_FLOOR`) or
-    :data:`CROSS_ABS` (below).
+    exact; numbers within ``CROSS_REL * max(|a|, |b|) + CROSS_ABS``.
     """
     diffs: list[str] = []
     for k in ("termination", "termination_time", "n_samples", "final_time"):
@@ -103,14 +102,10 @@ def within_cross_machine(expected: Mapping[str, Any], actual: Mapping[str, Any])
             if a != b:
                 diffs.append(f"{what}: recorded {_show(a)}, now {_show(b)}")
             return
-        big = max(abs(fa), abs(fb))
-        if big > CROSS_FLOOR:
-            if abs(fa - fb) > CROSS_REL * big:
-                diffs.append(f"{what}: recorded {fa!r}, now {fb!r} (relative "
-                             f"{abs(fa - fb) / big:.3g} > {CROSS_REL:g})")  # fmt: skip
-        elif abs(fa - fb) > CROSS_ABS:
-            diffs.append(f"{what}: recorded {fa!r}, now {fb!r} (absolute {abs(fa - fb):.3g} > "
-                         f"{CROSS_ABS:g})")  # fmt: skip
+        tol = CROSS_REL * max(abs(fa), abs(fb)) + CROSS_ABS
+        if abs(fa - fb) > tol:
+            diffs.append(f"{what}: recorded {fa!r}, now {fb!r} (|difference| "
+                         f"{abs(fa - fb):.3g} > {tol:.3g})")  # fmt: skip
 
     for i, (a, b) in enumerate(zip(expected["final_state"], actual["final_state"], strict=True)):
         check(f"final_state[{i}]", a, b)
