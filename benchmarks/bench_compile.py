@@ -12,7 +12,9 @@ before ``import ghvppc`` to the end of ``ghvppc.simulate(scenario, controller)``
 * **import**: ``import ghvppc`` alone (cache warm).
 
 Wall and CPU time (user + system) of the process are both printed: on a shared machine
-the CPU time is the steadier figure (numba compiles in one thread).  The ratio is to the
+the CPU time is the steadier figure (numba compiles in one thread).  A cold start may
+compile the plant's step in a helper process (:mod:`ghvppc.simulate.precompile`): its
+CPU time is printed separately (the wall time includes it, running alongside).  The ratio is to the
 reference kernel's 2.0-2.5 s compile (issue #9; ``../shared/notes/speed-limit.md``): the
 bar is <= 5x (~11 s), the aim 3x (~7 s).
 
@@ -36,7 +38,7 @@ ROOT = Path(__file__).resolve().parents[1]
 REFERENCE_S = (2.0, 2.5)
 
 CHILD = r"""
-import json, sys, time
+import json, resource, sys, time
 t0 = time.perf_counter()
 c0 = time.process_time()
 rows = []
@@ -67,7 +69,11 @@ if {simulate}:
     res = ghvppc.simulate({scenario!r}, {controller!r})
     assert res.termination == "completed", res.termination
 t2 = time.perf_counter()
+kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+pre = sys.modules.get("ghvppc.simulate.precompile")
+helper = None if pre is None or pre.state.get("popen") is None else pre.state.get("hit")
 print(json.dumps({{"import_s": t1 - t0, "total_s": t2 - t0, "cpu_s": time.process_time() - c0,
+                  "child_cpu_s": kids.ru_utime + kids.ru_stime, "helper": helper,
                   "ghvppc": ghvppc.__file__, "functions": rows}}))
 """
 
@@ -130,6 +136,11 @@ def main() -> None:
             extra = f"  = {_ratio(w[0])} (wall), {_ratio(c[0])} (CPU)" if runs is cold[src] else ""
             print(f"  {label:19s} wall {w[0]:6.2f}-{w[-1]:6.2f} s  CPU {c[0]:6.2f}-{c[-1]:6.2f} s"
                   f"{extra}")  # fmt: skip
+            k = sorted(r.get("child_cpu_s", 0.0) for r in runs)
+            if k[-1] > 0.05:
+                used = [r.get("helper") for r in runs]
+                print(f"  {'':19s} + CPU of the compile helper process {k[0]:.2f}-{k[-1]:.2f} s "
+                      f"(its step used: {used})")  # fmt: skip
         i = sorted(r["import_s"] for r in imp[src])
         print(f"  {'import ghvppc':19s} wall {i[0]:6.3f}-{i[-1]:6.3f} s")
         rows = first.get(src, {}).get("functions", [])

@@ -408,6 +408,11 @@ def simulate(
     'rad'
     """
     ov = _normalise_overrides(overrides, kwargs)
+    # a cold start compiles the plant's step in a second process while this one
+    # trims and compiles the controller (nothing happens with a warm cache)
+    from ghvppc.simulate.precompile import start
+
+    start()
     spec = build_run_spec(scenario, controller, sweep_value, ov)
     return run_spec(spec)
 
