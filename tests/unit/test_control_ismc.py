@@ -19,6 +19,8 @@ from ghvppc.control.diagnostics import (
     G_EPS_REF,
     G_OMEGA_DDOT,
     G_OMEGA_V,
+    G_RHO_L,
+    G_RHO_U,
     G_SAT,
     G_SIGMA_I,
     G_SIGMA_O,
@@ -314,3 +316,40 @@ def test_rate_filter_derivative_has_unit_gain_on_slow_signals(dt, tau):
         amp.append(wdd)
     tail = np.asarray(amp)[len(ks) // 2 :]
     assert np.max(np.abs(tail)) == pytest.approx(abs(h), rel=1e-3)
+
+
+@pytest.mark.parametrize("case", ["shared", "one_reset", "own_rates"])
+def test_shared_funnel_decays_are_the_per_channel_values(case):
+    """ismc_step evaluates exp_decay once for channels with equal exponents (equal rates
+    and period start); with equal, partly equal or all different exponents the funnel
+    values are those of novel_channel evaluated per channel, bit for bit."""
+    from ghvppc.ppc.params import NP_ETA, NP_LAMBDA, NS_T0
+
+    MP, x = _trim_state("faithful", 1.0)
+    CP = NPPCParams().pack()
+    CS = np.zeros(I.N_ISMC_STATE)
+    cmd = x[6:9] + np.array([2e-3, -1e-3, 3e-3])
+    I.ismc_reset(I.MODE_NOVEL, 0.0, x, cmd, CP, CS)
+
+    def ch(k, stride, base):
+        return slice(base + k * stride, base + (k + 1) * stride)
+
+    if case == "one_reset":
+        CS[ch(1, I.PPC_STATE_STRIDE, I.IS_PPC)][NS_T0] = 0.37
+    if case == "own_rates":
+        for k in range(3):
+            CP[ch(k, I.PPC_PARAM_STRIDE, I.IP_PPC)][NP_LAMBDA] *= 1.0 + 0.1 * k
+            CP[ch(k, I.PPC_PARAM_STRIDE, I.IP_PPC)][NP_ETA] *= 1.0 - 0.1 * k
+    t = 1.234
+    ref = []
+    for k in range(3):
+        pp = CP[ch(k, I.PPC_PARAM_STRIDE, I.IP_PPC)].copy()
+        ps = CS[ch(k, I.PPC_STATE_STRIDE, I.IS_PPC)].copy()
+        ref.append(I.novel_channel(t, float(I.channel_errors(x, cmd, k)), pp, ps))
+    _u, diag = _run_step(I.MODE_NOVEL, CP, CS, x, cmd, np.zeros(3), t, MP)
+    for k in range(3):
+        eps, _d, _t, rho_l, rho_u, _reset, _out, eps_ref, _tr = ref[k]
+        assert diag[G_EPS + k] == eps
+        assert diag[G_RHO_L + k] == rho_l
+        assert diag[G_RHO_U + k] == rho_u
+        assert diag[G_EPS_REF + k] == eps_ref

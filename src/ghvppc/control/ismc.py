@@ -65,16 +65,19 @@ from ghvppc.control.linalg3 import solve3_regularised_s
 from ghvppc.ppc.params import CP_SIZE as PPC_CONV_SIZE
 from ghvppc.ppc.params import CS_SIZE as PPC_CONV_STATE
 from ghvppc.ppc.params import CS_T0 as PPC_CONV_T0
+from ghvppc.ppc.params import NP_ETA as PPC_NOVEL_ETA
 from ghvppc.ppc.params import NP_KAPPA_MIN as PPC_NOVEL_KAPPA_MIN
+from ghvppc.ppc.params import NP_LAMBDA as PPC_NOVEL_LAMBDA
 from ghvppc.ppc.params import NP_SIZE as PPC_NOVEL_SIZE
 from ghvppc.ppc.params import NS_SIZE as PPC_NOVEL_STATE
 from ghvppc.ppc.params import NS_T0 as PPC_NOVEL_T0
+from ghvppc.ppc.performance import exp_decay
 from ghvppc.ppc.reset import (
     conventional_init,
     conventional_step,
     novel_current_bounds,
     novel_init,
-    pcr_update_bounds,
+    pcr_update_bounds_decays,
 )
 from ghvppc.ppc.transforms import t2_eval
 from ghvppc.vehicle.layout import S_ALPHA, S_P, S_Q, S_R
@@ -293,7 +296,21 @@ def novel_channel(t, e, pp, ps):
     tuple of float
         ``(eps, deps_de, deps_dt, rho_L, rho_U, reset, outside, eps_ref, deps_ref_dt)``.
     """
-    reset, rl, rld, ru, rud = pcr_update_bounds(t, e, pp, ps)
+    tr = t - ps[PPC_NOVEL_T0]
+    d1, r1 = exp_decay(pp[PPC_NOVEL_LAMBDA] * tr)
+    d2, r2 = exp_decay(pp[PPC_NOVEL_ETA] * tr)
+    return novel_channel_decays(t, e, pp, ps, d1, r1, d2, r2)
+
+
+@njit(cache=True, inline="always")
+def novel_channel_decays(t, e, pp, ps, d1, r1, d2, r2):
+    """:func:`novel_channel` with the period's decays given (``pcr_update_bounds_decays``).
+
+    ``ismc_step`` computes ``exp_decay`` of ``lam (t - t0)`` and ``eta (t - t0)`` once
+    for all channels that share them (equal rates and period start: every channel
+    until its first reset), instead of once per channel: the same floats.
+    """
+    reset, rl, rld, ru, rud = pcr_update_bounds_decays(t, e, pp, ps, d1, r1, d2, r2)
     kmin = pp[PPC_NOVEL_KAPPA_MIN]
     eps, de, dt, outside = t2_eval(e, rl, rld, ru, rud, kmin)
     eps_ref, _d0, tc_ref, _o0 = t2_eval(0.0, rl, rld, ru, rud, kmin)
@@ -348,6 +365,10 @@ def ismc_step(mode, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
     y0 = 0.0
     y1 = 0.0
     y2 = 0.0
+    # funnel decays of the previous channel (exponents and values), reused when equal
+    x1_prev = math.nan
+    x2_prev = math.nan
+    d1 = r1 = d2 = r2 = 0.0
     for i in range(3):
         e = channel_errors(x, cmd, i)
         eps_ref = 0.0
@@ -366,7 +387,18 @@ def ismc_step(mode, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
             if mode == MODE_NOVEL:
                 if math.isnan(ps[PPC_NOVEL_T0]):
                     novel_init(t, e, pp, ps)
-                eps, td, tc, rho_l, rho_u, reset, outside, er, tr = novel_channel(t, e, pp, ps)
+                t_r = t - ps[PPC_NOVEL_T0]
+                x1 = pp[PPC_NOVEL_LAMBDA] * t_r
+                x2 = pp[PPC_NOVEL_ETA] * t_r
+                if x1 != x1_prev:
+                    d1, r1 = exp_decay(x1)
+                    x1_prev = x1
+                if x2 != x2_prev:
+                    d2, r2 = exp_decay(x2)
+                    x2_prev = x2
+                eps, td, tc, rho_l, rho_u, reset, outside, er, tr = novel_channel_decays(
+                    t, e, pp, ps, d1, r1, d2, r2
+                )
                 if CP[IP_EPS_REF] == 0.0:
                     eps_ref = er
                     tc_ref = tr

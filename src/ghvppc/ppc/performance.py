@@ -48,10 +48,13 @@ __all__ = [
     "evaluate_exp_performance",
     "evaluate_g_pair",
     "evaluate_novel_bounds",
+    "exp_decay",
     "exp_performance",
     "g_pair",
+    "g_pair_decays",
     "max_containable_error",
     "novel_bounds",
+    "novel_bounds_decays",
     "novel_bounds_p",
     "sign_pos",
 ]
@@ -78,6 +81,33 @@ def sign_pos(x: float) -> float:
         ``+1.0`` if ``x >= 0`` else ``-1.0``.
     """
     return 1.0 if x >= 0.0 else -1.0
+
+
+@numba.njit(cache=True, inline="always")
+def exp_decay(x: float) -> tuple[float, float]:
+    """``(E, 1 - E)`` with ``E = exp(-x)``, one transcendental call, both to full accuracy.
+
+    The core of :func:`exp_performance` (``x = rate t``; the accuracy argument is
+    there).  Split out so a caller evaluating several funnels at the same ``x`` (the
+    three channels of one controller sample, which share the rates and, until a
+    reset, the period start) can compute it once: the same floats as calling
+    :func:`exp_performance` for each.
+
+    Parameters
+    ----------
+    x : float
+        Decay exponent ``rate * t`` (>= 0 in use).
+
+    Returns
+    -------
+    tuple of float
+        ``(E, 1 - E)``.
+    """
+    if x >= _LN2:
+        decay = math.exp(-x)
+        return decay, 1.0 - decay
+    em1 = math.expm1(-x)
+    return 1.0 + em1, -em1
 
 
 @numba.njit(cache=True, inline="always")
@@ -110,14 +140,7 @@ def exp_performance(t: float, v0: float, v_inf: float, rate: float) -> tuple[flo
     tuple of float
         ``(v, v_dot)``.
     """
-    x = rate * t
-    if x >= _LN2:
-        decay = math.exp(-x)
-        rest = 1.0 - decay
-    else:
-        em1 = math.expm1(-x)
-        decay = 1.0 + em1
-        rest = -em1
+    decay, rest = exp_decay(rate * t)
     return v0 * decay + v_inf * rest, -rate * (v0 - v_inf) * decay
 
 
@@ -142,9 +165,38 @@ def g_pair(
     tuple of float
         ``(g1, g1_dot, g2, g2_dot)``.
     """
-    g1, g1d = exp_performance(t, g01, zeta / lam, lam)
-    g2, g2d = exp_performance(t, g02, xi / eta, eta)
-    return g1, g1d, g2, g2d
+    d1, r1 = exp_decay(lam * t)
+    d2, r2 = exp_decay(eta * t)
+    return g_pair_decays(lam, eta, zeta, xi, g01, g02, d1, r1, d2, r2)
+
+
+@numba.njit(cache=True, inline="always")
+def g_pair_decays(
+    lam: float,
+    eta: float,
+    zeta: float,
+    xi: float,
+    g01: float,
+    g02: float,
+    d1: float,
+    r1: float,
+    d2: float,
+    r2: float,
+) -> tuple[float, float, float, float]:
+    """:func:`g_pair` from the decays ``(d1, r1)``, ``(d2, r2)`` of ``lam t``, ``eta t``.
+
+    ``(d1, r1) = exp_decay(lam t)``, ``(d2, r2) = exp_decay(eta t)``.  The same
+    operations as :func:`exp_performance` on the given decays, so the same floats as
+    :func:`g_pair` at that ``t``.
+    """
+    g1inf = zeta / lam
+    g2inf = xi / eta
+    return (
+        g01 * d1 + g1inf * r1,
+        -lam * (g01 - g1inf) * d1,
+        g02 * d2 + g2inf * r2,
+        -eta * (g02 - g2inf) * d2,
+    )
 
 
 @numba.njit(cache=True)
@@ -229,7 +281,27 @@ def novel_bounds(
     tuple of float
         ``(rho_L, rho_L_dot, rho_U, rho_U_dot)``.
     """
-    g1, g1d, g2, g2d = g_pair(tr, lam, eta, zeta, xi, g01, g02)
+    d1, r1 = exp_decay(lam * tr)
+    d2, r2 = exp_decay(eta * tr)
+    return novel_bounds_decays(s_c, lam, eta, zeta, xi, g01, g02, d1, r1, d2, r2)
+
+
+@numba.njit(cache=True, inline="always")
+def novel_bounds_decays(
+    s_c: float,
+    lam: float,
+    eta: float,
+    zeta: float,
+    xi: float,
+    g01: float,
+    g02: float,
+    d1: float,
+    r1: float,
+    d2: float,
+    r2: float,
+) -> tuple[float, float, float, float]:
+    """:func:`novel_bounds` from the decays of :func:`g_pair_decays` (the same floats)."""
+    g1, g1d, g2, g2d = g_pair_decays(lam, eta, zeta, xi, g01, g02, d1, r1, d2, r2)
     if s_c > 0.0:
         return -s_c * g1, -s_c * g1d, s_c * g2, s_c * g2d
     return s_c * g2, s_c * g2d, -s_c * g1, -s_c * g1d

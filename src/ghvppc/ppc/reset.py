@@ -59,10 +59,15 @@ from ghvppc.ppc.params import (
     NP_A,
     NP_AAC_RULE,
     NP_CONTAIN_MARGIN,
+    NP_ETA,
+    NP_G01,
     NP_G02,
     NP_KAPPA_MIN,
+    NP_LAMBDA,
     NP_TRIGGER_MARGIN,
+    NP_XI,
     NP_Z0,
+    NP_ZETA,
     NS_E0,
     NS_G02_EFF,
     NS_LAST_RESET,
@@ -75,7 +80,14 @@ from ghvppc.ppc.params import (
     ConventionalPPCParams,
     NovelPPCParams,
 )
-from ghvppc.ppc.performance import aac_factor, aac_initial_bound, exp_performance, novel_bounds_p
+from ghvppc.ppc.performance import (
+    aac_factor,
+    aac_initial_bound,
+    exp_decay,
+    exp_performance,
+    novel_bounds_decays,
+    novel_bounds_p,
+)
 from ghvppc.ppc.transforms import conventional_gains, t1_eval, t2_eval
 
 __all__ = [
@@ -92,6 +104,7 @@ __all__ = [
     "novel_start_period",
     "novel_state_new",
     "novel_step",
+    "pcr_update_bounds_decays",
     "pcr_update",
 ]
 
@@ -180,6 +193,31 @@ def pcr_update_bounds(
         ``(reset_flag, rho_L, rho_L_dot, rho_U, rho_U_dot)`` with the bounds of the
         period current after the update, at ``t``.
     """
+    tr = t - state[NS_T0]
+    d1, r1 = exp_decay(params[NP_LAMBDA] * tr)
+    d2, r2 = exp_decay(params[NP_ETA] * tr)
+    return pcr_update_bounds_decays(t, e, params, state, d1, r1, d2, r2)
+
+
+@numba.njit(cache=True, inline="always")
+def pcr_update_bounds_decays(
+    t: float,
+    e: float,
+    params: FloatArray,
+    state: FloatArray,
+    d1: float,
+    r1: float,
+    d2: float,
+    r2: float,
+) -> tuple[float, float, float, float, float]:
+    """:func:`pcr_update_bounds` with the current period's decays given.
+
+    ``(d1, r1) = exp_decay(lam (t - t0))`` and ``(d2, r2) = exp_decay(eta (t - t0))``
+    for the period current on entry (``t0 = state[NS_T0]``): the PCR test evaluates
+    its bounds from them, so a caller with several channels at the same exponents
+    computes each decay once (the same floats as :func:`pcr_update_bounds`).  A new
+    period (first call, running peak, reset) evaluates its own bounds.
+    """
     if math.isnan(state[NS_T0]):
         novel_init(t, e, params, state)
         rl, rld, ru, rud = novel_current_bounds(t, params, state)
@@ -193,7 +231,10 @@ def pcr_update_bounds(
             rl, rld, ru, rud = novel_current_bounds(t, params, state)
             return 0.0, rl, rld, ru, rud
         state[NS_PEAK_SEARCH] = 0.0
-    rho_L, rho_L_dot, rho_U, rho_U_dot = novel_current_bounds(t, params, state)
+    rho_L, rho_L_dot, rho_U, rho_U_dot = novel_bounds_decays(
+        state[NS_SC], params[NP_LAMBDA], params[NP_ETA], params[NP_ZETA], params[NP_XI],
+        params[NP_G01], state[NS_G02_EFF], d1, r1, d2, r2,
+    )  # fmt: skip
     band = params[NP_TRIGGER_MARGIN] * (rho_U - rho_L)
     if e <= rho_L + band or e >= rho_U - band:
         novel_start_period(t, e, params, state)

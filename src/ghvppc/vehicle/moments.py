@@ -87,7 +87,7 @@ def cg_moment_coefficients(
     return cll, cm_cg, cn_cg, cl_, cd, cy
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def cg_moments_jacobian(
     mach, alpha, beta, de, da, dr, phat, qhat, rhat, alpha_scale, b, c, xcg, sa, ca
 ):  # fmt: skip
