@@ -304,3 +304,49 @@ def test_flat_vs_spherical_earth(plant):
         assert s[k] == f[k], L.STATE_NAMES[k]
     assert s[L.S_X] == pytest.approx(f[L.S_X] * re / rad, rel=1e-14)
     assert s[L.S_Y] == pytest.approx(f[L.S_Y] * re / (rad * math.cos(lat)), rel=1e-14)
+
+
+def test_work_array_caches_are_not_state():
+    """The harmonics cache (keyed on t) and the zero-amplitude shortcut change no bit.
+
+    The same derivatives at a sequence of times that revisits and repeats times (like
+    RK4's stages), once through one reused work array and once each with a fresh one,
+    for a plant with eq. (28) uncertainties (cache used) and without (harmonics skipped:
+    compared with the factors computed from the harmonics, i.e. ``forces_moments``).
+    """
+    from numba import njit
+
+    from ghvppc.vehicle.eom import harmonics, harmonics_at, time_varying, uncertainty_h
+    from ghvppc.vehicle.params import Uncertainty
+
+    x = np.zeros(L.N_STATE)
+    x[[L.S_V, L.S_H, L.S_ALPHA, L.S_BETA, L.S_MU]] = [4590.0, 33000.0, 0.02, 0.001, 0.003]
+    x[[L.S_P, L.S_Q, L.S_R, L.S_DE, L.S_DA, L.S_DR]] = [0.01, -0.02, 0.005, 0.03, -0.01, 0.002]
+    u = np.zeros(3)
+    times = [0.0, 0.0025, 0.0025, 0.005, 0.005, 7.3, 0.0025, 7.3]
+    for unc, varying in ((Uncertainty.eq28(), True), (Uncertainty(), False)):
+        plant = PlantParams(uncertainty=unc)
+        P, D = plant.pack(), plant.disturbance_table()
+        w = new_work()
+        for t in times:
+            reused = np.empty(L.N_STATE)
+            fresh = np.empty(L.N_STATE)
+            derivative(t, x, u, P, D, w, reused)
+            derivative(t, x, u, P, D, new_work(), fresh)
+            np.testing.assert_array_equal(reused, fresh)
+
+        @njit
+        def at(t, P, w):
+            return harmonics_at(t, P, w), harmonics(t), time_varying(P)
+
+        (hs, hc), exact, flag = at(7.3, P, new_work())
+        assert flag is varying
+        assert (hs, hc) == (exact if varying else (0.0, 0.0))
+        if not varying:
+            # the shortcut's claim: every factor 1 + Delta_i is the same with the true
+            # harmonics as with (0, 0)
+            @njit
+            def factors(P, hs, hc):
+                return [uncertainty_h(hs, hc, P, i) for i in range(L.N_UNC)]
+
+            assert factors(P, *exact) == factors(P, 0.0, 0.0)

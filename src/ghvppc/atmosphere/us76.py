@@ -55,6 +55,7 @@ __all__ = [
     "atmosphere_gradient_scalar",
     "atmosphere_scalar",
     "density_and_sound_speed",
+    "density_and_sound_speed_inline",
     "geometric_to_geopotential",
     "geopotential_to_geometric",
     "in_range",
@@ -164,6 +165,14 @@ def _pressure_ratio(t_base: float, t: float, lapse: float, dh: float, expo: floa
 _TB, _PB, _EXPO, _LB = _build_layer_tables()
 _HB: tuple[float, ...] = (*LAYER_BASE_GEOPOTENTIAL_M, _H_TOP_GEOPOTENTIAL_M)
 _N_LAYERS: int = len(_HB)
+# The same tables as read-only arrays for the kernels: numba freezes a global array into
+# the compiled code as a constant array (one indexed load), while a tuple indexed at run
+# time becomes a chain of selects (measured: 5-8 ns per call of the plant derivative).
+_HB_A = np.array(_HB)
+_LB_A = np.array(_LB)
+_TB_A = np.array(_TB)
+_PB_A = np.array(_PB)
+_EXPO_A = np.array(_EXPO)
 
 #: Layer base temperatures T_b [K], including the isothermal layer above 86 km.
 LAYER_BASE_TEMPERATURE_K: tuple[float, ...] = _TB
@@ -216,9 +225,24 @@ def geopotential_to_geometric(hp: float) -> float:
 def _layer_index(hp: float) -> int:
     """Index of the layer containing geopotential altitude ``hp`` (bases belong above)."""
     i = _N_LAYERS - 1
-    while i > 0 and hp < _HB[i]:
+    while i > 0 and hp < _HB_A[i]:
         i -= 1
     return i
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def _atmosphere_core(h: float) -> tuple[float, float, float, float]:
+    """The body of :func:`atmosphere_scalar`, inlined into :func:`density_and_sound_speed`."""
+    hp = R0_M * (h / (R0_M + h))
+    i = _layer_index(hp)
+    lapse = _LB_A[i]
+    t_base = _TB_A[i]
+    dh = hp - _HB_A[i]
+    t = t_base + lapse * dh
+    p = _PB_A[i] * _pressure_ratio(t_base, t, lapse, dh, _EXPO_A[i])
+    rho = p / (R_AIR * t)
+    a = math.sqrt(_GAMMA_R * t)
+    return t, p, rho, a
 
 
 @njit(cache=True, fastmath=False)
@@ -246,19 +270,10 @@ def atmosphere_scalar(h: float) -> tuple[float, float, float, float]:
 
     Notes
     -----
-    Allocation-free; the layer tables are module-level tuples that numba
+    Allocation-free; the layer tables are module-level arrays that numba
     freezes into the compiled code as constants.
     """
-    hp = R0_M * (h / (R0_M + h))
-    i = _layer_index(hp)
-    lapse = _LB[i]
-    t_base = _TB[i]
-    dh = hp - _HB[i]
-    t = t_base + lapse * dh
-    p = _PB[i] * _pressure_ratio(t_base, t, lapse, dh, _EXPO[i])
-    rho = p / (R_AIR * t)
-    a = math.sqrt(_GAMMA_R * t)
-    return t, p, rho, a
+    return _atmosphere_core(h)
 
 
 @njit(cache=True, fastmath=False, inline="always")
@@ -283,6 +298,18 @@ def density_and_sound_speed(h: float) -> tuple[float, float]:
     (temperature and pressure are needed for density anyway).
     """
     _, _, rho, a = atmosphere_scalar(h)
+    return rho, a
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def density_and_sound_speed_inline(h: float) -> tuple[float, float]:
+    """:func:`density_and_sound_speed` with the atmosphere's body inlined into the caller.
+
+    Bit-identical to it (the same operations); for the plant derivative, which calls
+    it at every RK stage (saves the call: 3-8 ns per derivative).  Other callers keep
+    the call (inlining into the NPPC controller's model measured slower).
+    """
+    _, _, rho, a = _atmosphere_core(h)
     return rho, a
 
 
@@ -312,7 +339,7 @@ def atmosphere_gradient_scalar(h: float) -> tuple[float, float, float, float]:
     derivative of the layer above is returned.
     """
     t, p, rho, a = atmosphere_scalar(h)
-    lapse = _LB[_layer_index(R0_M * (h / (R0_M + h)))]
+    lapse = _LB_A[_layer_index(R0_M * (h / (R0_M + h)))]
     s = R0_M / (R0_M + h)
     dhp_dh = s * s
     dt_dh = lapse * dhp_dh

@@ -69,15 +69,15 @@ LOOP_WORK = Layout(
 # <layout LOOP_WORK>
 LW_X_NEXT = 0  # 18 x x_next [SI]
 LW_X_STAGE = 18  # 18 x x_stage [SI]
-LW_PLANT = 36  # 356 x plant_work [1]
-LW_RAW = 392  # 3 x raw_command [rad]
-LW_CMD = 395  # 3 x command [rad]
-LW_CMD_NEXT = 398  # 3 x command_next [rad]
-LW_CMD_DOT = 401  # 3 x command_dot [rad/s]
-LW_U = 404  # 3 x u [rad]
-LW_DIAG = 407  # 36 x diag [1]
-LW_NAN_DIAG = 443  # 36 x nan_diag [1]
-N_LOOP_WORK = 479  # floats in loop work array
+LW_PLANT = 36  # 359 x plant_work [1]
+LW_RAW = 395  # 3 x raw_command [rad]
+LW_CMD = 398  # 3 x command [rad]
+LW_CMD_NEXT = 401  # 3 x command_next [rad]
+LW_CMD_DOT = 404  # 3 x command_dot [rad/s]
+LW_U = 407  # 3 x u [rad]
+LW_DIAG = 410  # 36 x diag [1]
+LW_NAN_DIAG = 446  # 36 x nan_diag [1]
+N_LOOP_WORK = 482  # floats in loop work array
 # </layout>
 LOOP_WORK.verify(globals())
 

@@ -26,6 +26,7 @@ import math
 import numpy as np
 
 from ghvppc._jit import njit
+from ghvppc._layout import Layout, entry
 from ghvppc.actuators.layout import (
     N_ACT_STATE,
     P_ACT_LIMIT,
@@ -37,8 +38,8 @@ from ghvppc.actuators.layout import (
 )
 from ghvppc.actuators.servo import actuator_sample, servo_rates
 from ghvppc.aero.kernels import N_AERO_WORK, RAD2DEG, ensure_fold, folded_totals
-from ghvppc.aero.kernels import reset_work as reset_work
-from ghvppc.atmosphere.us76 import density_and_sound_speed
+from ghvppc.aero.kernels import reset_work as reset_aero_work
+from ghvppc.atmosphere.us76 import density_and_sound_speed, density_and_sound_speed_inline
 from ghvppc.vehicle.layout import (
     CH_FD,
     CH_FL,
@@ -58,6 +59,7 @@ from ghvppc.vehicle.layout import (
     K_SINE,
     K_STEP,
     N_PLANT,
+    N_UNC,
     N_UT,
     P_ALPHA_SCALE,
     P_B,
@@ -105,13 +107,43 @@ from ghvppc.vehicle.layout import (
     UT_C,
 )
 
-#: length of the plant derivative's work array (the folded aero matrix and its key)
-N_WORK = N_AERO_WORK
+#: the plant derivative's work array: caches only (results never depend on its contents)
+PLANT_WORK = Layout(
+    "plant work array",
+    [
+        entry(
+            "PW_AERO",
+            "aero",
+            "1",
+            "the aero work array (ghvppc.aero.kernels.AERO_WORK: folded matrix and its key)",
+            size=N_AERO_WORK,
+        ),
+        entry("PW_T", "t", "s", "time the harmonics below were evaluated at (NaN: none)"),
+        entry("PW_HS", "hs", "1", "sum_k sin(k t/2) at PW_T (harmonics)"),
+        entry("PW_HC", "hc", "1", "sum_k cos(k t/2) at PW_T (harmonics)"),
+    ],
+    size_const="N_WORK",
+)
+# <layout PLANT_WORK>
+PW_AERO = 0  # 356 x aero [1]
+PW_T = 356  # t [s]
+PW_HS = 357  # hs [1]
+PW_HC = 358  # hc [1]
+N_WORK = 359  # floats in plant work array
+# </layout>
+PLANT_WORK.verify(globals())
 
 
 def new_work() -> np.ndarray:
     """A work array for :func:`derivative` / :func:`forces_moments` (NaN-filled)."""
     return np.full(N_WORK, np.nan)
+
+
+@njit(cache=True, inline="always")
+def reset_work(w):
+    """Mark the work array's caches empty (the folded aero matrix and the harmonics)."""
+    reset_aero_work(w)
+    w[PW_T] = np.nan
 
 
 @njit(cache=True, inline="always")
@@ -131,6 +163,44 @@ def harmonics(t):
     c4 = c2 * c2 - s2 * s2
     s4 = 2.0 * s2 * c2
     return s1 + s2 + s3 + s4, c1 + c2 + c3 + c4
+
+
+@njit(cache=True, inline="always")
+def time_varying(P):
+    """Whether any uncertainty of ``P`` has a harmonic part (``a cos phi`` or ``a sin phi``).
+
+    When none has, :func:`uncertainty_h` is ``((1 + c) + 0 hs) + 0 hc = 1 + c`` for every
+    finite ``(hs, hc)`` (also for ``1 + c = 0`` and for the ``-0.0`` of ``a cos phi`` with
+    ``a = 0``), so the harmonics can be replaced by zeros with bit-identical results.
+    """
+    nz = False
+    for i in range(N_UNC):
+        k = P_UNC + N_UT * i
+        nz |= (P[k + UT_ACOS] != 0.0) | (P[k + UT_ASIN] != 0.0)
+    return nz
+
+
+@njit(cache=True, inline="always")
+def harmonics_at(t, P, w):
+    """:func:`harmonics` at ``t`` as the uncertainties of ``P`` need them.
+
+    ``(0, 0)`` when no uncertainty is time-varying (:func:`time_varying`: exact);
+    otherwise the value is cached in the work array ``w`` (``PW_T``, ``PW_HS``,
+    ``PW_HC``) keyed on the bits of ``t``: RK4's stages 2 and 3 share ``t + dt/2``, and
+    stage 4's ``t + dt`` is usually the next step's ``t``.  A cache hit returns the very
+    values :func:`harmonics` computed for that ``t`` (the cache is not state).
+    """
+    if not time_varying(P):
+        return 0.0, 0.0
+    if w.shape[0] < N_WORK:
+        raise ValueError("plant work array too short (need N_WORK entries)")
+    if w[PW_T] == t:
+        return w[PW_HS], w[PW_HC]
+    hs, hc = harmonics(t)
+    w[PW_T] = t
+    w[PW_HS] = hs
+    w[PW_HC] = hc
+    return hs, hc
 
 
 @njit(cache=True, inline="always")
@@ -166,6 +236,9 @@ def disturbances(t, D):
     out3 = 0.0
     out4 = 0.0
     out5 = 0.0
+    if D.shape[0] == 0:
+        # (without this test the empty loop cost ~10 ns per call in the RK loop)
+        return out0, out1, out2, out3, out4, out5
     for j in range(D.shape[0]):
         kind = int(D[j, D_KIND])
         t0 = D[j, D_T0]
@@ -310,7 +383,7 @@ def aero_forces(
     (:func:`ghvppc.aero.kernels.ensure_fold`, length :data:`N_WORK`).  Returns
     ``(L, D, Y, Lroll, M, N, mach, qbar)``.
     """
-    rho, a = density_and_sound_speed(h)
+    rho, a = density_and_sound_speed_inline(h)
     mach = v / a
     qbar = 0.5 * rho * v * v
     qbar *= f_qbar
@@ -390,9 +463,10 @@ def derivative(t, x, u, P, D, pc, xdot):
     D : ndarray, shape (n, 7)
         Disturbance event table.
     pc : ndarray, shape (N_WORK,)
-        Work array: a cache of the aero matrix folded for the current deflections
-        (:func:`ghvppc.aero.kernels.ensure_fold`); results do not depend on its
-        contents.  :func:`new_work` makes one.
+        Work array (layout :data:`PLANT_WORK`): caches of the aero matrix folded for
+        the current deflections (:func:`ghvppc.aero.kernels.ensure_fold`) and of the
+        harmonics at the last time (:func:`harmonics_at`); results do not depend on
+        its contents.  :func:`new_work` makes one.
     xdot : ndarray, shape (18,)
         Output.
     """
@@ -420,7 +494,7 @@ def derivative(t, x, u, P, D, pc, xdot):
     u1 = u[1]
     u2 = u[2]
 
-    hs, hc = harmonics(t)
+    hs, hc = harmonics_at(t, P, pc)
     m = P[P_MASS] * uncertainty_h(hs, hc, P, U_MASS)
     jx = P[P_JX] * uncertainty_h(hs, hc, P, U_JX)
     jy = P[P_JY] * uncertainty_h(hs, hc, P, U_JY)
@@ -522,6 +596,7 @@ def rigid_body_rates(
 
 __all__ = [
     "N_WORK",
+    "PLANT_WORK",
     "actuator_sample",
     "aero_forces",
     "air_data",
@@ -537,6 +612,8 @@ __all__ = [
     "disturbances",
     "forces_moments",
     "harmonics",
+    "harmonics_at",
+    "time_varying",
     "rigid_body_rates",
     "uncertainty",
     "uncertainty_h",

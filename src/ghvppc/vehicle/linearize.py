@@ -104,6 +104,7 @@ def _clip_c(v, lo, hi):
 
 _OVERRIDES: dict[str, Callable[..., Any]] = {
     "density_and_sound_speed": _density_and_sound_speed_c,
+    "density_and_sound_speed_inline": _density_and_sound_speed_c,
     "clip": _clip_c,
 }
 _REBOUND: dict[int, Callable[..., Any]] = {}
