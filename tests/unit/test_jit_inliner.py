@@ -1,0 +1,53 @@
+"""ghvppc._jit.share_scope_copies: numba's inliner copies a callee's scope once per
+inlining (not once per block), and inlined code computes what it did."""
+
+from __future__ import annotations
+
+import copy
+
+import numba
+import pytest
+from numba.core import inline_closurecall as ic
+
+from ghvppc import _jit
+
+
+@numba.njit(inline="always")
+def _branchy(x):
+    # several blocks (branches, a loop): each block of the copied IR is one deepcopy
+    s = 0.0
+    for k in range(3):
+        if x > k:
+            s += x * k
+        else:
+            s -= 1.0
+    return s
+
+
+def _caller(x):
+    return _branchy(x) + _branchy(x + 1.0)
+
+
+def test_inlined_blocks_share_one_scope_copy(monkeypatch):
+    if numba.__version__.split(".")[:2] != ["0", "68"]:
+        pytest.skip("written against numba 0.68's inliner")
+    assert _jit.share_scope_copies()
+    memos: list[int | None] = []
+
+    class Counting:
+        def __getattr__(self, name):
+            return getattr(copy, name)
+
+        def deepcopy(self, x, memo=None):
+            if type(x).__name__ == "Block":
+                memos.append(None if memo is None else id(memo))
+            return copy.deepcopy(x, memo)
+
+    monkeypatch.setattr(ic, "copy", Counting())
+    fn = numba.njit(_caller)
+    for x in (-1.0, 0.5, 2.5):
+        assert fn(x) == _branchy.py_func(x) + _branchy.py_func(x + 1.0)
+    assert memos, "the inliner copied no block"
+    assert None not in memos  # every block copied with a memo shared by its IR copy
+    # two call sites x two copies each: four IR copies, each with several blocks
+    assert 4 <= len(set(memos)) < len(memos)
