@@ -22,6 +22,7 @@ import pytest
 
 from ghvppc.campaign.cases import FixedGainCase, ScenarioCase
 from ghvppc.campaign.dispersions import load_dispersions
+from ghvppc.campaign.fastmetrics import in_database_range as compiled_range
 from ghvppc.campaign.fastmetrics import np_sum
 from ghvppc.campaign.fastmetrics import run_metrics as fast_metrics
 from ghvppc.campaign.worker import (
@@ -109,6 +110,9 @@ def test_compiled_range_check_equals_numpy():
             from dataclasses import replace
 
             assert in_database_range(r, replace(spec, health=H)) is want
+            # the recorded Mach numbers and Mach computed from the states: the same answer
+            assert compiled_range(r.x, H, scale, tol, r.mach) is want
+            assert compiled_range(r.x, H, scale, tol) is want
 
 
 def test_true_plant_draw_builds_the_full_path_spec_and_row():
@@ -203,3 +207,21 @@ def test_fused_pass_equals_the_general_blocks():
         a = fm._all(*args, F, B, True)
         b = fm._all(*args, F, B, False)
         assert np.array_equal(a, b, equal_nan=True), trial
+
+
+def test_shared_overrides_equal_the_deep_copy_and_leave_the_base_alone():
+    import copy
+
+    from ghvppc.scenarios.loader import apply_overrides
+
+    base = load_scenario("faithful-reentry").model_dump(mode="json")
+    base["plant"]["disturbances"] = [{"amplitude": 1.0, "times": [1.0, 2.0]}]  # a list path
+    keep = copy.deepcopy(base)
+    ov = {"plant.uncertainty.mass.constant": 0.1, "plant.uncertainty.Jy.constant": -0.2,
+          "plant.disturbances.0.amplitude": 0.5, "plant.new_table.x": "2.5"}  # fmt: skip
+    shared = apply_overrides({"plant": base["plant"]}, ov, share=True)
+    assert shared == apply_overrides({"plant": base["plant"]}, ov)
+    assert shared["plant"]["new_table"]["x"] == 2.5
+    assert base == keep  # nothing of the base was modified
+    assert shared["plant"]["uncertainty"]["CD"] is base["plant"]["uncertainty"]["CD"]  # shared
+    assert shared["plant"]["disturbances"][0]["times"] is base["plant"]["disturbances"][0]["times"]

@@ -15,6 +15,7 @@ picklable objects (they travel to worker processes and Dask workers):
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 from collections.abc import Mapping
@@ -164,30 +165,49 @@ class ScenarioCase:
         sc = load_scenario(self.scenario, ov) if ov else self.scenario
         return build_run_spec(sc, controller, sweep)
 
+    def base_spec(self, controller: str) -> RunSpec:
+        """The undispersed scenario's spec for ``controller`` (built once, then cached).
+
+        The campaign command builds it to check the controller before any run; the
+        draws that change the true plant only reuse it (:meth:`build`).  Not to be
+        modified: :meth:`build` copies what a run may change.
+        """
+        from ghvppc.simulate.api import build_run_spec
+
+        base = self._specs.get(controller)
+        if base is None:
+            base = build_run_spec(self.scenario, controller, self.sweep_value)
+            self._specs[controller] = base
+        return base
+
     def _plant_only(
         self, controller: str, ov: Mapping[str, float], sweep: float | None
     ) -> RunSpec | None:
         """The spec of a draw that changes the true plant only (None: use the full path)."""
-        from dataclasses import replace
-
-        from ghvppc.simulate.api import build_run_spec, true_plant
+        from ghvppc.simulate.api import true_plant
         from ghvppc.simulate.engine import python_part
         from ghvppc.vehicle.params import PlantParams
 
         try:
-            data = apply_overrides({"plant": self._base["plant"]}, ov)
+            data = apply_overrides({"plant": self._base["plant"]}, ov, share=True)
             plant = PlantParams.model_validate(data["plant"])
         except Exception:  # the full path reports it as the scenario would
             return None
-        base = self._specs.get(controller)
-        if base is None:
-            base = build_run_spec(self.scenario, controller, sweep)
-            self._specs[controller] = base
+        base = self.base_spec(controller)
         if python_part(base) is not None:
             return None  # a Python controller may keep state: build it fresh for every run
         sc = self.scenario.model_copy(update={"plant": plant})
-        return replace(base, plant=true_plant(sc, sweep), x0=base.x0.copy(),
-                       controller_params=np.array(base.controller_params, copy=True))  # fmt: skip
+        # the base spec with its true plant replaced: ``dataclasses.replace`` would
+        # validate again what the base's construction checked (timing, commands, the
+        # memory a run needs: a read of /proc/meminfo per run), none of which changed
+        spec = copy.copy(base)
+        for name, value in (
+            ("plant", true_plant(sc, sweep)),
+            ("x0", base.x0.copy()),
+            ("controller_params", np.array(base.controller_params, copy=True)),
+        ):
+            object.__setattr__(spec, name, value)  # a frozen dataclass
+        return spec
 
     def metrics(self, result: Any, spec: RunSpec) -> dict[str, Any]:
         """The scenario's metrics: ``ScenarioResult.metrics()``, the same numbers, compiled.

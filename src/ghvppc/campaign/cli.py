@@ -159,12 +159,11 @@ def _check_controllers(
 
     Returns whether every controller runs compiled (``--executor auto`` then uses prange).
     """
-    from ghvppc.simulate.api import build_run_spec
     from ghvppc.simulate.engine import python_part
 
     compiled = True
     for c in controllers:
-        spec = build_run_spec(case.scenario, c, case.sweep_value)
+        spec = case.base_spec(c)  # cached: the runs' builds reuse it
         if python_part(spec) is not None:
             compiled = False
             if executor_kind == "prange":

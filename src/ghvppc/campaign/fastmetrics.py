@@ -675,21 +675,41 @@ def _in_range(x, mach_lo, mach_hi, scale, alpha_lo, alpha_hi):  # pragma: no cov
     return True
 
 
-def in_database_range(x: Any, health: Any, alpha_scale: float, alpha_tol: float) -> bool:
+@njit(cache=True)
+def _in_range_mach(x, mach, mach_lo, mach_hi, scale, alpha_lo, alpha_hi):  # pragma: no cover
+    """:func:`_in_range` on the Mach numbers the loop recorded (the same values)."""
+    for i in range(x.shape[0]):
+        m = mach[i]
+        if not (m >= mach_lo and m <= mach_hi):
+            return False
+        ap = x[i, S_ALPHA] * scale
+        if not (ap >= alpha_lo and ap <= alpha_hi):
+            return False
+    return True
+
+
+def in_database_range(
+    x: Any, health: Any, alpha_scale: float, alpha_tol: float, mach: Any = None
+) -> bool:
     """``all(Mach in [H_MACH_LO, H_MACH_HI] and alpha_poly in its range +- alpha_tol)``.
 
-    The numbers of :func:`ghvppc.campaign.worker.in_database_range` (Mach from
-    the nominal atmosphere at each recorded altitude, non-finite samples outside),
-    without computing the dynamic pressure nobody reads.
+    The numbers of :func:`ghvppc.campaign.worker.in_database_range`: Mach of the
+    nominal atmosphere at each recorded altitude (a non-finite altitude read as 0 m,
+    a non-finite sample outside).  ``mach``, the result's recorded Mach numbers (the
+    loop evaluates exactly that, :func:`ghvppc.simulate.loop.recorded_air_data`), is
+    read when given for every sample; else Mach is computed here, without the dynamic
+    pressure nobody reads.
     """
     from ghvppc.simulate.health import H_ALPHA_POLY_HI, H_ALPHA_POLY_LO, H_MACH_HI, H_MACH_LO
 
     xa = np.asarray(x, dtype=np.float64)
     if xa.shape[0] == 0:
         return False
-    return bool(_in_range(xa, float(health[H_MACH_LO]), float(health[H_MACH_HI]),
-                          float(alpha_scale), float(health[H_ALPHA_POLY_LO] - alpha_tol),
-                          float(health[H_ALPHA_POLY_HI] + alpha_tol)))  # fmt: skip
+    lo, hi = float(health[H_ALPHA_POLY_LO] - alpha_tol), float(health[H_ALPHA_POLY_HI] + alpha_tol)
+    lims = (float(health[H_MACH_LO]), float(health[H_MACH_HI]), float(alpha_scale), lo, hi)
+    if mach is not None and np.shape(mach) == (xa.shape[0],):
+        return bool(_in_range_mach(xa, np.asarray(mach, dtype=np.float64), *lims))
+    return bool(_in_range(xa, *lims))
 
 
 @njit(cache=True)

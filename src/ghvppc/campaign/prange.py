@@ -176,7 +176,12 @@ def simulate_stacked(
     taus = np.array([s.tau_prefilter for s in specs], dtype=np.float64)
     CPs = _pad_rows([np.asarray(s.controller_params, dtype=np.float64) for s in specs])
     CSs = np.zeros((k, max(max(int(s.controller_state_size), 1) for s in specs)))
-    MPs = np.stack([(s.model_plant or s.plant.nominal()).pack() for s in specs])
+    packed: dict[int, np.ndarray] = {}  # the draws of one base share its model plant object
+    for s in specs:
+        if s.model_plant is not None and id(s.model_plant) not in packed:
+            packed[id(s.model_plant)] = s.model_plant.pack()
+    MPs = np.stack([packed[id(s.model_plant)] if s.model_plant is not None
+                    else s.plant.nominal().pack() for s in specs])  # fmt: skip
     Hs = np.stack([s.health if s.health is not None else default_health() for s in specs])
     decims = np.array([s.decimation for s in specs], dtype=np.int64)
     saved = np.zeros(k, dtype=np.int64)
@@ -224,7 +229,7 @@ def _simulate(specs: list[Any], threads: int, buf: StackedBuffers) -> list[Any]:
     import numba
 
     numba.set_num_threads(threads)
-    return simulate_stacked(specs, buf)
+    return simulate_stacked(specs, buf, air_data=True)  # views: the range check reads Mach
 
 
 class _Open:

@@ -244,7 +244,7 @@ def _have_dask() -> bool:
     return importlib.util.find_spec("dask") is not None
 
 
-def open_series(path: str | Path, chunks: Any = "auto") -> xr.Dataset:
+def open_series(path: str | Path, chunks: Any = "auto", *, lazy: bool = True) -> xr.Dataset:
     """Every batch's time series as one Dataset (dims run, controller, time).
 
     Only the files that prove they belong to the campaign of ``DIR/manifest.json``
@@ -259,6 +259,9 @@ def open_series(path: str | Path, chunks: Any = "auto") -> xr.Dataset:
         The campaign folder (or its ``series`` folder).
     chunks : optional
         Dask chunks (default one chunk per file); ignored without Dask.
+    lazy : bool
+        ``False``: read the files into memory even with Dask installed (the
+        summary's plot reads every value once: no Dask import, no task graph).
     """
     import xarray as xr
 
@@ -284,7 +287,7 @@ def open_series(path: str | Path, chunks: Any = "auto") -> xr.Dataset:
         combine="nested", concat_dim="run", data_vars="minimal", coords="minimal",
         compat="override", join="exact",
     )  # fmt: skip
-    if _have_dask():
+    if lazy and _have_dask():
         return xr.open_mfdataset(
             [str(f) for f in files], parallel=False,
             chunks={} if chunks == "auto" else chunks, **opts,

@@ -16,7 +16,7 @@ from __future__ import annotations
 import json
 import math
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -324,6 +324,44 @@ def _save(fig: Any, out: Path) -> None:
     write_atomic(out, lambda p: fig.savefig(p, dpi=110, format=out.suffix.lstrip(".")))
 
 
+def render_concurrently(
+    jobs: Sequence[tuple[Path, Callable[[Path], Path | None]]],
+) -> list[Path | None]:
+    """Run plot jobs ``(path, render)``, the first in a forked child, the rest here.
+
+    Rendering is single-threaded Python (matplotlib's Agg) and the campaign's end
+    has a core to spare, so the first job runs in a child forked from this process
+    (matplotlib already imported, the data shared copy-on-write) while this process
+    renders the others.  Each ``render(path)`` writes its file atomically and returns
+    it (``None``: nothing to plot).  The child only renders, writes and exits (its
+    exit status says which); if it fails, or ``fork`` is unavailable, or there is one
+    core, the job runs here.  Returns each job's path or ``None``, in order.
+    """
+    import os
+
+    from ghvppc.campaign.base import cpu_count
+
+    if len(jobs) < 2 or not hasattr(os, "fork") or cpu_count() < 2:
+        return [render(path) for path, render in jobs]
+    import matplotlib.figure  # noqa: F401  (imported once, before the fork)
+
+    with warnings.catch_warnings():  # Python >= 3.12 warns about fork with threads
+        warnings.simplefilter("ignore", DeprecationWarning)
+        pid = os.fork()
+    if pid == 0:  # pragma: no cover - the child: render, write, report, exit
+        code = 1
+        try:
+            code = 0 if jobs[0][1](jobs[0][0]) is not None else 3
+        finally:
+            os._exit(code)
+    rest = [render(path) for path, render in jobs[1:]]
+    _, status = os.waitpid(pid, 0)
+    code = os.waitstatus_to_exitcode(status)
+    path0, render0 = jobs[0]
+    first = path0 if code == 0 else None if code == 3 else render0(path0)
+    return [first, *rest]
+
+
 # ----------------------------------------------------------------------------- writer
 def write_summary(
     root: str | Path,
@@ -340,16 +378,19 @@ def write_summary(
     write_text_atomic(root / "percentiles.csv", pct.to_csv(index=False))
     made: list[str] = []
     if plots and len(table):
+        jobs: list[tuple[Path, Callable[[Path], Path | None]]] = []
         if (root / "series").is_dir() and any((root / "series").glob("batch-*.nc")):
-            from ghvppc.campaign.storage import open_series
 
-            with open_series(root) as ds:
-                p = plot_envelopes(ds, root / "plots" / "error_envelopes.png")
-            if p is not None:
-                made.append(str(p.relative_to(root)))
-        p = plot_metric_distributions(table, root / "plots" / "metric_distributions.png")
-        if p is not None:
-            made.append(str(p.relative_to(root)))
+            def envelopes(path: Path) -> Path | None:
+                from ghvppc.campaign.storage import open_series
+
+                with open_series(root, lazy=False) as ds:
+                    return plot_envelopes(ds, path)
+
+            jobs.append((root / "plots" / "error_envelopes.png", envelopes))
+        jobs.append((root / "plots" / "metric_distributions.png",
+                     lambda path: plot_metric_distributions(table, path)))  # fmt: skip
+        made = [str(p.relative_to(root)) for p in render_concurrently(jobs) if p is not None]
     summ["plots"] = made
     write_text_atomic(root / "summary.json", json.dumps(summ, indent=2, allow_nan=True) + "\n")
     write_text_atomic(root / "summary.md", _markdown(summ, manifest, made))

@@ -235,8 +235,9 @@ def in_database_range(result: Any, spec: Any) -> bool:
     argument within its range (0-12) widened by ``ALPHA_RANGE_TOLERANCE_DEG`` of
     angle of attack (a hair-thin dip below alpha = 0 while tracking a zero
     command is not an excursion).  Non-finite samples count as outside.  Mach is
-    that of the nominal atmosphere at each sample's altitude (as
-    ``SimulationResult.mach``), computed in compiled code.
+    that of the nominal atmosphere at each sample's altitude: the result's recorded
+    ``mach`` when it has one per sample, else computed in compiled code (the same
+    numbers).
     """
     from ghvppc.campaign.fastmetrics import in_database_range as compiled
     from ghvppc.simulate.health import default_health
@@ -244,7 +245,7 @@ def in_database_range(result: Any, spec: Any) -> bool:
     H = spec.health if spec.health is not None else default_health()
     scale = float(spec.plant.alpha_factor)
     tol = scale * math.radians(ALPHA_RANGE_TOLERANCE_DEG)
-    return compiled(result.x, H, scale, tol)
+    return compiled(result.x, H, scale, tol, getattr(result, "mach", None))
 
 
 def evaluate_result(case: Any, result: Any, spec: Any) -> dict[str, Any]:
@@ -343,15 +344,15 @@ def loop_buffers(capacity: int) -> Any:
 def simulate_view(spec: Any) -> Any:
     """Run ``spec`` into this thread's buffers; the result *views* them (valid until the next run).
 
-    No per-run allocation or copy of the trajectory and no Mach/dynamic-pressure
-    arrays (the campaign's range check computes Mach itself): the result is
+    No per-run allocation or copy of the trajectory (Mach and dynamic pressure
+    are views of what the loop recorded, read by the range check): the result is
     consumed (metrics, flags, series) before the buffers are used again.
     """
     from ghvppc.simulate.engine import result_from, run_into, samples_needed
 
     buf = loop_buffers(samples_needed(spec))
     saved, code, t_end = run_into(spec, buf)
-    return result_from(spec, buf, saved, code, t_end, views=True, air_data=False)
+    return result_from(spec, buf, saved, code, t_end, views=True, air_data=True)
 
 
 def run_one(

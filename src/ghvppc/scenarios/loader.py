@@ -135,18 +135,47 @@ def _list_item(node: list[Any], part: str, where: str) -> Any:
     return node[_index(part, len(node), where)]
 
 
-def apply_overrides(data: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
+def apply_overrides(
+    data: Mapping[str, Any], overrides: Mapping[str, Any], *, share: bool = False
+) -> dict[str, Any]:
     """Return a deep copy of ``data`` with the dotted-key ``overrides`` applied.
 
     ``overrides`` keys are dotted paths (``plant.uncertainty.mass.constant``);
     string values are parsed as TOML values.  Intermediate tables are created.
+    With ``share`` only the tables and lists on the overridden paths are copied,
+    the rest is shared with ``data`` (the same values, for a caller that only
+    reads the result, e.g. validates it: a campaign's per-run plant).
     """
-    out = copy.deepcopy(dict(data))
+    out = dict(data) if share else copy.deepcopy(dict(data))
+    copied = {id(out)}
     for key, value in overrides.items():
         if not isinstance(key, str) or not key or any(not p for p in key.split(".")):
             raise ScenarioError(f"invalid override key {key!r}")
+        if share:
+            _copy_path(out, key, copied)
         _set_path(out, key, parse_value(value) if isinstance(value, str) else value)
     return out
+
+
+def _copy_path(data: dict[str, Any], key: str, copied: set[int]) -> None:
+    """Replace the tables and lists along ``key`` (but its last part) by copies, once each."""
+    parts = key.split(".")
+    node: Any = data
+    for i, part in enumerate(parts[:-1]):
+        if isinstance(node, list):
+            at: Any = _index(part, len(node), ".".join(parts[: i + 1]))
+        elif isinstance(node, dict):
+            at = part
+            if node.get(part) is None:
+                return  # created by _set_path (a new table)
+        else:
+            return  # _set_path reports it
+        child = node[at]
+        if isinstance(child, (dict, list)) and id(child) not in copied:
+            child = dict(child) if isinstance(child, dict) else list(child)
+            node[at] = child
+            copied.add(id(child))
+        node = child
 
 
 def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scenario:
