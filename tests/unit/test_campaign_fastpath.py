@@ -177,7 +177,7 @@ def test_compiled_bound_check_equals_numpy():
 
 
 def test_fused_pass_equals_the_general_blocks():
-    """``_all``'s fused pass (all samples finite) == its general blocks, on random runs.
+    """``_all``'s fused passes (all samples finite) == its general blocks, on random runs.
 
     Random errors, deflections, bounds that the error crosses now and then, reset
     values, aero flags, uniform and non-uniform times, PPC or not: every sum, duration
@@ -189,7 +189,7 @@ def test_fused_pass_equals_the_general_blocks():
 
     rng = np.random.default_rng(11)
     for trial in range(120):
-        n = int(rng.integers(2, 2500))
+        n = int(rng.integers(2, 2500)) if trial % 7 else int(rng.integers(2, 140))
         t = np.cumsum(rng.uniform(1e-3, 1e-2, n)) if trial % 3 else 0.005 * np.arange(n)
         x = rng.standard_normal((n, 18)) * 0.01
         cmd = rng.standard_normal((n, 3)) * 0.01
@@ -204,9 +204,10 @@ def test_fused_pass_equals_the_general_blocks():
         band = 0.005 + 0.015 * (trial % 5 == 0)
         args = (t, x, cmd, diag, flags, bool(trial % 2), t_ref, band, fm.SS_FRACTION, 0.01,
                 rng.uniform(0.1, 5.0))  # fmt: skip
-        a = fm._all(*args, F, B, True)
-        b = fm._all(*args, F, B, False)
-        assert np.array_equal(a, b, equal_nan=True), trial
+        general = fm._all(*args, F, B, 0)
+        for mode in (1, 2):  # the fused rows, the single pass
+            fused = fm._all(*args, F, B, mode)
+            assert np.array_equal(fused, general, equal_nan=True), (trial, mode)
 
 
 def test_shared_overrides_equal_the_deep_copy_and_leave_the_base_alone():

@@ -4,9 +4,11 @@ A campaign evaluates every run's metrics at full resolution (20,001 samples for
 a 100 s run).  :func:`ghvppc.metrics.compute_metrics` does it with ~700 NumPy
 calls on an :mod:`xarray` Dataset built for the purpose (4-20 ms a run, as much
 as the simulation itself); :func:`run_metrics` computes the same dictionary from
-the result's arrays in compiled code: one pass that gathers the columns, then, when
-every sample is finite (the usual run), one fused pass per channel and surface
-(:func:`_fast`, ~0.9 ms for 20,001 samples, 1.6 ms through the general blocks).
+the result's arrays in compiled code: when every sample is finite (the usual run)
+in a single pass over the recorded arrays (:func:`_one_pass`), else through general
+blocks per channel and surface (for 20,001 samples, thread CPU in one process on a
+loaded VM: 1.0 ms single pass, 1.5 ms gathered rows + fused pass :func:`_fast`,
+2.2 ms general blocks).
 
 **Same numbers, not close numbers.**  Every elementwise operation is the one
 NumPy evaluates, in the same order (IEEE arithmetic, no ``fastmath``), and every
@@ -477,16 +479,288 @@ def _fast(t, flags, ppc, t_ref, band, ss_fraction, amp_thr, rate_thr, F, out):  
     out[_AERO0 + A_NONFINITE] = 0
 
 
-@njit(cache=True)
-def _all(t, x, cmd, diag, flags, ppc, t_ref, band, ss_fraction, amp_thr, rate_thr, F, B,
-         fast=True):  # fmt: skip
-    """Every compiled metric of one run; the arrays are read row by row once; no allocation.
+#: streams of :func:`_one_pass` summed leaf by leaf: per channel ISE, IAE, ITAE, per surface
+#: effort and total variation, then the steps
+_N_STREAM = 16
+_ST_ISE, _ST_IAE, _ST_ITAE, _ST_EFF, _ST_TV, _ST_DT = 0, 3, 6, 9, 12, 15
+#: most leaves of NumPy's pairwise tree for a length below 2**62 (leaves hold > 64 values)
+_LEAVES_MAX = 1 << 20
 
-    With ``fast`` (the default) a run whose every sample is finite (the usual case)
-    takes the fused pass :func:`_fast`, the same numbers; else (or with
-    ``fast=False``) the blocks :func:`_channel`, :func:`_surface` and the aero loop.
+
+@njit(cache=True)
+def _leaves(n, lo_out, n_out):  # pragma: no cover - compiled
+    """The leaves ``(start, length)`` of :func:`_pairwise`'s tree for ``n`` values, in order."""
+    if n <= _PW_BLOCK:
+        lo_out[0], n_out[0] = 0, n
+        return 1
+    f_lo = np.empty(_STACK, dtype=np.int64)
+    f_n = np.empty(_STACK, dtype=np.int64)
+    f_lo[0], f_n[0] = 0, n
+    fp, k = 1, 0
+    while fp > 0:
+        fp -= 1
+        flo, fn = f_lo[fp], f_n[fp]
+        if fn <= _PW_BLOCK:
+            lo_out[k], n_out[k] = flo, fn
+            k += 1
+        else:
+            n2 = fn // 2
+            n2 -= n2 % 8
+            f_lo[fp], f_n[fp] = flo + n2, fn - n2  # right, evaluated second
+            f_lo[fp + 1], f_n[fp + 1] = flo, n2  # left, evaluated first
+            fp += 2
+    return k
+
+
+@njit(cache=True)
+def _combine(vals, n):  # pragma: no cover - compiled
+    """:func:`_pairwise` of ``n`` values whose leaf sums (in order) are ``vals``."""
+    if n <= _PW_BLOCK:
+        return vals[0]
+    f_n = np.empty(_STACK, dtype=np.int64)
+    stack = np.empty(_STACK)
+    fp, vp, leaf = 1, 0, 0
+    f_n[0] = n
+    while fp > 0:
+        fp -= 1
+        fn = f_n[fp]
+        if fn < 0:
+            vp -= 1
+            right = stack[vp]
+            stack[vp - 1] = stack[vp - 1] + right
+        elif fn <= _PW_BLOCK:
+            stack[vp] = vals[leaf]
+            leaf += 1
+            vp += 1
+        else:
+            n2 = fn // 2
+            n2 -= n2 % 8
+            f_n[fp] = -1
+            f_n[fp + 1] = fn - n2
+            f_n[fp + 2] = n2
+            fp += 3
+    return stack[0]
+
+
+@njit(cache=True)
+def _one_pass(t, x, cmd, diag, flags, ppc, t_ref, band, ss_fraction, amp_thr, rate_thr, F, out):
+    """:func:`_fast` straight from the recorded arrays: one pass, no full-length rows.
+
+    Returns ``False`` (``out`` then unspecified) when the run is not regular (a
+    non-finite or non-increasing time, a non-finite error, deflection or PPC bound):
+    :func:`_all` then takes its general blocks.  Every term is the expression of
+    :func:`_fast_channel` / :func:`_fast_surface`; the full-length sums are NumPy's
+    pairwise sums evaluated leaf by leaf as the terms are produced (a leaf of ``m``
+    values: eight interleaved accumulators over its first ``m - m % 8``, combined
+    ``((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))``, then the rest added in
+    order; fewer than eight: added in order from 0.0), the leaves combined by the
+    same tree (:func:`_combine`).  The tail and the durations (compacted, usually
+    short) are stored and summed as in :func:`_fast`.
     """
     n = t.shape[0]
+    if n < 2:
+        return False
+    for i in range(n):
+        if not math.isfinite(t[i]) or (i > 0 and not t[i] > t[i - 1]):
+            return False
+    span = t[n - 1] - t[0]
+    thr = t[n - 1] - ss_fraction * span
+    i0 = n - 1
+    while i0 > 0 and t[i0 - 1] >= thr:
+        i0 -= 1
+    m = n - 1
+    leaf_lo = np.empty(m // 64 + 2, dtype=np.int64)
+    leaf_n = np.empty(m // 64 + 2, dtype=np.int64)
+    n_leaves = _leaves(m, leaf_lo, leaf_n)
+    sums = np.empty((_N_STREAM, n_leaves))
+    acc = np.empty((_N_STREAM, 8))
+    term = np.empty(_N_STREAM)
+    e0 = np.empty(3)
+    a0 = np.empty(3)
+    y0 = np.empty(3)
+    d0 = np.empty(3)
+    q0 = np.empty(3)
+    mx = np.empty(3)
+    fin = np.empty(3)
+    dmx = np.empty(3)
+    k_off = np.zeros(3, dtype=np.int64)
+    k_out = np.zeros(3, dtype=np.int64)
+    n_out = np.zeros(3, dtype=np.int64)
+    resets = np.zeros(3, dtype=np.int64)
+    prev_out = np.zeros(3, dtype=np.bool_)
+    k_amp = np.zeros(3, dtype=np.int64)
+    k_rate = np.zeros(3, dtype=np.int64)
+    k_ae = np.zeros(3, dtype=np.int64)
+    nt = 0
+    # sample 0
+    for k in range(3):
+        e = x[0, S_ALPHA + k] - cmd[0, k]
+        dk = x[0, S_DE + k]
+        if not (math.isfinite(e) and math.isfinite(dk)):
+            return False
+        e0[k], a0[k], d0[k], q0[k] = e, abs(e), dk, dk * dk
+        dd = t[0] - t_ref
+        y0[k] = (dd if dd > 0.0 else 0.0) * a0[k]
+        mx[k] = a0[k]
+        dmx[k] = abs(dk)
+        fin[k] = 0.0
+    for j in range(n_leaves):
+        lo, ln = leaf_lo[j], leaf_n[j]
+        stop = ln - ln % 8 if ln >= 8 else 0
+        for s_ in range(_N_STREAM):
+            acc[s_, 0] = 0.0  # the running sum of a leaf below 8 values
+        for jj in range(ln):
+            i = lo + jj
+            # sample i: the quantities read at sample i (maxima, tail, bounds, flags)
+            if i >= i0:
+                for k in range(3):
+                    if nt == 0 or a0[k] > fin[k]:
+                        fin[k] = a0[k]
+                nt += 1
+            h = t[i + 1] - t[i]
+            for k in range(3):
+                if ppc:
+                    lo_b, up_b = diag[i, G_RHO_L + k], diag[i, G_RHO_U + k]
+                    if not (math.isfinite(lo_b) and math.isfinite(up_b)):
+                        return False
+                    o = (e0[k] <= lo_b) or (e0[k] >= up_b)
+                    if o and not prev_out[k]:
+                        n_out[k] += 1
+                    prev_out[k] = o
+                    rs = diag[i, G_RESET + k]
+                    if math.isfinite(rs) and rs > 0.5:
+                        resets[k] += 1
+                    if o:
+                        F[_FCH + 6 * k + 5, k_out[k]] = h
+                        k_out[k] += 1
+                if a0[k] > band:
+                    F[_FCH + 6 * k + 4, k_off[k]] = h
+                    k_off[k] += 1
+                if abs(d0[k]) >= amp_thr:
+                    F[_FSF + 4 * k + 2, k_amp[k]] = h
+                    k_amp[k] += 1
+            f = np.int64(np.int8(flags[i]))
+            for bit in range(3):
+                if (f != 0) if bit == 2 else ((f & (bit + 1)) != 0):
+                    F[_FAE + bit, k_ae[bit]] = h
+                    k_ae[bit] += 1
+            # sample i + 1 and the terms of the step from i to i + 1
+            for k in range(3):
+                e1 = x[i + 1, S_ALPHA + k] - cmd[i + 1, k]
+                d1 = x[i + 1, S_DE + k]
+                if not (math.isfinite(e1) and math.isfinite(d1)):
+                    return False
+                a1 = abs(e1)
+                dd = t[i + 1] - t_ref
+                y1 = (dd if dd > 0.0 else 0.0) * a1
+                q1 = d1 * d1
+                term[_ST_ISE + k] = 0.5 * (e1 * e1 + e0[k] * e0[k]) * h
+                term[_ST_IAE + k] = 0.5 * (a1 + a0[k]) * h
+                term[_ST_ITAE + k] = 0.5 * (y1 + y0[k]) * h
+                term[_ST_EFF + k] = 0.5 * (q1 + q0[k]) * h
+                ad = abs(d1 - d0[k])
+                term[_ST_TV + k] = ad
+                F[_FCH + 6 * k + 3, i] = 0.5 * (e1 + e0[k]) * h  # the tail's terms
+                if h > 0.0 and ad / h >= rate_thr:
+                    F[_FSF + 4 * k + 3, k_rate[k]] = h
+                    k_rate[k] += 1
+                if a1 > mx[k]:
+                    mx[k] = a1
+                if abs(d1) > dmx[k]:
+                    dmx[k] = abs(d1)
+                e0[k], a0[k], y0[k], d0[k], q0[k] = e1, a1, y1, d1, q1
+            term[_ST_DT] = h
+            # into the leaf's accumulators, NumPy's order
+            if stop == 0:
+                for s_ in range(_N_STREAM):
+                    acc[s_, 0] += term[s_]
+            elif jj < 8:
+                for s_ in range(_N_STREAM):
+                    acc[s_, jj] = term[s_]
+            elif jj < stop:
+                for s_ in range(_N_STREAM):
+                    acc[s_, jj % 8] += term[s_]
+            else:
+                for s_ in range(_N_STREAM):
+                    sums[s_, j] += term[s_]
+            if stop > 0 and jj == stop - 1:
+                for s_ in range(_N_STREAM):
+                    r = acc[s_]
+                    sums[s_, j] = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+        if stop == 0:
+            for s_ in range(_N_STREAM):
+                sums[s_, j] = acc[s_, 0]
+    # the last sample (n - 1): tail maximum, bound crossing count, resets
+    if n - 1 >= i0:
+        for k in range(3):
+            if nt == 0 or a0[k] > fin[k]:
+                fin[k] = a0[k]
+        nt += 1
+    if ppc:
+        for k in range(3):
+            lo_b, up_b = diag[n - 1, G_RHO_L + k], diag[n - 1, G_RHO_U + k]
+            if not (math.isfinite(lo_b) and math.isfinite(up_b)):
+                return False
+            o = (e0[k] <= lo_b) or (e0[k] >= up_b)
+            if o and not prev_out[k]:
+                n_out[k] += 1
+            rs = diag[n - 1, G_RESET + k]
+            if math.isfinite(rs) and rs > 0.5:
+                resets[k] += 1
+    span_s = 0.0 + _combine(sums[_ST_DT], m)
+    tail_span = t[n - 1] - t[i0]
+    for k in range(3):
+        c = out[k * N_CHANNEL : (k + 1) * N_CHANNEL]
+        for jx in range(N_CHANNEL):
+            c[jx] = np.nan
+        c[C_N] = n
+        ise = 0.0 + _combine(sums[_ST_ISE + k], m)
+        c[C_ISE] = ise
+        c[C_RMS] = math.sqrt(ise / span) if span > 0.0 else abs(x[0, S_ALPHA + k] - cmd[0, k])
+        tail = 0.0 + _pairwise(F[_FCH + 6 * k + 3], i0, n - 1 - i0) if nt >= 2 else 0.0
+        c[C_SS] = tail / tail_span if tail_span > 0.0 else e0[k]
+        c[C_FINAL] = fin[k]
+        c[C_IAE] = 0.0 + _combine(sums[_ST_IAE + k], m)
+        c[C_ITAE] = 0.0 + _combine(sums[_ST_ITAE + k], m)
+        c[C_MAX] = mx[k]
+        c[C_OFF] = 0.0 + _pairwise(F[_FCH + 6 * k + 4], 0, k_off[k])
+        if ppc:
+            c[C_OUT_T] = 0.0 + _pairwise(F[_FCH + 6 * k + 5], 0, k_out[k])
+            c[C_OUT_N] = n_out[k]
+            c[C_RESETS] = resets[k]
+        sv = out[_SURF0 + k * N_SURFACE : _SURF0 + (k + 1) * N_SURFACE]
+        for jx in range(N_SURFACE):
+            sv[jx] = np.nan
+        sv[S_N] = n
+        sv[S_EFFORT] = 0.0 + _combine(sums[_ST_EFF + k], m)
+        sv[S_TV] = 0.0 + _combine(sums[_ST_TV + k], m)
+        sv[S_MAX] = dmx[k]
+        if span_s > 0.0:
+            sv[S_AMP] = (0.0 + _pairwise(F[_FSF + 4 * k + 2], 0, k_amp[k])) / span_s
+            sv[S_RATE] = (0.0 + _pairwise(F[_FSF + 4 * k + 3], 0, k_rate[k])) / span_s
+    for bit in range(3):
+        out[_AERO0 + A_MACH + bit] = 0.0 + _pairwise(F[_FAE + bit], 0, k_ae[bit])
+    out[_AERO0 + A_N] = n
+    out[_AERO0 + A_NONFINITE] = 0
+    return True
+
+
+@njit(cache=True)
+def _all(t, x, cmd, diag, flags, ppc, t_ref, band, ss_fraction, amp_thr, rate_thr, F, B,
+         fast=2):  # fmt: skip
+    """Every compiled metric of one run; the arrays are read row by row once; no allocation.
+
+    A run whose every sample is finite (the usual case) takes, with ``fast=2`` (the
+    default), the single pass :func:`_one_pass` over the recorded arrays, with
+    ``fast=1`` the columns gathered into rows and then the fused pass :func:`_fast`;
+    any other run (or ``fast=0``) the blocks :func:`_channel`, :func:`_surface` and
+    the aero loop.  The three give the same numbers (tested).
+    """
+    n = t.shape[0]
+    out = np.empty(N_OUT)
+    if fast == 2 and _one_pass(t, x, cmd, diag, flags, ppc, t_ref, band, ss_fraction, amp_thr,
+                               rate_thr, F, out):  # fmt: skip
+        return out
     win = B[_WIN]
     n_win = 0
     n_bad = 0
@@ -513,8 +787,7 @@ def _all(t, x, cmd, diag, flags, ppc, t_ref, band, ss_fraction, amp_thr, rate_th
             n_win += 1
             if not fin:
                 n_bad += 1
-    out = np.empty(N_OUT)
-    if fast and regular and n >= 2:
+    if fast >= 1 and regular and n >= 2:
         _fast(t, flags, ppc, t_ref, band, ss_fraction, amp_thr, rate_thr, F, out)
         return out
     for k in range(3):
