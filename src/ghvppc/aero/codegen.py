@@ -368,9 +368,10 @@ def moments_jac_source(table: AeroTable) -> str:
         e_t, a_t = terms_of(f"{tot}_de"), terms_of(f"{tot}_da")
         if [t[1:] for t in e_t] != [t[1:] for t in a_t]:
             raise ValueError(f"{tot}: the elevon pieces have different monomials")
-        if all(x[0] == y[0] for x, y in zip(e_t, a_t, strict=True)):
+        coef_pairs = [(ce, ca) for (ce, *_e), (ca, *_a) in zip(e_t, a_t, strict=True)]
+        if all(ce == ca for ce, ca in coef_pairs):
             pair, negate = "s", False
-        elif all(x[0] == -y[0] for x, y in zip(e_t, a_t, strict=True)):
+        elif all(ce == -ca for ce, ca in coef_pairs):
             pair, negate = "n", True
         else:
             raise ValueError(f"{tot}: elevon pieces neither symmetric nor antisymmetric")
