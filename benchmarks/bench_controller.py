@@ -15,7 +15,9 @@ sample, an angle by 1e-12 rad) so nothing is hoisted out of the loop.
   over the first 100 s.
 * ``affine_model``: ``g_s, f_s, g_f, f_f`` at the measured state.
 * ``novel_channel x3``: the PPC part of one sample (PCR update, bounds, T2 at ``e``
-  and at 0) for the three channels.
+  and at 0) for the three channels, each computing its own funnel decays
+  (``ismc_step`` shares them between channels with equal exponents, so its PPC part
+  costs less than this figure).
 * single kernels: ``exp_performance``, ``t2_eval``, ``tanh``.
 
 Run it against another checkout with ``PYTHONPATH=<checkout>/src`` for
