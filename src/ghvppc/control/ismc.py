@@ -317,7 +317,7 @@ def novel_channel_decays(t, e, pp, ps, d1, r1, d2, r2):
     return eps, de, dt, rl, ru, reset, outside, eps_ref, tc_ref
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def ismc_reset(mode, t, x, cmd, CP, CS):
     """Initialise the ISMC state: zero integrators, PPC periods started at ``(t, e(t))``."""
     for k in range(CS.shape[0]):
@@ -332,7 +332,7 @@ def ismc_reset(mode, t, x, cmd, CP, CS):
             conventional_init(t, e, pp, ps)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def ismc_step(mode, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
     """One sample of the dual-loop ISMC (see the module docstring for the equations).
 

@@ -19,13 +19,13 @@ if TYPE_CHECKING:
 __all__ = ["DSMC"]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def reset(t, x, cmd, dt, CP, CS, MP):
     """Zero the integrators."""
     ismc_reset(MODE_RAW, t, x, cmd, CP, CS)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
     """One sample of the ISMC on the raw tracking errors."""
     ismc_step(MODE_RAW, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag)

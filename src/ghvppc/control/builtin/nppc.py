@@ -2,7 +2,9 @@
 
 The dual-loop integral sliding-mode kernel of :mod:`ghvppc.control.ismc` in its
 ``MODE_NOVEL``; parameters :class:`ghvppc.control.params.NPPCParams`
-(``docs/controllers.md``).
+(``docs/controllers.md``).  ``ismc_step``/``ismc_reset`` are inlined here with the
+mode a constant, so numba prunes the other modes' branches before typing: only the
+novel funnel compiles (the loop calls this step as a function of its own).
 """
 
 from __future__ import annotations
@@ -20,13 +22,13 @@ if TYPE_CHECKING:
 __all__ = ["NPPC"]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def reset(t, x, cmd, dt, CP, CS, MP):
     """Zero the integrators; start each channel's funnel period at ``(t, e(t))``."""
     ismc_reset(MODE_NOVEL, t, x, cmd, CP, CS)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
     """One sample of the ISMC on the novel funnel's transformed errors."""
     ismc_step(MODE_NOVEL, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag)

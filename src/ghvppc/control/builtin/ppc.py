@@ -20,13 +20,13 @@ if TYPE_CHECKING:
 __all__ = ["PPC"]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def reset(t, x, cmd, dt, CP, CS, MP):
     """Zero the integrators; start each channel's funnel at ``(t, e(t))``."""
     ismc_reset(MODE_CONVENTIONAL, t, x, cmd, CP, CS)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
     """One sample of the ISMC on the conventional funnel's transformed errors."""
     ismc_step(MODE_CONVENTIONAL, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag)
