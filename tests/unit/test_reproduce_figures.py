@@ -9,6 +9,7 @@ byte-identical files to one call of the plotting functions on the xarray dataset
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -163,3 +164,47 @@ def test_cli_figure_formats(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     assert "paper-pitch-step_fig07_error.pdf" in figs and "paper-pitch-step_fig07_error.png" in figs
     assert main(["reproduce", "-h"]) == 0
     assert "--figure-formats" in capsys.readouterr().out
+
+
+def test_save_png_writes_what_savefig_writes(tmp_path: Path) -> None:
+    """One layout run instead of savefig's extra draw: the same PNG bytes.
+
+    A figure like the package's (constrained layout, shared x, mathtext, a figure legend
+    placed outside, a suptitle, NaN gaps, a marker), saved with
+    ``fig.savefig(format="png")`` and with :func:`ghvppc.plotting.style.save_png`; then
+    the PDF saved after each (which runs its own layout) is the same too, and so is
+    the figure's layout engine afterwards.
+    """
+    pytest.importorskip("matplotlib")
+    from ghvppc.plotting.style import figure_legend, new_figure, rc_style, save_png
+
+    t = np.linspace(0.0, 10.0, 20001)
+    y = np.sin(3.0 * t) * np.exp(-0.1 * t)
+    y[5000:5100] = np.nan
+
+    def draw() -> Any:
+        fig, ax = new_figure(2, 1, figsize=(7.0, 5.6))
+        for row in range(2):
+            a = ax[row, 0]
+            a.plot(t, (row + 1) * y, label=r"$e_\alpha$ [diverged at 9.99 s]", lw=1.3)
+            a.plot([t[-1]], [y[-1]], marker="x", linestyle="")
+            a.set_title(rf"panel {row} $\delta_e$")
+            a.set_ylabel(r"$\varepsilon_\alpha$ (-)")
+        ax[1, 0].set_xlabel("time (s)")
+        fig.suptitle("Fig. 8  Elevon deflections - a long title that needs room")
+        figure_legend(fig, ax)
+        return fig
+
+    meta = {"Software": None}
+    pdf_meta = {"CreationDate": None, "Creator": "ghvppc", "Producer": None}
+    with rc_style():
+        ref = draw()
+        ref.savefig(tmp_path / "ref.png", format="png", dpi=150, metadata=meta)
+        ref.savefig(tmp_path / "ref.pdf", format="pdf", dpi=150, metadata=pdf_meta)
+        mine = draw()
+        engine = mine.get_layout_engine()
+        save_png(mine, tmp_path / "mine.png", dpi=150, metadata=meta)
+        assert mine.get_layout_engine() is engine
+        mine.savefig(tmp_path / "mine.pdf", format="pdf", dpi=150, metadata=pdf_meta)
+    assert (tmp_path / "mine.png").read_bytes() == (tmp_path / "ref.png").read_bytes()
+    assert (tmp_path / "mine.pdf").read_bytes() == (tmp_path / "ref.pdf").read_bytes()

@@ -38,6 +38,7 @@ __all__ = [
     "plot_line",
     "rc_style",
     "save_figure",
+    "save_png",
     "stem",
 ]
 
@@ -205,11 +206,52 @@ def save_figure(
             elif fmt == "svg":
                 meta = {"Date": None, "Creator": "ghvppc"}
             with atomic_path(target) as tmp:
-                fig.savefig(tmp, format=fmt, dpi=dpi, metadata=meta)
+                if fmt == "png":
+                    save_png(fig, tmp, dpi=dpi, metadata=meta)
+                else:
+                    fig.savefig(tmp, format=fmt, dpi=dpi, metadata=meta)
             paths.append(target)
     finally:
         fig.clear()
     return paths
+
+
+def save_png(fig: Figure, path: str | Path, *, dpi: int, metadata: dict[str, Any]) -> None:
+    """``fig.savefig(path, format="png", dpi=dpi, metadata=metadata)``, one draw less.
+
+    With a layout engine, :meth:`~matplotlib.figure.Figure.savefig` draws the figure
+    twice: once with drawing disabled, only to run the layout engine inside
+    :meth:`~matplotlib.figure.Figure.draw`, then for real with the engine turned
+    off.  Here the engine runs directly, with the renderer and dpi that ``savefig``
+    would give it, and ``savefig`` sees no engine: the same file (byte for byte,
+    tested), without the first traversal of every artist (about 10 % of a figure's
+    time).
+    """
+    from matplotlib import cbook
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    engine = fig.get_layout_engine()
+    if engine is None or not fig.axes:
+        fig.savefig(path, format="png", dpi=dpi, metadata=metadata)
+        return
+    original = fig.canvas
+    canvas = FigureCanvasAgg(fig)  # what savefig switches to for a PNG
+    try:
+        with (
+            cbook._setattr_cm(fig, dpi=dpi),
+            cbook._setattr_cm(canvas, _device_pixel_ratio=1),
+            cbook._setattr_cm(canvas, _is_saving=True),
+        ):
+            engine.execute(fig)
+        # savefig skips its layout draw only when the figure has no engine at all
+        # (``set_layout_engine("none")`` leaves a placeholder engine)
+        fig._layout_engine = None  # type: ignore[attr-defined]
+        try:
+            fig.savefig(path, format="png", dpi=dpi, metadata=metadata)
+        finally:
+            fig._layout_engine = engine  # type: ignore[attr-defined]
+    finally:
+        fig.set_canvas(original)
 
 
 def figure_legend(fig: Figure, axes: Any, *, max_cols: int = 4) -> None:
