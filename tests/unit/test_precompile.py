@@ -82,6 +82,8 @@ def test_failed_child_falls_back_to_compiling_here(monkeypatch):
     monkeypatch.setattr(
         precompile, "_command", lambda: [sys.executable, "-c", "raise SystemExit(3)"]
     )
+    leaf, _sig = precompile._leaf()
+    monkeypatch.setattr(leaf._cache, "load_overload", leaf._cache.load_overload)  # restored
     cache = loop.rk_step._cache
     original = cache.load_overload
     asked = []
@@ -94,4 +96,8 @@ def test_failed_child_falls_back_to_compiling_here(monkeypatch):
     assert precompile.state["popen"].returncode == 3
     assert precompile.state["hit"] is True
     assert cache.load_overload is not hook  # the hook removed itself
+    # the leaf kernel's hook: the helper is gone, so no wait; then numba's own load
+    leaf_hook = leaf._cache.load_overload
+    leaf_hook(_sig, leaf.targetctx)
+    assert leaf._cache.load_overload is not leaf_hook
     monkeypatch.setattr(cache, "load_overload", original)

@@ -1,5 +1,7 @@
 """A first run with an empty kernel cache compiles the plant's RK step in a second process.
 
+(And, first, the controllers' aero leaf kernel ``moments_jac_tuple``.)
+
 Why
 ---
 A first ``simulate()`` with an empty cache compiles two independent trees of kernels
@@ -100,6 +102,18 @@ def _cold(dispatcher: Any) -> bool:
     return index is not None and not index.exists() and not dispatcher.signatures
 
 
+def _leaf() -> tuple[Any, tuple[Any, ...]]:
+    """The controllers' aero leaf kernel (``moments_jac_tuple``, all arguments float64)
+    and its argument types: the helper compiles it first, as this process's controller
+    compile asks for it a few seconds in."""
+    from numba import types
+
+    from ghvppc.aero._kernel_generated import moments_jac_tuple
+
+    leaf: Any = moments_jac_tuple
+    return leaf, (types.float64,) * leaf.py_func.__code__.co_argcount
+
+
 def _command() -> list[str]:
     """The child's command line."""
     code = f"from ghvppc.simulate.precompile import _child; _child({os.getpid()})"
@@ -146,6 +160,22 @@ def start() -> bool:
         return original(sig, target_context)
 
     cache.load_overload = _wait_then_load
+    leaf, leaf_sig = _leaf()
+    index = _index_path(leaf)
+    if index is not None and _cold(leaf):
+        leaf_cache = leaf._cache
+        leaf_original = leaf_cache.load_overload
+
+        def _wait_for_leaf(sig: Any, target_context: Any) -> Any:
+            leaf_cache.load_overload = leaf_original
+            if tuple(getattr(sig, "args", sig)) == leaf_sig:
+                # the helper writes the leaf's index after its data, then goes on
+                end = time.perf_counter() + WAIT_S
+                while popen.poll() is None and not index.exists() and time.perf_counter() < end:
+                    time.sleep(POLL_S)
+            return leaf_original(sig, target_context)
+
+        leaf_cache.load_overload = _wait_for_leaf
     return True
 
 
@@ -165,6 +195,8 @@ def _child(parent: int) -> None:  # pragma: no cover - runs in the child process
     set_parent_death_signal()
     if os.getppid() != parent:  # the parent died before the signal was armed
         os._exit(1)
+    leaf, leaf_sig = _leaf()
+    leaf.compile(leaf_sig)
     from ghvppc.simulate import loop
 
     step: Any = loop.rk_step  # a numba dispatcher
