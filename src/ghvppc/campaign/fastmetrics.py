@@ -482,6 +482,10 @@ def _fast(t, flags, ppc, t_ref, band, ss_fraction, amp_thr, rate_thr, F, out):  
 #: streams of :func:`_one_pass` summed leaf by leaf: per channel ISE, IAE, ITAE, per surface
 #: effort and total variation, then the steps
 _N_STREAM = 16
+#: values per leaf-size unit of NumPy's pairwise sum (a leaf holds more than this many)
+_LEAF_UNIT = 64
+#: partial sums of NumPy's unrolled leaf loop
+_N_PARTIAL = 8
 _ST_ISE, _ST_IAE, _ST_ITAE, _ST_EFF, _ST_TV, _ST_DT = 0, 3, 6, 9, 12, 15
 #: most leaves of NumPy's pairwise tree for a length below 2**62 (leaves hold > 64 values)
 _LEAVES_MAX = 1 << 20
@@ -569,11 +573,11 @@ def _one_pass(t, x, cmd, diag, flags, ppc, t_ref, band, ss_fraction, amp_thr, ra
     while i0 > 0 and t[i0 - 1] >= thr:
         i0 -= 1
     m = n - 1
-    leaf_lo = np.empty(m // 64 + 2, dtype=np.int64)
-    leaf_n = np.empty(m // 64 + 2, dtype=np.int64)
+    leaf_lo = np.empty(m // _LEAF_UNIT + 2, dtype=np.int64)
+    leaf_n = np.empty(m // _LEAF_UNIT + 2, dtype=np.int64)
     n_leaves = _leaves(m, leaf_lo, leaf_n)
     sums = np.empty((_N_STREAM, n_leaves))
-    acc = np.empty((_N_STREAM, 8))
+    acc = np.empty((_N_STREAM, _N_PARTIAL))
     term = np.empty(_N_STREAM)
     e0 = np.empty(3)
     a0 = np.empty(3)
