@@ -227,7 +227,7 @@ def test_state_and_parameter_layouts() -> None:
     from ghvppc.vehicle import layout as L
     from ghvppc.vehicle.params import PlantParams, Uncertainty
 
-    assert L.N_STATE == 18 and L.N_PLANT == 12 and L.N_PARAMS == 51
+    assert L.N_STATE == 18 and L.N_PLANT == 12 and L.N_PARAMS == 52
     assert L.STATE.stop == L.N_STATE and L.PLANT_PARAMS.stop == L.N_PARAMS
     p = PlantParams(uncertainty=Uncertainty.eq28({"mass": 0.1}))
     P = p.pack()
@@ -237,6 +237,7 @@ def test_state_and_parameter_layouts() -> None:
     assert unc[L.U_MASS, L.UT_C] == 0.1
     assert unc[L.U_CY, L.UT_ACOS] == pytest.approx(0.1 * np.cos(0.8 * np.pi), rel=1e-15)
     np.testing.assert_array_equal(L.PLANT_PARAMS.pack(values), P)
+    assert values["time_varying"] == 1.0 and PlantParams().pack()[L.P_UNC_VARYING] == 0.0
 
 
 # ------------------------------------------------------------------------ result variables

@@ -159,7 +159,7 @@ def test_pack_layout_matches_layout_indices():
     p = PlantParams(vehicle=veh, actuators=act, earth="spherical", uncertainty=unc)
     P = p.pack()
     assert P.shape == (L.N_PARAMS,) and P.dtype == np.float64
-    assert L.N_PARAMS == L.P_UNC + 3 * L.N_UNC
+    assert L.N_PARAMS == L.P_UNC + 3 * L.N_UNC + 1  # + the flag P_UNC_VARYING
     expect = {
         L.P_MASS: 1.0, L.P_JX: 2.0, L.P_JY: 3.0, L.P_JZ: 4.0,
         L.P_S: 5.0, L.P_B: 6.0, L.P_C: 7.0, L.P_XCG: 8.0,
@@ -173,8 +173,9 @@ def test_pack_layout_matches_layout_indices():
         k = L.P_UNC + 3 * i
         a, phi = 0.001 * (i + 1), 0.1 * i
         assert tuple(P[k : k + 3]) == (0.01 * (i + 1), a * math.cos(phi), a * math.sin(phi))
+    assert P[L.P_UNC_VARYING] == 1.0  # harmonic terms present
     # every slot is written by exactly one of the above
-    assert len(expect) + 3 * L.N_UNC == L.N_PARAMS
+    assert len(expect) + 3 * L.N_UNC + 1 == L.N_PARAMS
     assert sorted(expect) == list(range(L.P_UNC))
 
 

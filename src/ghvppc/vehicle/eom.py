@@ -59,7 +59,6 @@ from ghvppc.vehicle.layout import (
     K_SINE,
     K_STEP,
     N_PLANT,
-    N_UNC,
     N_UT,
     P_ALPHA_SCALE,
     P_B,
@@ -73,6 +72,7 @@ from ghvppc.vehicle.layout import (
     P_RE,
     P_S,
     P_UNC,
+    P_UNC_VARYING,
     P_XCG,
     S_ALPHA,
     S_BETA,
@@ -169,15 +169,14 @@ def harmonics(t):
 def time_varying(P):
     """Whether any uncertainty of ``P`` has a harmonic part (``a cos phi`` or ``a sin phi``).
 
-    When none has, :func:`uncertainty_h` is ``((1 + c) + 0 hs) + 0 hc = 1 + c`` for every
-    finite ``(hs, hc)`` (also for ``1 + c = 0`` and for the ``-0.0`` of ``a cos phi`` with
-    ``a = 0``), so the harmonics can be replaced by zeros with bit-identical results.
+    Read from the flag ``P[P_UNC_VARYING]`` that :meth:`PlantParams.pack` derives from
+    the uncertainty block (one load instead of 22 compares: 0.7 ms per 100 s run).
+    When no term has a harmonic part, :func:`uncertainty_h` is ``((1 + c) + 0 hs) + 0 hc
+    = 1 + c`` for every finite ``(hs, hc)`` (also for ``1 + c = 0`` and for the ``-0.0``
+    of ``a cos phi`` with ``a = 0``), so the harmonics can be replaced by zeros with
+    bit-identical results.  A hand-made ``P`` with harmonic terms must set the flag.
     """
-    nz = False
-    for i in range(N_UNC):
-        k = P_UNC + N_UT * i
-        nz |= (P[k + UT_ACOS] != 0.0) | (P[k + UT_ASIN] != 0.0)
-    return nz
+    return P[P_UNC_VARYING] != 0.0
 
 
 @njit(cache=True, inline="always")

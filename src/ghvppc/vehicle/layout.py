@@ -173,9 +173,22 @@ UNCERTAINTY_BLOCK = Layout(
     ],
     start=ACTUATOR_PARAMS.stop,
 )
+UNCERTAINTY_FLAGS = Layout(
+    "uncertainty flags",
+    [
+        entry(
+            "P_UNC_VARYING",
+            "time_varying",
+            "1",
+            "1 if any uncertainty has a harmonic part (a cos(phi) or a sin(phi) nonzero), "
+            "else 0 (derived by PlantParams.pack; 0 lets the plant skip the harmonics)",
+        ),
+    ],
+    start=UNCERTAINTY_BLOCK.stop,
+)
 PLANT_PARAMS = Layout.concat(
     "plant parameters",
-    [RIGID_BODY_PARAMS, ACTUATOR_PARAMS, UNCERTAINTY_BLOCK],
+    [RIGID_BODY_PARAMS, ACTUATOR_PARAMS, UNCERTAINTY_BLOCK, UNCERTAINTY_FLAGS],
     size_const="N_PARAMS",
 )
 
@@ -195,6 +208,9 @@ P_GM = 11  # GM [m^3/s^2]
 # </layout>
 # <layout UNCERTAINTY_BLOCK>
 P_UNC = 18  # 33 x uncertainty
+# </layout>
+# <layout UNCERTAINTY_FLAGS>
+P_UNC_VARYING = 51  # time_varying [1]
 # </layout>
 # <layout UNCERTAIN>
 U_MASS = 0  # mass [1]
@@ -217,7 +233,7 @@ UT_ASIN = 2  # a_sin_phi [1]
 N_UT = 3  # floats in uncertainty term
 # </layout>
 # <layout PLANT_PARAMS>
-N_PARAMS = 51  # floats in plant parameters
+N_PARAMS = 52  # floats in plant parameters
 # </layout>
 PLANT_PARAMS.verify(globals())
 UNCERTAIN.verify(globals())

@@ -179,6 +179,8 @@ class PlantParams(StrictModel):
                 "wn": a.wn,
                 "zeta": a.zeta,
                 "uncertainty": unc.reshape(-1),
+                # bit-identical shortcut (vehicle.eom.time_varying): NaN counts as nonzero
+                "time_varying": float(bool(np.any(unc[:, [L.UT_ACOS, L.UT_ASIN]] != 0.0))),
             }
         )
 
