@@ -34,7 +34,7 @@ from ghvppc._jit import njit
 _STEPS: dict[Any, Any] = {}
 
 
-def make_rk_step(rhs: Any, *, cache: bool = False) -> Callable[..., None]:
+def make_rk_step(rhs: Any, *, cache: bool = False, refcount: bool = True) -> Callable[..., None]:
     """Compiled explicit Runge-Kutta step for the right-hand side ``rhs``.
 
     Parameters
@@ -49,6 +49,12 @@ def make_rk_step(rhs: Any, *, cache: bool = False) -> Callable[..., None]:
         a right-hand side whose source is covered by a cache folder keyed on it
         (the package's own derivative: see :mod:`ghvppc._jitcache`).  Leave it
         ``False`` for a model you are editing.
+    refcount : bool, default True
+        ``False`` compiles the step without numba's reference counting (numba's
+        ``_nrt=False``): no incref/decref call is emitted for the step's array
+        arguments and stage views (with borrowed arrays each is still a call on a null
+        pointer).  Only for a right-hand side that allocates no array (it will not
+        compile otherwise); the vehicle's derivative allocates none.  Same results.
 
     Returns
     -------
@@ -62,10 +68,10 @@ def make_rk_step(rhs: Any, *, cache: bool = False) -> Callable[..., None]:
         must not share memory with ``x``, ``xs`` or ``K``.  The same object is returned for the same
         ``rhs`` and ``cache`` (one compilation per model and process).
     """
-    key = (rhs, bool(cache))
+    key = (rhs, bool(cache), bool(refcount))
     step = _STEPS.get(key)
     if step is None:
-        step = _build(rhs, bool(cache))
+        step = _build(rhs, bool(cache), bool(refcount))
         _STEPS[key] = step
     return step
 
@@ -101,7 +107,7 @@ def _rk_step(t, x, u, p, data, dt, A, b, c, K, xs, work, xout):  # pragma: no co
         xout[k] = x[k] + dt * xout[k]
 
 
-def _build(rhs: Any, cache: bool) -> Callable[..., None]:
+def _build(rhs: Any, cache: bool, refcount: bool = True) -> Callable[..., None]:
     # The right-hand side is bound as a *global* of a copy of ``_rk_step`` (not as a
     # closure variable): numba keys a closure's on-disk cache on a pickle of its cell
     # contents, and a dispatcher does not pickle the same way in two processes, so a
@@ -113,6 +119,10 @@ def _build(rhs: Any, cache: bool) -> Callable[..., None]:
     env = dict(_rk_step.__globals__)
     env["_rhs"] = rhs
     fn = types.FunctionType(_rk_step.__code__, env, "rk_step")
-    fn.__qualname__ = f"rk_step__{tag}"
+    fn.__qualname__ = f"rk_step__{tag}" + ("" if refcount else "__nonrt")
     fn.__doc__ = f"Explicit Runge-Kutta step for ``{py.__module__}.{py.__qualname__}``."
-    return njit(cache=cache)(fn)  # type: ignore[no-any-return]
+    if refcount:
+        return njit(cache=cache)(fn)  # type: ignore[no-any-return]
+    # ``_nrt`` is numba's (private) switch of the reference-counting runtime
+    options: dict[str, Any] = {"cache": cache, "_nrt": False}
+    return njit(**options)(fn)  # type: ignore[no-any-return]

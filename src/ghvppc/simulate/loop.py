@@ -83,7 +83,9 @@ LOOP_WORK.verify(globals())
 
 #: the integrator step for the vehicle's right-hand side (plant and actuator states
 #: together); the one place where the plant's derivative is handed to the integrator
-rk_step = make_rk_step(derivative, cache=True)
+#: (compiled without reference counting: the derivative allocates nothing, and the 11
+#: array arguments' incref/decref calls cost 1.65 ms of a 21 ms plant-only run)
+rk_step = make_rk_step(derivative, cache=True, refcount=False)
 
 TERM_COMPLETED = 0
 TERM_NONFINITE_STATE = 1
