@@ -14,7 +14,7 @@ from typing import Any
 
 from numba import njit, prange
 
-from ghvppc._jitcache import install
+from ghvppc._jitcache import covers, install
 
 __all__ = ["njit", "prange", "share_scope_copies"]
 
@@ -46,6 +46,12 @@ def copy_ir(the_ir):
 _state: dict[str, Any] = {"shared": None}
 
 
+def _ours(caller_ir: Any) -> bool:
+    """Whether the IR being compiled is a function defined in one of ghvppc's files."""
+    func = getattr(getattr(caller_ir, "func_id", None), "func", None)
+    return func is not None and covers(func)
+
+
 def share_scope_copies() -> bool:
     """Make numba's inlining copy a callee's variable scope once per inlining, not once
     per block; returns whether numba's inliner now does (idempotent).
@@ -55,8 +61,13 @@ def share_scope_copies() -> bool:
     (5 s of it ``copy.deepcopy``).  The copied IR is the same (same statements, same
     variables, one scope instead of equal copies of it), so the compiled code is the
     same.  Applied only when numba's ``inline_ir`` has exactly the source this was
-    written against (numba 0.68); otherwise nothing changes.  Process-wide (numba has
-    one inliner), as :func:`ghvppc._jitcache.install`'s cache locator.
+    written against (numba 0.68); otherwise nothing changes.
+
+    Scoped to ghvppc's own kernels: numba has one inliner, so the method is replaced
+    by one that takes the shared-scope copy only when the function being compiled (the
+    caller) is defined in one of ghvppc's files (:func:`ghvppc._jitcache.covers`, the
+    test the disk cache uses) and numba's original otherwise -- your own functions
+    are inlined exactly as numba does without ghvppc.
     """
     if _state["shared"] is not None:
         return bool(_state["shared"])
@@ -72,10 +83,17 @@ def share_scope_copies() -> bool:
         src = src.replace(old, textwrap.indent(_COPY_IR_SHARED, " " * 4))
         scope: dict[str, Any] = {}
         exec(compile(src, inspect.getsourcefile(method) or "<numba>", "exec"), vars(ic), scope)
-        patched = scope["inline_ir"]
-        patched.__qualname__ = method.__qualname__
-        patched.__doc__ = method.__doc__
-        setattr(ic.InlineWorker, "inline_ir", patched)  # noqa: B010 (a method)
+        shared = scope["inline_ir"]
+        original = method
+
+        def inline_ir(self: Any, caller_ir: Any, *args: Any, **kwargs: Any) -> Any:
+            fn = shared if _ours(caller_ir) else original
+            return fn(self, caller_ir, *args, **kwargs)
+
+        inline_ir.__qualname__ = method.__qualname__
+        inline_ir.__doc__ = method.__doc__
+        inline_ir.__wrapped__ = original  # type: ignore[attr-defined]
+        setattr(ic.InlineWorker, "inline_ir", inline_ir)  # noqa: B010 (a method)
     except (ImportError, AttributeError, OSError, TypeError, SyntaxError, KeyError):
         return False
     _state["shared"] = True

@@ -28,10 +28,8 @@ def _caller(x):
     return _branchy(x) + _branchy(x + 1.0)
 
 
-def test_inlined_blocks_share_one_scope_copy(monkeypatch):
-    if numba.__version__.split(".")[:2] != ["0", "68"]:
-        pytest.skip("written against numba 0.68's inliner")
-    assert _jit.share_scope_copies()
+def _block_copy_memos(monkeypatch) -> list[int | None]:
+    """Compile ``_caller`` and return the memo id each copied block was deep-copied with."""
     memos: list[int | None] = []
 
     class Counting:
@@ -48,6 +46,25 @@ def test_inlined_blocks_share_one_scope_copy(monkeypatch):
     for x in (-1.0, 0.5, 2.5):
         assert fn(x) == _branchy.py_func(x) + _branchy.py_func(x + 1.0)
     assert memos, "the inliner copied no block"
+    return memos
+
+
+def test_inlined_blocks_share_one_scope_copy(monkeypatch):
+    if numba.__version__.split(".")[:2] != ["0", "68"]:
+        pytest.skip("written against numba 0.68's inliner")
+    assert _jit.share_scope_copies()
+    # this test's function stands in for one of ghvppc's kernels
+    monkeypatch.setattr(_jit, "_ours", lambda caller_ir: True)
+    memos = _block_copy_memos(monkeypatch)
     assert None not in memos  # every block copied with a memo shared by its IR copy
     # two call sites x two copies each: four IR copies, each with several blocks
     assert 4 <= len(set(memos)) < len(memos)
+
+
+def test_functions_outside_ghvppc_are_inlined_as_numba_does(monkeypatch):
+    # the scope sharing applies to ghvppc's own kernels only: a user's function (this
+    # test module's) is inlined by numba's original code, every block copied on its own
+    _jit.share_scope_copies()
+    assert not _jit._ours(type("IR", (), {"func_id": type("F", (), {"func": _caller})})())
+    memos = _block_copy_memos(monkeypatch)
+    assert set(memos) == {None}
