@@ -159,3 +159,29 @@ def test_torque_free_rigid_body_invariants():
     assert np.max(np.abs(momentum / momentum[0] - 1.0)) < bound
     # the motion is not trivial: w changes by O(|w|)
     assert np.max(np.linalg.norm(out - w0, axis=1)) > 0.1
+
+
+def test_step_without_the_private_nrt_option_falls_back(monkeypatch):
+    # numba's ``_nrt`` switch is private: a numba without it must still give a
+    # (reference-counted) step with the same results, not fail at import
+    import numpy as np
+
+    from ghvppc.integrate import rk
+    from ghvppc.integrate.tableaus import RK4
+
+    @rk.njit(inline="always")
+    def decay(t, x, u, p, data, work, dxdt):
+        for k in range(x.shape[0]):
+            dxdt[k] = -p[0] * x[k]
+
+    args = lambda: (0.0, np.array([1.0, 2.0]), np.zeros(1), np.array([0.5]), np.zeros((0, 1)),  # noqa: E731
+                    0.1, RK4.A, RK4.b, RK4.c, np.empty((4, 2)), np.empty(2), np.empty(1),
+                    np.empty(2))  # fmt: skip
+    out = []
+    for available in (True, False):
+        monkeypatch.setattr(rk, "_nrt_switch", lambda a=available: a)
+        step = rk._build(decay, False, refcount=False)
+        a = args()
+        step(*a)
+        out.append(a[-1].copy())
+    np.testing.assert_array_equal(out[0], out[1])

@@ -55,6 +55,8 @@ def make_rk_step(rhs: Any, *, cache: bool = False, refcount: bool = True) -> Cal
         arguments and stage views (with borrowed arrays each is still a call on a null
         pointer).  Only for a right-hand side that allocates no array (it will not
         compile otherwise); the vehicle's derivative allocates none.  Same results.
+        A numba without that option gets the reference-counted step (a warning-free
+        fallback: the option is numba's private API).
 
     Returns
     -------
@@ -107,6 +109,17 @@ def _rk_step(t, x, u, p, data, dt, A, b, c, K, xs, work, xout):  # pragma: no co
         xout[k] = x[k] + dt * xout[k]
 
 
+def _nrt_switch() -> bool:
+    """Whether this numba has the (private) ``_nrt`` target option; without it the step
+    keeps numba's reference counting (same results, a little slower) rather than fail."""
+    try:
+        from numba.core.options import DefaultOptions
+
+        return hasattr(DefaultOptions, "_nrt")
+    except ImportError:  # pragma: no cover - another numba layout
+        return False
+
+
 def _build(rhs: Any, cache: bool, refcount: bool = True) -> Callable[..., None]:
     # The right-hand side is bound as a *global* of a copy of ``_rk_step`` (not as a
     # closure variable): numba keys a closure's on-disk cache on a pickle of its cell
@@ -121,7 +134,7 @@ def _build(rhs: Any, cache: bool, refcount: bool = True) -> Callable[..., None]:
     fn = types.FunctionType(_rk_step.__code__, env, "rk_step")
     fn.__qualname__ = f"rk_step__{tag}" + ("" if refcount else "__nonrt")
     fn.__doc__ = f"Explicit Runge-Kutta step for ``{py.__module__}.{py.__qualname__}``."
-    if refcount:
+    if refcount or not _nrt_switch():
         return njit(cache=cache)(fn)  # type: ignore[no-any-return]
     # ``_nrt`` is numba's (private) switch of the reference-counting runtime
     options: dict[str, Any] = {"cache": cache, "_nrt": False}
