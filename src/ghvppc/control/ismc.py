@@ -78,6 +78,7 @@ from ghvppc.ppc.reset import (
     novel_current_bounds,
     novel_init,
     pcr_update_bounds_decays,
+    period_decays,
 )
 from ghvppc.ppc.transforms import t2_eval
 from ghvppc.vehicle.layout import S_ALPHA, S_P, S_Q, S_R
@@ -296,9 +297,7 @@ def novel_channel(t, e, pp, ps):
     tuple of float
         ``(eps, deps_de, deps_dt, rho_L, rho_U, reset, outside, eps_ref, deps_ref_dt)``.
     """
-    tr = t - ps[PPC_NOVEL_T0]
-    d1, r1 = exp_decay(pp[PPC_NOVEL_LAMBDA] * tr)
-    d2, r2 = exp_decay(pp[PPC_NOVEL_ETA] * tr)
+    d1, r1, d2, r2 = period_decays(t, pp, ps)
     return novel_channel_decays(t, e, pp, ps, d1, r1, d2, r2)
 
 

@@ -141,6 +141,14 @@ def exp_performance(t: float, v0: float, v_inf: float, rate: float) -> tuple[flo
         ``(v, v_dot)``.
     """
     decay, rest = exp_decay(rate * t)
+    return exp_from_decay(v0, v_inf, rate, decay, rest)
+
+
+@numba.njit(cache=True, inline="always")
+def exp_from_decay(
+    v0: float, v_inf: float, rate: float, decay: float, rest: float
+) -> tuple[float, float]:
+    """:func:`exp_performance` from ``(decay, rest) = exp_decay(rate t)``: ``(v, v_dot)``."""
     return v0 * decay + v_inf * rest, -rate * (v0 - v_inf) * decay
 
 
@@ -189,14 +197,9 @@ def g_pair_decays(
     operations as :func:`exp_performance` on the given decays, so the same floats as
     :func:`g_pair` at that ``t``.
     """
-    g1inf = zeta / lam
-    g2inf = xi / eta
-    return (
-        g01 * d1 + g1inf * r1,
-        -lam * (g01 - g1inf) * d1,
-        g02 * d2 + g2inf * r2,
-        -eta * (g02 - g2inf) * d2,
-    )
+    g1, g1d = exp_from_decay(g01, zeta / lam, lam, d1, r1)
+    g2, g2d = exp_from_decay(g02, xi / eta, eta, d2, r2)
+    return g1, g1d, g2, g2d
 
 
 @numba.njit(cache=True)

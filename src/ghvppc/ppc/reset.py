@@ -105,6 +105,7 @@ __all__ = [
     "novel_state_new",
     "novel_step",
     "pcr_update_bounds_decays",
+    "period_decays",
     "pcr_update",
 ]
 
@@ -193,10 +194,20 @@ def pcr_update_bounds(
         ``(reset_flag, rho_L, rho_L_dot, rho_U, rho_U_dot)`` with the bounds of the
         period current after the update, at ``t``.
     """
+    d1, r1, d2, r2 = period_decays(t, params, state)
+    return pcr_update_bounds_decays(t, e, params, state, d1, r1, d2, r2)
+
+
+@numba.njit(cache=True, inline="always")
+def period_decays(
+    t: float, params: FloatArray, state: FloatArray
+) -> tuple[float, float, float, float]:
+    """``exp_decay`` of ``lam (t - t0)`` and ``eta (t - t0)`` for the current period
+    (``t0 = state[NS_T0]``): the ``(d1, r1, d2, r2)`` of :func:`pcr_update_bounds_decays`."""
     tr = t - state[NS_T0]
     d1, r1 = exp_decay(params[NP_LAMBDA] * tr)
     d2, r2 = exp_decay(params[NP_ETA] * tr)
-    return pcr_update_bounds_decays(t, e, params, state, d1, r1, d2, r2)
+    return d1, r1, d2, r2
 
 
 @numba.njit(cache=True, inline="always")

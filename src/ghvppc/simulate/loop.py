@@ -27,7 +27,6 @@ from ghvppc._jit import njit
 from ghvppc._jitcache import covers
 from ghvppc._layout import Layout, entry
 from ghvppc.actuators.servo import actuator_sample
-from ghvppc.atmosphere.us76 import density_and_sound_speed
 from ghvppc.control.diagnostics import N_DIAG
 from ghvppc.control.prefilter import prefilter_step
 from ghvppc.integrate.rk import make_rk_step
@@ -46,7 +45,7 @@ from ghvppc.simulate.health import H_MIN_H as H_MIN_H
 from ghvppc.simulate.health import H_MIN_V as H_MIN_V
 from ghvppc.simulate.health import N_HEALTH as N_HEALTH
 from ghvppc.simulate.health import default_health as default_health
-from ghvppc.vehicle.eom import N_WORK, derivative, reset_work
+from ghvppc.vehicle.eom import N_WORK, air_data_at, derivative, reset_work
 from ghvppc.vehicle.layout import N_STATE, P_ALPHA_SCALE, S_ALPHA, S_BETA, S_H, S_P, S_Q, S_R, S_V
 
 #: the loop's own work array (one allocation per run; every part a borrowed view)
@@ -107,17 +106,15 @@ F_ALPHA_OUT = 2
 def recorded_air_data(x):
     """``(mach, qbar)`` of a recorded state (nominal US76; a non-finite altitude reads as 0 m).
 
-    The values the result's ``mach`` and ``qbar`` series hold: ``v / a(h)`` and
-    ``0.5 rho(h) v v``, the operations and order of
-    :func:`ghvppc.vehicle.eom.air_data` (the failing state of a run may have a
-    non-finite altitude; it is evaluated at 0 m, its velocity kept).
+    The values the result's ``mach`` and ``qbar`` series hold
+    (:func:`ghvppc.vehicle.eom.air_data_at`; the failing state of a run may have a
+    non-finite altitude: it is evaluated at 0 m, its velocity kept).
     """
     h = x[S_H]
     if not math.isfinite(h):
         h = 0.0
-    rho, a = density_and_sound_speed(h)
-    v = x[S_V]
-    return v / a, 0.5 * rho * v * v
+    mach, qbar, _rho, _a = air_data_at(h, x[S_V])
+    return mach, qbar
 
 
 @njit(cache=True, inline="always")

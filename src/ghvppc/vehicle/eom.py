@@ -276,8 +276,13 @@ def disturbances(t, D):
 @njit(cache=True, inline="always")
 def air_data(x):
     """Return ``(mach, qbar, rho, a)`` at the state (nominal, no uncertainty)."""
-    rho, a = density_and_sound_speed(x[S_H])
-    v = x[S_V]
+    return air_data_at(x[S_H], x[S_V])
+
+
+@njit(cache=True, inline="always")
+def air_data_at(h, v):
+    """``(mach, qbar, rho, a)`` at altitude ``h`` and speed ``v`` (nominal US76)."""
+    rho, a = density_and_sound_speed(h)
     return v / a, 0.5 * rho * v * v, rho, a
 
 
@@ -599,6 +604,7 @@ __all__ = [
     "actuator_sample",
     "aero_forces",
     "air_data",
+    "air_data_at",
     "attitude_drift",
     "attitude_gs",
     "cg_transfer",
