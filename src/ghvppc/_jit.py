@@ -3,7 +3,9 @@
 Every module of the package that defines compiled kernels imports ``njit`` (and
 ``prange``) from here, so :func:`ghvppc._jitcache.install` has run before its
 decorators do.  Nothing else differs from numba's own, except how fast numba inlines
-an ``inline="always"`` function (:func:`share_scope_copies`).
+an ``inline="always"`` function (:func:`share_scope_copies`, applied when the
+process first compiles anything) and how a kernel compiled by ``njit`` from here
+loads from the disk cache (:func:`cached_loads`: without numba's registry refresh).
 """
 
 from __future__ import annotations
@@ -12,11 +14,14 @@ import inspect
 import textwrap
 from typing import Any
 
-from numba import njit, prange
+from numba import njit as _numba_njit
+from numba import prange
+from numba.core import caching as _caching
+from numba.core import event as _event
 
 from ghvppc._jitcache import covers, install
 
-__all__ = ["njit", "prange", "share_scope_copies"]
+__all__ = ["cached_loads", "njit", "prange", "share_scope_copies"]
 
 # numba 0.5x-0.6x, ``numba.core.inline_closurecall.InlineWorker.inline_ir``: each block
 # of the callee's IR is deep-copied on its own, and every copy drags along a copy of the
@@ -100,5 +105,79 @@ def share_scope_copies() -> bool:
     return True
 
 
+class _LoadWithoutRefresh(_caching.FunctionCache):  # type: ignore[misc]
+    """numba's per-function disk cache, loading without the target context's refresh.
+
+    numba's ``Cache.load_overload`` calls ``target_context.refresh()`` before every
+    load: the first call imports and installs all of numba's typing and lowering
+    registries (``numba.np.arraymath`` imports ``scipy.linalg`` to check for BLAS,
+    ``npdatetime``, the typed containers, ...), ~0.5 s of a 1.1 s cached start, and
+    none of it is used by loading machine code: the registries are for *compiling*,
+    and numba's compiler refreshes them itself before it compiles anything
+    (``CompilerBase.__init__``).  What running loaded code needs is numba's runtime
+    (NRT: its C symbols and atomic helpers), initialised here with
+    ``rtsys.initialize`` as the refresh would.  If the load raises or finds nothing,
+    numba's own ``load_overload`` (refresh, then load) runs, so a miss compiles
+    exactly as before.
+    """
+
+    def load_overload(self, sig: Any, target_context: Any) -> Any:
+        try:
+            from numba.core.runtime import rtsys
+
+            rtsys.initialize(target_context)
+            with self._guard_against_spurious_io_errors():
+                cres = self._load_overload(sig, target_context)
+        except Exception:  # noqa: BLE001 (any failure: numba's own path decides)
+            cres = None
+        if cres is not None:
+            return cres
+        return super().load_overload(sig, target_context)
+
+
+def cached_loads(dispatcher: Any) -> Any:
+    """Make ``dispatcher`` (one of ghvppc's kernels) load from the disk cache without
+    numba's registry refresh (:class:`_LoadWithoutRefresh`); return it.
+
+    Applied by :func:`njit` to every kernel it compiles, and only when the
+    dispatcher's cache is numba's ``FunctionCache`` with the methods this relies on
+    (otherwise nothing changes).  Your own functions keep numba's cache as it is.
+    """
+    cache = getattr(dispatcher, "_cache", None)
+    if type(cache) is _caching.FunctionCache and all(
+        hasattr(cache, a) for a in ("_load_overload", "_guard_against_spurious_io_errors")
+    ):
+        cache.__class__ = _LoadWithoutRefresh
+    return dispatcher
+
+
+def njit(*args: Any, **kws: Any) -> Any:
+    """``numba.njit``, the kernel's disk-cache loads made cheap (:func:`cached_loads`).
+
+    Same arguments and result as ``numba.njit`` (a dispatcher, or a decorator making one).
+    """
+    made = _numba_njit(*args, **kws)
+    if hasattr(made, "py_func"):
+        return cached_loads(made)
+
+    def decorate(func: Any) -> Any:
+        return cached_loads(made(func))
+
+    return decorate
+
+
+class _ShareOnFirstCompile(_event.Listener):  # type: ignore[misc]
+    """Applies :func:`share_scope_copies` when numba first compiles a function (any:
+    its inlining is scoped to ghvppc's kernels), not at import: a process that only
+    loads cached kernels never imports numba's inliner."""
+
+    def on_start(self, event: Any) -> None:
+        if _state["shared"] is None:
+            share_scope_copies()
+
+    def on_end(self, event: Any) -> None:
+        pass
+
+
 install()
-share_scope_copies()
+_event.register("numba:compile", _ShareOnFirstCompile())
