@@ -166,14 +166,23 @@ def test_cli_figure_formats(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     assert "--figure-formats" in capsys.readouterr().out
 
 
+def _pixels(path: Path) -> tuple[Any, Any, str]:
+    """Decoded pixels, resolution and mode of an image file (Pillow)."""
+    from PIL import Image
+
+    with Image.open(path) as im:
+        return np.asarray(im), im.info.get("dpi"), im.mode
+
+
 def test_save_png_writes_what_savefig_writes(tmp_path: Path) -> None:
-    """One layout run instead of savefig's extra draw: the same PNG bytes.
+    """One layout run instead of savefig's extra draw, own encoder: the same PNG pixels.
 
     A figure like the package's (constrained layout, shared x, mathtext, a figure legend
     placed outside, a suptitle, NaN gaps, a marker), saved with
-    ``fig.savefig(format="png")`` and with :func:`ghvppc.plotting.style.save_png`; then
-    the PDF saved after each (which runs its own layout) is the same too, and so is
-    the figure's layout engine afterwards.
+    ``fig.savefig(format="png")`` and with :func:`ghvppc.plotting.style.save_png`: both
+    files decode (Pillow) to the same RGBA pixels and resolution.  Then the PDF saved
+    after each (which runs its own layout) is byte-identical, and so is the figure's
+    layout engine afterwards.
     """
     pytest.importorskip("matplotlib")
     from ghvppc.plotting.style import figure_legend, new_figure, rc_style, save_png
@@ -206,5 +215,38 @@ def test_save_png_writes_what_savefig_writes(tmp_path: Path) -> None:
         save_png(mine, tmp_path / "mine.png", dpi=150, metadata=meta)
         assert mine.get_layout_engine() is engine
         mine.savefig(tmp_path / "mine.pdf", format="pdf", dpi=150, metadata=pdf_meta)
-    assert (tmp_path / "mine.png").read_bytes() == (tmp_path / "ref.png").read_bytes()
+    a, dpi_a, mode_a = _pixels(tmp_path / "mine.png")
+    b, dpi_b, mode_b = _pixels(tmp_path / "ref.png")
+    assert (mode_a, a.shape, dpi_a) == (mode_b, b.shape, dpi_b) == ("RGBA", (840, 1050, 4), dpi_b)
+    assert np.array_equal(a, b)
     assert (tmp_path / "mine.pdf").read_bytes() == (tmp_path / "ref.pdf").read_bytes()
+
+
+def test_encode_png_round_trip(tmp_path: Path) -> None:
+    """:func:`ghvppc.plotting.png.encode_png`: Pillow reads back every pixel, dpi, text.
+
+    Random RGBA bytes (every value, every channel, transparent pixels too), an odd size,
+    Latin-1 text; non-Latin-1 text is refused by ``text_chunks_ok`` (Pillow would write
+    it as iTXt: ``save_png`` then leaves the file to Pillow).
+    """
+    from PIL import Image
+
+    from ghvppc.plotting.png import encode_png, text_chunks_ok
+
+    rng = np.random.default_rng(9)
+    img = rng.integers(0, 256, size=(37, 53, 4), dtype=np.uint8)
+    meta = {"Software": None, "Title": "caf\u00e9 plot", "Author": "ghvppc"}
+    assert text_chunks_ok(meta)
+    (tmp_path / "a.png").write_bytes(encode_png(img, 150, meta))
+    with Image.open(tmp_path / "a.png") as im:
+        im.load()
+        assert im.mode == "RGBA" and im.size == (53, 37)
+        assert np.array_equal(np.asarray(im), img)
+        assert im.text == {"Title": "caf\u00e9 plot", "Author": "ghvppc"}
+        ref = tmp_path / "b.png"
+        Image.fromarray(img).save(ref, dpi=(150, 150))
+    with Image.open(ref) as im_ref:
+        assert im.info["dpi"] == im_ref.info["dpi"]
+    assert not text_chunks_ok({"Title": "\u03b1 step"})
+    with pytest.raises(ValueError, match="uint8"):
+        encode_png(img.astype(np.float64), 150)

@@ -37,6 +37,7 @@ __all__ = [
     "new_figure",
     "plot_line",
     "rc_style",
+    "release",
     "save_figure",
     "save_png",
     "stem",
@@ -212,46 +213,75 @@ def save_figure(
                     fig.savefig(tmp, format=fmt, dpi=dpi, metadata=meta)
             paths.append(target)
     finally:
-        fig.clear()
+        release(fig)
     return paths
 
 
-def save_png(fig: Figure, path: str | Path, *, dpi: int, metadata: dict[str, Any]) -> None:
-    """``fig.savefig(path, format="png", dpi=dpi, metadata=metadata)``, one draw less.
+def release(fig: Figure) -> None:
+    """Empty ``fig`` (as :meth:`~matplotlib.figure.Figure.clear`), without resetting its axes.
 
-    With a layout engine, :meth:`~matplotlib.figure.Figure.savefig` draws the figure
-    twice: once with drawing disabled, only to run the layout engine inside
-    :meth:`~matplotlib.figure.Figure.draw`, then for real with the engine turned
-    off.  Here the engine runs directly, with the renderer and dpi that ``savefig``
-    would give it, and ``savefig`` sees no engine: the same file (byte for byte,
-    tested), without the first traversal of every artist (about 10 % of a figure's
-    time).
+    ``Figure.clear`` first resets every axes (``Axes.clear`` builds new axis, tick and
+    spine artists: about 5 % of drawing a figure) only to remove it; here each axes is
+    removed as it is, and the garbage collector frees it with its artists.
     """
+    for ax in tuple(fig.axes):
+        fig.delaxes(ax)
+    fig.clear()
+
+
+def save_png(fig: Figure, path: str | Path, *, dpi: int, metadata: dict[str, Any]) -> None:
+    """The PNG of ``fig.savefig(path, format="png", dpi=dpi, metadata=metadata)``, faster.
+
+    The same pixels, by a faster route (tested: both files decoded by Pillow are equal):
+
+    * With a layout engine, :meth:`~matplotlib.figure.Figure.savefig` draws the figure
+      twice: once with drawing disabled, only to run the layout engine inside
+      :meth:`~matplotlib.figure.Figure.draw`, then for real with the engine turned
+      off.  Here the engine runs directly, with the renderer and dpi that ``savefig``
+      would give it, and ``savefig`` sees no engine: without the first traversal of
+      every artist (about 10 % of a figure's time).
+    * ``savefig`` renders the raw RGBA pixels (``format="rgba"``), and
+      :func:`ghvppc.plotting.png.encode_png` writes the PNG: unfiltered rows at zlib
+      level 3 instead of Pillow's per-row filter search at level 6 (3.5x less CPU for
+      the encoding, files about 13 % larger).  Metadata that Pillow would store as
+      ``iTXt`` (not Latin-1) is left to ``savefig``.
+    """
+    import io
+
     from matplotlib import cbook
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    engine = fig.get_layout_engine()
-    if engine is None or not fig.axes:
+    from ghvppc.plotting.png import encode_png, text_chunks_ok
+
+    if not text_chunks_ok(metadata):
         fig.savefig(path, format="png", dpi=dpi, metadata=metadata)
         return
+    engine = fig.get_layout_engine()
     original = fig.canvas
     canvas = FigureCanvasAgg(fig)  # what savefig switches to for a PNG
+    sink = io.BytesIO()
     try:
-        with (
-            cbook._setattr_cm(fig, dpi=dpi),
-            cbook._setattr_cm(canvas, _device_pixel_ratio=1),
-            cbook._setattr_cm(canvas, _is_saving=True),
-        ):
-            engine.execute(fig)
-        # savefig skips its layout draw only when the figure has no engine at all
-        # (``set_layout_engine("none")`` leaves a placeholder engine)
-        fig._layout_engine = None  # type: ignore[attr-defined]
+        if engine is not None and fig.axes:
+            with (
+                cbook._setattr_cm(fig, dpi=dpi),
+                cbook._setattr_cm(canvas, _device_pixel_ratio=1),
+                cbook._setattr_cm(canvas, _is_saving=True),
+            ):
+                engine.execute(fig)
+            # savefig skips its layout draw only when the figure has no engine at all
+            # (``set_layout_engine("none")`` leaves a placeholder engine)
+            fig._layout_engine = None  # type: ignore[attr-defined]
         try:
-            fig.savefig(path, format="png", dpi=dpi, metadata=metadata)
+            fig.savefig(sink, format="rgba", dpi=dpi)
         finally:
             fig._layout_engine = engine  # type: ignore[attr-defined]
+        shape = np.asarray(canvas.renderer.buffer_rgba()).shape  # (height, width, 4)
+        rgba = np.frombuffer(sink.getbuffer(), dtype=np.uint8).reshape(shape)
+        data = encode_png(rgba, dpi, metadata)
     finally:
         fig.set_canvas(original)
+    with open(path, "wb") as fh:
+        fh.write(data)
 
 
 def figure_legend(fig: Figure, axes: Any, *, max_cols: int = 4) -> None:
