@@ -305,7 +305,12 @@ class Layout:
                     raise LayoutError(f"{self.title}: no value for {e.name!r}")
                 out[k : k + e.size] = default
                 continue
-            v = np.asarray(values[e.name], dtype=np.float64).reshape(-1)
+            v = values[e.name]
+            if e.size == 1 and type(v) is float:
+                # the common case, without an array round trip (the same float64)
+                out[k] = v
+                continue
+            v = np.asarray(v, dtype=np.float64).reshape(-1)
             if v.size != e.size:
                 raise LayoutError(
                     f"{self.title}: {e.name!r} takes {e.size} number(s), got {v.size}"

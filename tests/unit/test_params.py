@@ -265,3 +265,15 @@ def test_nominal_strips_uncertainty_and_disturbances():
     n = p.nominal()
     assert n.uncertainty == Uncertainty() and n.disturbances == ()
     assert n.aero_variant == "paper" and n.vehicle == p.vehicle
+
+
+def test_pack_again_gives_the_same_values_in_a_new_array():
+    # PlantParams.pack remembers recent objects (frozen): a repeat is a copy of the first
+    p = PlantParams(uncertainty=Uncertainty.eq28({"mass": 0.1}))
+    first = p.pack()
+    first[:] = -1.0  # the caller owns its array
+    again = p.pack()
+    assert again is not first
+    np.testing.assert_array_equal(again, p._pack())
+    other = p.model_copy(update={"vehicle": VehicleParams(mass=2.0)})
+    assert other.pack()[L.P_MASS] == 2.0 and p.pack()[L.P_MASS] == 63500.0

@@ -108,3 +108,58 @@ def test_ghvppc_simulate_is_callable_after_submodule_import() -> None:
 
     res = ghvppc.simulate("paper-pitch-step", "pid", duration=1.0)
     assert isinstance(res, ScenarioResult) and res.completed
+
+
+@pytest.mark.parametrize(("scenario", "controller", "sweep"), [
+    ("faithful-reentry", "nppc", None), ("paper-pitch-shock", "ppc", 1.0e7),
+    ("faithful-pitch-step", "pid", None),
+])  # fmt: skip
+def test_a_repeated_run_spec_equals_a_freshly_built_one(
+    scenario: str, controller: str, sweep: float | None
+) -> None:
+    # build_run_spec keeps the specs of built-in controllers per scenario object; a hit
+    # must equal what building from nothing gives, and own its arrays
+    from dataclasses import fields
+
+    from ghvppc.simulate import api
+
+    api._SPECS.clear()
+    first = build_run_spec(scenario, controller, sweep)
+    first.x0[:] = np.nan  # a caller changing its spec does not change the next one
+    first.controller_params[:] = np.nan
+    first.attrs["scenario"] = "changed"
+    hit = build_run_spec(scenario, controller, sweep)
+    assert len(api._SPECS) == 1
+    api._SPECS.clear()
+    fresh = build_run_spec(scenario, controller, sweep)
+    for f in fields(fresh):
+        a, b = getattr(hit, f.name), getattr(fresh, f.name)
+        if isinstance(b, np.ndarray):
+            assert a is not b and a.dtype == b.dtype and np.array_equal(a, b), f.name
+        elif f.name == "controller":  # the same built-in, shared (a frozen parameter holder)
+            assert (a.name, a.compiled, a.ref, a.options) == (b.name, b.compiled, b.ref, b.options)
+            assert type(a.obj) is type(b.obj) and np.array_equal(a.obj.pack(), b.obj.pack())
+        else:
+            assert a == b, f.name
+
+
+def test_sweep_values_that_compare_equal_are_other_run_specs() -> None:
+    # 0.0, -0.0 and 0 compare equal but reach the attrs differently: three entries
+    from ghvppc.simulate import api
+
+    api._SPECS.clear()
+    got = [build_run_spec("paper-pitch-shock", "ppc", v).attrs for v in (0.0, -0.0, 0)]
+    assert len(api._SPECS) == 3
+    api._SPECS.clear()
+    assert got == [build_run_spec("paper-pitch-shock", "ppc", v).attrs for v in (0.0, -0.0, 0)]
+    assert got[0]["parameters"] != got[1]["parameters"] != got[2]["parameters"]
+
+
+def test_run_specs_of_changed_scenarios_are_not_reused() -> None:
+    from ghvppc.vehicle.layout import S_ALPHA
+
+    a = build_run_spec("faithful-pitch-step", "nppc")
+    b = build_run_spec("faithful-pitch-step", "nppc", overrides={"initial.alpha_deg": 2.5})
+    assert a.x0[S_ALPHA] != b.x0[S_ALPHA]
+    c = build_run_spec("faithful-pitch-step", "nppc", overrides={"seed": 11})
+    assert c.attrs["seed"] == 11

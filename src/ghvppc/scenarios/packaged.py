@@ -6,6 +6,7 @@ loader; the loader resolves a packaged name through this module).
 
 from __future__ import annotations
 
+from functools import cache
 from importlib import resources
 from pathlib import Path
 
@@ -26,7 +27,10 @@ PAPER_ORDER: tuple[str, ...] = (
 )
 
 
+@cache
 def _package_dir() -> Path:
+    # where this package is does not change while it runs (resources.files builds
+    # reader objects each call: ~10 % of a simulate() call's Python time)
     return Path(str(resources.files("ghvppc.scenarios")))
 
 

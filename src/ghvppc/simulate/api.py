@@ -12,9 +12,11 @@ and returns a :class:`ScenarioResult` (a :class:`SimulationResult` with
 
 from __future__ import annotations
 
+import copy
 import json
 import logging
 import math
+from collections import OrderedDict
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -301,10 +303,69 @@ def build_run_spec(
         With ``attrs`` carrying scenario, controller, parameters (JSON), seed,
         package version, sweep value, and ``attrs["scenario_info"]``.
     """
-    from ghvppc import __version__
-
     sc = resolve_scenario(scenario, overrides)
     ref = sc.controllers[0] if controller is None else controller
+    key = _spec_key(sc, ref, sweep_value)
+    if key is None:
+        return _build_run_spec(sc, ref, sweep_value)
+    hit = _SPECS.get(key)
+    if hit is not None and hit[0] is sc:
+        _SPECS.move_to_end(key)
+        return _fresh(hit[1])
+    spec = _build_run_spec(sc, ref, sweep_value)
+    if _cacheable(spec):
+        _SPECS[key] = (sc, _fresh(spec))
+        while len(_SPECS) > _SPEC_CACHE_SIZE:
+            _SPECS.popitem(last=False)
+    return spec
+
+
+#: run specs of built-in controllers on a validated scenario, keyed on the scenario
+#: object (the entry keeps it alive, so its id is not reused), the controller name and
+#: the sweep value: every part is a function of those (frozen configs, seeded draws,
+#: trim, controller packing), and rebuilding it cost ~1.3-2.6 ms of CPU per call, 4-7 %
+#: of a compiled 100 s run.  A packaged name resolves to one cached Scenario object
+#: (``scenarios.loader``), so repeated ``simulate("name", "nppc")`` calls hit; a
+#: scenario with overrides is a new object every time and misses.
+_SPECS: OrderedDict[tuple[Any, ...], tuple[Scenario, RunSpec]] = OrderedDict()
+_SPEC_CACHE_SIZE = 32
+
+
+def _spec_key(sc: Scenario, ref: Any, sweep_value: float | None) -> tuple[Any, ...] | None:
+    """Cache key of a run spec, None when not cacheable: a controller given as an object,
+    spec or entry point (its construction may depend on more than the name), and ``lqr``
+    (its object hands out its own gain array, which a caller could change)."""
+    from ghvppc.control.registry import BUILTIN
+
+    if not isinstance(ref, str) or ref not in BUILTIN:
+        return None
+    # the type and repr tell 0.0 from -0.0 and 5 from 5.0 (both reach the attrs)
+    return (id(sc), ref, type(sweep_value).__name__, repr(sweep_value))
+
+
+def _cacheable(spec: RunSpec) -> bool:
+    ctl = spec.controller
+    return getattr(ctl, "compiled", False) and spec.python_controller is None
+
+
+def _fresh(spec: RunSpec) -> RunSpec:
+    """A copy of ``spec`` sharing only its immutable parts (frozen configs, controller).
+
+    The arrays and ``attrs`` are copied; ``spec`` passed ``RunSpec``'s checks when it
+    was built, so the copy is not checked again (they read ``/proc/meminfo``).
+    """
+    out = copy.copy(spec)
+    for name in ("x0", "cmd_times", "cmd_values", "controller_params"):
+        object.__setattr__(out, name, np.copy(getattr(spec, name)))
+    if spec.health is not None:
+        object.__setattr__(out, "health", np.copy(spec.health))
+    object.__setattr__(out, "attrs", dict(spec.attrs))
+    return out
+
+
+def _build_run_spec(sc: Scenario, ref: Any, sweep_value: float | None) -> RunSpec:
+    from ghvppc import __version__
+
     plant = true_plant(sc, sweep_value)
     model = sc.plant.nominal()
     x0 = initial_state(sc)

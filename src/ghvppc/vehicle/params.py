@@ -119,6 +119,12 @@ class DisturbanceEvent(StrictModel):
     phase: float = 0.0
 
 
+#: recently packed plants, keyed on the object (the entry keeps it alive, so its id is
+#: not reused); packing cost ~50-100 us, a simulate() call packs two (true plant, model)
+_PACKED: dict[int, tuple[PlantParams, NDArray[np.float64]]] = {}
+_PACKED_SIZE = 64
+
+
 class PlantParams(StrictModel):
     """Everything the true plant needs, except the initial state."""
 
@@ -145,7 +151,21 @@ class PlantParams(StrictModel):
         return alpha_scale_for(self.aero_variant)
 
     def pack(self) -> NDArray[np.float64]:
-        """Packed parameter vector for the kernels (layout ``vehicle.layout.PLANT_PARAMS``)."""
+        """Packed parameter vector for the kernels (layout ``vehicle.layout.PLANT_PARAMS``).
+
+        A new array each call; the values of a recently packed object are remembered
+        (the object is frozen), so packing it again is a copy.
+        """
+        hit = _PACKED.get(id(self))
+        if hit is not None and hit[0] is self:
+            return hit[1].copy()
+        packed = self._pack()
+        if len(_PACKED) >= _PACKED_SIZE:
+            del _PACKED[next(iter(_PACKED))]
+        _PACKED[id(self)] = (self, packed.copy())
+        return packed
+
+    def _pack(self) -> NDArray[np.float64]:
         v = self.vehicle
         a = self.actuators
         unc = np.empty((L.N_UNC, L.N_UT))
