@@ -12,11 +12,16 @@ before ``import ghvppc`` to the end of ``ghvppc.simulate(scenario, controller)``
 * **import**: ``import ghvppc`` alone (cache warm).
 
 Wall and CPU time (user + system) of the process are both printed: on a shared machine
-the CPU time is the steadier figure (numba compiles in one thread).  A cold start may
+the CPU time is the steadier figure (numba compiles in one thread).  Python's bytecode
+caches are on, in a folder of this run (``PYTHONPYCACHEPREFIX``; an inherited
+``PYTHONDONTWRITEBYTECODE`` is dropped for the children): the cold run writes them, the
+cached start reads them, as for an installed package (without them, compiling the
+package's sources adds ~0.15 s to every start).  A cold start may
 compile the plant's step in a helper process (:mod:`ghvppc.simulate.precompile`): its
 CPU time is printed separately (the wall time includes it, running alongside).  The ratio is to the
-reference kernel's 2.0-2.5 s compile (issue #9; ``../shared/notes/speed-limit.md``): the
-bar is <= 5x (~11 s), the aim 3x (~7 s).
+floor kernel's compile from nothing (``benchmarks/floor_kernel.py``, a fresh process per
+repeat, measured in this run between the checkouts' runs; ``--no-floor``: to the
+reference's 2.0-2.5 s of issue #9 instead): the bar is <= 5x, the aim 3x.
 
 ``--functions N`` prints the N largest compile units of the first cold run (exclusive
 CPU time per compiled function, from numba's ``numba:compile`` events, and how often each
@@ -34,8 +39,12 @@ import sys
 import tempfile
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
 ROOT = Path(__file__).resolve().parents[1]
 REFERENCE_S = (2.0, 2.5)
+#: bytecode caches of this run's children, one folder per checkout (see the module doc)
+_PYCACHE: dict[str | None, str] = {}
 
 CHILD = r"""
 import json, resource, sys, time
@@ -83,6 +92,10 @@ def _child(src: str | None, cache: str, simulate: bool, args: argparse.Namespace
     env = dict(os.environ)
     env["GHVPPC_CACHE_DIR"] = cache
     env.pop("NUMBA_CACHE_DIR", None)  # ghvppc's own cache placement (the default)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)  # bytecode cached as for an installed package
+    if src not in _PYCACHE:
+        _PYCACHE[src] = tempfile.mkdtemp(prefix="ghvppc-bench-pyc-")
+    env["PYTHONPYCACHEPREFIX"] = _PYCACHE[src]
     if src is not None:
         env["PYTHONPATH"] = src + os.pathsep + env.get("PYTHONPATH", "")
     code = CHILD.format(events=events, simulate=simulate, scenario=args.scenario,
@@ -94,8 +107,8 @@ def _child(src: str | None, cache: str, simulate: bool, args: argparse.Namespace
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def _ratio(seconds: float) -> str:
-    lo, hi = REFERENCE_S
+def _ratio(seconds: float, floor: tuple[float, float]) -> str:
+    lo, hi = floor
     return f"{seconds / hi:.1f}-{seconds / lo:.1f}x"
 
 
@@ -106,7 +119,10 @@ def main() -> None:
     ap.add_argument("--scenario", default="faithful-pitch-step")
     ap.add_argument("--functions", type=int, default=15, help="compile units listed (0: none)")
     ap.add_argument("--src", action="append", default=[], help="another checkout's src folder")
+    ap.add_argument("--no-floor", action="store_true",
+                    help="ratios to the 2.0-2.5 s of #9, not the floor compiled here")  # fmt: skip
     args = ap.parse_args()
+    floor_s: list[float] = []
 
     checkouts: list[str | None] = [None, *args.src]
     cold: dict[str | None, list[dict]] = {c: [] for c in checkouts}
@@ -123,17 +139,30 @@ def main() -> None:
                     first[src] = run
                 warm[src].append(_child(src, cache, True, args))
                 imp[src].append(_child(src, cache, False, args))
+        if not args.no_floor:
+            import floor_kernel
 
-    lo, hi = REFERENCE_S
+            floor_s.append(floor_kernel.floor_compile_seconds())
+
+    if floor_s:
+        floor = (min(floor_s), max(floor_s))
+        what = f"the floor kernel's compile in this run ({floor[0]:.2f}-{floor[1]:.2f} s wall)"
+    else:
+        floor = REFERENCE_S
+        what = f"the reference kernel's {floor[0]}-{floor[1]} s compile"
     print(f"{args.controller} on {args.scenario}, fresh processes, best/worst of {args.repeat}; "
-          f"ratio to the reference kernel's {lo}-{hi} s compile")  # fmt: skip
+          f"ratio to {what}")  # fmt: skip
     for src in checkouts:
         where = first.get(src, cold[src][0])["ghvppc"]
         print(f"\n{where}")
         for label, runs in (("cold (empty cache)", cold[src]), ("cached start", warm[src])):
             w = sorted(r["total_s"] for r in runs)
             c = sorted(r["cpu_s"] for r in runs)
-            extra = f"  = {_ratio(w[0])} (wall), {_ratio(c[0])} (CPU)" if runs is cold[src] else ""
+            extra = (
+                f"  = {_ratio(w[0], floor)} (wall), {_ratio(c[0], floor)} (CPU)"
+                if runs is cold[src]
+                else ""
+            )
             print(f"  {label:19s} wall {w[0]:6.2f}-{w[-1]:6.2f} s  CPU {c[0]:6.2f}-{c[-1]:6.2f} s"
                   f"{extra}")  # fmt: skip
             k = sorted(r.get("child_cpu_s", 0.0) for r in runs)
