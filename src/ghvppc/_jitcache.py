@@ -43,6 +43,8 @@ __all__ = ["cache_base", "cache_dir", "covers", "install", "prune"]
 
 _ROOT = Path(__file__).resolve().parent
 _state: dict[str, Any] = {"installed": False, "dir": None, "hash": None}
+#: cache folders numba's locator check (exists, writable) has passed in this process
+_checked: set[str] = set()
 
 
 def _source_hash(root: Path = _ROOT) -> str:
@@ -111,6 +113,15 @@ def install() -> Path | None:
 
         def get_cache_path(self) -> str:
             return self._cache_path
+
+        def ensure_cache_path(self) -> None:
+            # numba checks the folder per function (makedirs and a temporary file,
+            # ~130 functions at import); once per folder is enough: its kernels
+            # share it, and a folder that fails stays unchecked (numba then tries
+            # its own locators, as before)
+            if self._cache_path not in _checked:
+                super().ensure_cache_path()
+                _checked.add(self._cache_path)
 
         @classmethod
         def from_function(cls, py_func: Any, py_file: str) -> Any:
