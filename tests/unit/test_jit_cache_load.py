@@ -113,3 +113,32 @@ def test_njit_returns_numbas_dispatcher_with_the_fast_cache(bare):
     assert disp(1.0) == 2.0
     # without cache=True numba's NullCache stays (nothing to load)
     assert type(disp._cache) is caching.NullCache
+
+
+def test_the_cache_folder_is_checked_once_per_folder(monkeypatch, tmp_path):
+    from ghvppc import _jitcache
+    from ghvppc.actuators import servo
+
+    impl = vars(caching).get("CacheImpl") or vars(caching)["_CacheImpl"]
+    ours = [c for c in impl._locator_classes if c.__name__ == "GhvppcCacheLocator"]
+    if not ours:
+        pytest.skip("ghvppc's cache placement is not installed (NUMBA_CACHE_DIR set?)")
+    checks: list[str] = []
+    fail = {"on": True}
+
+    def numbas_check(self):
+        checks.append(self.get_cache_path())
+        if fail["on"]:
+            raise OSError("read-only")
+
+    monkeypatch.setattr(caching._CacheLocator, "ensure_cache_path", numbas_check)
+    monkeypatch.setattr(_jitcache, "_checked", set())
+    funcs = [servo.clip.py_func, servo.servo_rates.py_func]  # one source folder
+    # a folder that fails is not remembered: numba then tries its own locators
+    for fn in funcs:
+        assert ours[0].from_function(fn, fn.__code__.co_filename) is None
+    assert len(checks) == 2
+    fail["on"] = False
+    for fn in funcs:
+        assert ours[0].from_function(fn, fn.__code__.co_filename) is not None
+    assert len(checks) == 3 and len(set(checks)) == 1  # checked once, then remembered
