@@ -65,10 +65,12 @@ def make_rk_step(rhs: Any, *, cache: bool = False, refcount: bool = True) -> Cal
         ``x`` by ``dt`` with the tableau ``(A, b, c)`` and writes the result to
         ``xout``.  ``K`` (shape ``(stages, n)``) and ``xs`` (shape ``(n,)``) are
         scratch for the stage derivatives and the stage state; ``work`` is the
-        right-hand side's own scratch.  ``xout`` also receives each stage
-        derivative before it is copied to ``K`` (no per-stage array view), so it
-        must not share memory with ``x``, ``xs`` or ``K``.  The same object is returned for the same
-        ``rhs`` and ``cache`` (one compilation per model and process).
+        right-hand side's own scratch.  The right-hand side writes stage ``i``'s
+        derivative into the row view ``K[i]`` (with ``refcount=False`` a view costs
+        nothing) and is evaluated at ``x`` itself for a stage with no nonzero ``A``
+        coefficient (the first); ``xout`` must not share memory with ``x``, ``xs`` or
+        ``K``.  The same object is returned for the same ``rhs``, ``cache`` and
+        ``refcount`` (one compilation per model and process).
     """
     key = (rhs, bool(cache), bool(refcount))
     step = _STEPS.get(key)
@@ -83,30 +85,46 @@ _rhs: Any = None
 
 
 def _rk_step(t, x, u, p, data, dt, A, b, c, K, xs, work, xout):  # pragma: no cover - compiled
+    # Stage i: xs = x + sum_j (dt A[i, j]) K[j] over the nonzero coefficients, in the
+    # order of j (the first term is added to x in the same pass as the copy; a stage
+    # without a term evaluates the right-hand side at x itself); the right-hand side
+    # writes its derivative straight into row i of K.  Final: xout = x + dt (((0 +
+    # b0 K0) + b1 K1) + ...), the last term added in the same pass as x + dt (.).
+    # Every element sees the operations of the one-pass-per-term form in the same
+    # order (same bits); fewer passes over the state, and no copy of a freshly stored
+    # derivative (its reload by vector loads stalled on store forwarding).
     n = x.shape[0]
     s = b.shape[0]
     for i in range(s):
-        for k in range(n):
-            xs[k] = x[k]
+        first = True
         for j in range(i):
             a = dt * A[i, j]
             if a != 0.0:
-                for k in range(n):
-                    xs[k] += a * K[j, k]
-        # the stage derivative goes to ``xout`` (free until the final sum) and is
-        # copied into row i of K: a ``K[i]`` view would cost one reference-count
-        # pair per stage (numba's atomics were ~1/5 of the run's time)
-        _rhs(t + c[i] * dt, xs, u, p, data, work, xout)
-        for k in range(n):
-            K[i, k] = xout[k]
+                if first:
+                    for k in range(n):
+                        xs[k] = x[k] + a * K[j, k]
+                    first = False
+                else:
+                    for k in range(n):
+                        xs[k] += a * K[j, k]
+        if first:
+            _rhs(t + c[i] * dt, x, u, p, data, work, K[i])
+        else:
+            _rhs(t + c[i] * dt, xs, u, p, data, work, K[i])
+    w = b[0]
     for k in range(n):
-        xout[k] = 0.0
-    for i in range(s):
+        xout[k] = 0.0 + w * K[0, k]
+    for i in range(1, s - 1):
         w = b[i]
         for k in range(n):
             xout[k] += w * K[i, k]
-    for k in range(n):
-        xout[k] = x[k] + dt * xout[k]
+    if s > 1:
+        w = b[s - 1]
+        for k in range(n):
+            xout[k] = x[k] + dt * (xout[k] + w * K[s - 1, k])
+    else:
+        for k in range(n):
+            xout[k] = x[k] + dt * xout[k]
 
 
 def _nrt_switch() -> bool:
