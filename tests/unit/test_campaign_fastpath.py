@@ -226,3 +226,26 @@ def test_shared_overrides_equal_the_deep_copy_and_leave_the_base_alone():
     assert base == keep  # nothing of the base was modified
     assert shared["plant"]["uncertainty"]["CD"] is base["plant"]["uncertainty"]["CD"]  # shared
     assert shared["plant"]["disturbances"][0]["times"] is base["plant"]["disturbances"][0]["times"]
+
+
+def test_with_plant_is_replace_without_revalidation_and_copies_the_run_arrays():
+    import dataclasses
+
+    from ghvppc.simulate.api import build_run_spec
+
+    sc = load_scenario("faithful-reentry", {"duration": 1.0})
+    base = build_run_spec(sc, "nppc", None)
+    plant = base.plant.model_copy(update={"alpha_factor": 1.25})
+    new = base.with_plant(plant)
+    ref = dataclasses.replace(base, plant=plant)  # the constructor's checks, run again
+    for f in dataclasses.fields(base):
+        a, b = getattr(new, f.name), getattr(ref, f.name)
+        if isinstance(a, np.ndarray):
+            np.testing.assert_array_equal(a, b)
+        else:
+            assert a is b or a == b, f.name
+    assert new.plant is plant and base.plant is not plant
+    for f in ("x0", "controller_params"):  # a run may write them: never the base's arrays
+        assert not np.shares_memory(getattr(new, f), getattr(base, f))
+    with pytest.raises(TypeError, match="PlantParams"):
+        base.with_plant({"mass": 1.0})  # type: ignore[arg-type]

@@ -15,7 +15,6 @@ picklable objects (they travel to worker processes and Dask workers):
 
 from __future__ import annotations
 
-import copy
 import math
 import os
 from collections.abc import Mapping
@@ -197,17 +196,7 @@ class ScenarioCase:
         if python_part(base) is not None:
             return None  # a Python controller may keep state: build it fresh for every run
         sc = self.scenario.model_copy(update={"plant": plant})
-        # the base spec with its true plant replaced: ``dataclasses.replace`` would
-        # validate again what the base's construction checked (timing, commands, the
-        # memory a run needs: a read of /proc/meminfo per run), none of which changed
-        spec = copy.copy(base)
-        for name, value in (
-            ("plant", true_plant(sc, sweep)),
-            ("x0", base.x0.copy()),
-            ("controller_params", np.array(base.controller_params, copy=True)),
-        ):
-            object.__setattr__(spec, name, value)  # a frozen dataclass
-        return spec
+        return base.with_plant(true_plant(sc, sweep))  # the rest validated with the base
 
     def metrics(self, result: Any, spec: RunSpec) -> dict[str, Any]:
         """The scenario's metrics: ``ScenarioResult.metrics()``, the same numbers, compiled.

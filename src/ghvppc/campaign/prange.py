@@ -18,6 +18,7 @@ copy).  Measured figures: ``docs/campaign.md``.
 from __future__ import annotations
 
 import time
+from collections import deque
 from collections.abc import Iterable, Iterator
 from typing import Any
 
@@ -35,7 +36,7 @@ from ghvppc.campaign.worker import (
 from ghvppc.simulate.engine import samples_needed
 from ghvppc.simulate.loop import controller_loop, kernels_cacheable, specialise
 
-__all__ = ["PrangeExecutor", "StackedBuffers", "run_specs_parallel", "simulate_stacked"]
+__all__ = ["Packed", "PrangeExecutor", "StackedBuffers", "run_specs_parallel", "simulate_stacked"]
 
 
 #: the controller's compiled loop, bound per controller in each copy of :func:`_run_many`
@@ -96,15 +97,16 @@ def _pad_rows(arrays: list[np.ndarray], fill_last: bool = False) -> np.ndarray:
 class StackedBuffers:
     """The loop's output arrays for ``k`` runs of up to ``m`` samples, reused chunk after chunk.
 
-    The executor keeps two sets (one simulating, one being read); the memory of
-    both is checked against the available memory before the first is allocated.
+    The executor keeps ``sets`` of them (queued or simulating, one being read);
+    the memory of all is checked against the available memory before the first is
+    allocated.
     """
 
-    def __init__(self, k: int, m: int) -> None:
+    def __init__(self, k: int, m: int, sets: int = 2) -> None:
         from ghvppc.simulate.engine import LOOP_SAMPLE_BYTES, LoopBuffers, check_memory
 
-        check_memory(2 * k * m * LOOP_SAMPLE_BYTES,
-                     f"prange buffers for 2 x {k} runs of {m} samples",
+        check_memory(sets * k * m * LOOP_SAMPLE_BYTES,
+                     f"prange buffers for {sets} x {k} runs of {m} samples",
                      "use --executor processes or fewer --jobs")  # fmt: skip
         self.k, self.m = int(k), int(m)
         self.out = LoopBuffers.allocate(m, runs=k)
@@ -134,6 +136,68 @@ def _check_specs(specs: list[Any]) -> None:
         raise ValueError("a prange chunk runs one controller's compiled loop")
 
 
+class Packed:
+    """The stacked inputs of one chunk of specs, the loop to run them and where results go."""
+
+    def __init__(self, specs: list[Any], buf: StackedBuffers | None = None) -> None:
+        from ghvppc.integrate.tableaus import get_tableau
+        from ghvppc.simulate.engine import compiled_kernels
+        from ghvppc.simulate.loop import default_health
+
+        _check_specs(specs)
+        tab = get_tableau(specs[0].integrator)
+        k = len(specs)
+        m = int(max(samples_needed(s) for s in specs))
+        if buf is None or not buf.fits(k, m):
+            buf = StackedBuffers(k, m)
+        self.specs, self.buf = specs, buf
+        x0s = np.stack([np.ascontiguousarray(s.x0, dtype=np.float64) for s in specs])
+        t0s = np.array([s.t0 for s in specs], dtype=np.float64)
+        dts = np.array([s.dt for s in specs], dtype=np.float64)
+        nsteps = np.array([s.n_steps for s in specs], dtype=np.int64)
+        Ps = np.stack([s.plant.pack() for s in specs])
+        Ds = _pad_rows([s.plant.disturbance_table() for s in specs])
+        cts = _pad_rows([np.asarray(s.cmd_times, dtype=np.float64) for s in specs])
+        for i, s in enumerate(specs):  # padded times continue increasing; values hold
+            n0 = len(s.cmd_times)
+            if n0 < cts.shape[1]:
+                cts[i, n0:] = cts[i, n0 - 1] + 1.0 + np.arange(cts.shape[1] - n0)
+        cvs = _pad_rows([np.asarray(s.cmd_values, dtype=np.float64) for s in specs],
+                        fill_last=True)  # fmt: skip
+        taus = np.array([s.tau_prefilter for s in specs], dtype=np.float64)
+        CPs = _pad_rows([np.asarray(s.controller_params, dtype=np.float64) for s in specs])
+        CSs = np.zeros((k, max(max(int(s.controller_state_size), 1) for s in specs)))
+        packed: dict[int, np.ndarray] = {}  # the draws of one base share its model plant object
+        for s in specs:
+            if s.model_plant is not None and id(s.model_plant) not in packed:
+                packed[id(s.model_plant)] = s.model_plant.pack()
+        MPs = np.stack([packed[id(s.model_plant)] if s.model_plant is not None
+                        else s.plant.nominal().pack() for s in specs])  # fmt: skip
+        Hs = np.stack([s.health if s.health is not None else default_health() for s in specs])
+        decims = np.array([s.decimation for s in specs], dtype=np.int64)
+        self.saved = np.zeros(k, dtype=np.int64)
+        self.codes = np.zeros(k, dtype=np.int64)
+        self.t_ends = np.zeros(k)
+        self.many = parallel_loop(compiled_kernels(specs[0].controller))
+        self.args = (x0s, t0s, dts, nsteps, Ps, Ds, tab.A, tab.b, tab.c, cts, cvs, taus, CPs,
+                     CSs, MPs, Hs, decims, *buf.out.first(k).arrays(), self.saved, self.codes,
+                     self.t_ends)  # fmt: skip
+
+    def run(self) -> None:
+        """Simulate the chunk (numba threads, the GIL released)."""
+        self.many(*self.args)
+
+    def results(self, *, views: bool = True, air_data: bool = False) -> list[Any]:
+        """One result per spec (:func:`ghvppc.simulate.engine.result_from`), after :meth:`run`."""
+        from ghvppc.simulate.engine import result_from
+
+        out = self.buf.out
+        runs = zip(self.specs, self.saved, self.codes, self.t_ends, strict=True)
+        return [result_from(s, out.run(i), int(n), int(c), float(te), views=views,
+                            air_data=air_data)
+                for i, (s, n, c, te) in enumerate(runs)]  # fmt: skip
+
+
 def simulate_stacked(
     specs: list[Any],
     buf: StackedBuffers | None = None,
@@ -149,59 +213,11 @@ def simulate_stacked(
     and the views are valid until ``buf`` is used again; ``views=False,
     air_data=True`` gives results with their own arrays, equal to ``run``'s.
     """
-    from ghvppc.integrate.tableaus import get_tableau
-    from ghvppc.simulate.engine import compiled_kernels, result_from
-    from ghvppc.simulate.loop import default_health
-
     if not specs:
         return []
-    _check_specs(specs)
-    tab = get_tableau(specs[0].integrator)
-    k = len(specs)
-    m = int(max(samples_needed(s) for s in specs))
-    if buf is None or not buf.fits(k, m):
-        buf = StackedBuffers(k, m)
-    x0s = np.stack([np.ascontiguousarray(s.x0, dtype=np.float64) for s in specs])
-    t0s = np.array([s.t0 for s in specs], dtype=np.float64)
-    dts = np.array([s.dt for s in specs], dtype=np.float64)
-    nsteps = np.array([s.n_steps for s in specs], dtype=np.int64)
-    Ps = np.stack([s.plant.pack() for s in specs])
-    Ds = _pad_rows([s.plant.disturbance_table() for s in specs])
-    cts = _pad_rows([np.asarray(s.cmd_times, dtype=np.float64) for s in specs])
-    for i, s in enumerate(specs):  # padded times continue increasing; values hold
-        n0 = len(s.cmd_times)
-        if n0 < cts.shape[1]:
-            cts[i, n0:] = cts[i, n0 - 1] + 1.0 + np.arange(cts.shape[1] - n0)
-    cvs = _pad_rows([np.asarray(s.cmd_values, dtype=np.float64) for s in specs], fill_last=True)
-    taus = np.array([s.tau_prefilter for s in specs], dtype=np.float64)
-    CPs = _pad_rows([np.asarray(s.controller_params, dtype=np.float64) for s in specs])
-    CSs = np.zeros((k, max(max(int(s.controller_state_size), 1) for s in specs)))
-    packed: dict[int, np.ndarray] = {}  # the draws of one base share its model plant object
-    for s in specs:
-        if s.model_plant is not None and id(s.model_plant) not in packed:
-            packed[id(s.model_plant)] = s.model_plant.pack()
-    MPs = np.stack([packed[id(s.model_plant)] if s.model_plant is not None
-                    else s.plant.nominal().pack() for s in specs])  # fmt: skip
-    Hs = np.stack([s.health if s.health is not None else default_health() for s in specs])
-    decims = np.array([s.decimation for s in specs], dtype=np.int64)
-    saved = np.zeros(k, dtype=np.int64)
-    codes = np.zeros(k, dtype=np.int64)
-    t_ends = np.zeros(k)
-    many = parallel_loop(compiled_kernels(specs[0].controller))
-    many(x0s, t0s, dts, nsteps, Ps, Ds, tab.A, tab.b, tab.c, cts, cvs, taus, CPs,
-         CSs, MPs, Hs, decims, *buf.out.first(k).arrays(), saved, codes, t_ends)  # fmt: skip
-    return [
-        result_from(
-            s,
-            buf.out.run(i),
-            int(saved[i]),
-            int(codes[i]),
-            float(t_ends[i]),
-            views=views,
-            air_data=air_data,
-        )  # fmt: skip
-        for i, s in enumerate(specs)
-    ]
+    chunk = Packed(specs, buf)
+    chunk.run()
+    return chunk.results(views=views, air_data=air_data)
 
 
 def run_specs_parallel(specs: list[Any]) -> list[Any]:
@@ -224,12 +240,12 @@ def run_specs_parallel(specs: list[Any]) -> list[Any]:
     return simulate_stacked(specs, views=False, air_data=True)
 
 
-def _simulate(specs: list[Any], threads: int, buf: StackedBuffers) -> list[Any]:
-    """:func:`simulate_stacked` with ``threads`` numba threads (set per calling thread)."""
+def _run_packed(chunk: Packed, threads: int) -> None:
+    """:meth:`Packed.run` with ``threads`` numba threads (set per calling thread)."""
     import numba
 
     numba.set_num_threads(threads)
-    return simulate_stacked(specs, buf, air_data=True)  # views: the range check reads Mach
+    chunk.run()
 
 
 class _Open:
@@ -280,13 +296,16 @@ class PrangeExecutor(Executor):
     """
 
     name = "prange"
+    #: chunks queued for the simulation thread while the calling thread post-processes
+    #: the oldest (so a batch write or a slow post does not leave the cores idle)
+    DEPTH = 2
 
     def __init__(self, threads: int | None = None, chunk: int | None = None) -> None:
         self.n_workers = int(threads) if threads else cpu_count()
         self.chunk = int(chunk) if chunk else 2 * self.n_workers
         self._sim: Any = None
         self._threads = self.n_workers
-        self._bufs: list[StackedBuffers | None] = [None, None]
+        self._bufs: list[StackedBuffers | None] = [None] * (self.DEPTH + 1)
 
     def start(self) -> None:
         """Set the numba thread count; start the simulation thread."""
@@ -306,7 +325,7 @@ class PrangeExecutor(Executor):
         sim, self._sim = self._sim, None
         if sim is not None:
             sim.shutdown(wait=True, cancel_futures=True)
-        self._bufs = [None, None]
+        self._bufs = [None] * (self.DEPTH + 1)
 
     def _chunks(self, tasks: Iterable[BatchTask], done: list[Outcome]) -> Iterator[list[Any]]:
         """Chunks of ``(batch, slot, base row, spec)``; builds specs lazily, in order.
@@ -344,31 +363,39 @@ class PrangeExecutor(Executor):
         """Run the batches through the pipeline; yield each as soon as it is complete."""
         self.start()
         done: list[Outcome] = []
-        prev: tuple[list[Any], Any] | None = None
+        queued: deque[tuple[list[Any], Packed | None, Any]] = deque()
         flip = 0
         for part in self._chunks(tasks, done):
             m = max(samples_needed(p[3]) for p in part)
             buf = self._bufs[flip]
             if buf is None or not buf.fits(len(part), m):
-                buf = StackedBuffers(max(self.chunk, len(part)), m)
+                buf = StackedBuffers(max(self.chunk, len(part)), m, sets=len(self._bufs))
                 self._bufs[flip] = buf
-            flip ^= 1
-            fut = self._sim.submit(_simulate, [p[3] for p in part], self._threads, buf)
-            if prev is not None:
-                self._post(*prev, done)
-            prev = (part, fut)
+            flip = (flip + 1) % len(self._bufs)
+            try:  # packed here, so the simulation thread needs the GIL only to start the call
+                chunk: Packed | None = Packed([p[3] for p in part], buf)
+                fut: Any = self._sim.submit(_run_packed, chunk, self._threads)
+            except Exception as exc:
+                chunk, fut = None, exc
+            queued.append((part, chunk, fut))
+            if len(queued) > self.DEPTH:
+                self._post(*queued.popleft(), done)
             while done:
                 yield done.pop(0)
-        if prev is not None:
-            self._post(*prev, done)
-        while done:
-            yield done.pop(0)
+        while queued:
+            self._post(*queued.popleft(), done)
+            while done:
+                yield done.pop(0)
 
     @staticmethod
-    def _post(part: list[Any], fut: Any, done: list[Outcome]) -> None:
+    def _post(part: list[Any], chunk: Packed | None, fut: Any, done: list[Outcome]) -> None:
         """Rows and series of a simulated chunk; completed batches go to ``done``."""
         try:
-            results = fut.result()
+            if isinstance(fut, BaseException):
+                raise fut
+            fut.result()
+            assert chunk is not None
+            results: list[Any] = chunk.results(air_data=True)  # views: the range check reads Mach
         except Exception as exc:
             results = [exc] * len(part)
         for (ob, slot, base, spec), res in zip(part, results, strict=True):

@@ -224,6 +224,31 @@ def _merge(outputs: list[BatchOutput]) -> BatchOutput:
     return BatchOutput(first.batch, runs, rows, series, first.time, wall)
 
 
+def preload(*work: Callable[[], None]) -> Any:
+    """Run ``work`` (functions) in a daemon thread, started here; returns the thread.
+
+    The campaign's first batch write and its summary import and initialise
+    pandas, pyarrow, xarray's netCDF backend and matplotlib (~1.5 s): in the
+    calling thread, during the runs, that is time in which it feeds no kernel
+    (prange) and, at the end, time a core idles.  In the background while the
+    first chunks simulate, it costs its CPU where the CPU is shared.  Failures are
+    ignored (what failed fails again where it is used).  Join the thread before
+    forking.
+    """
+    import threading
+
+    def run() -> None:
+        for w in work:
+            try:
+                w()
+            except Exception:  # noqa: S112 - reported where it is used
+                continue
+
+    thread = threading.Thread(target=run, name="ghvppc-preload", daemon=True)
+    thread.start()
+    return thread
+
+
 def _n_failed(rows: Iterable[Mapping[str, Any]]) -> int:
     return sum(1 for r in rows if not r.get("finished", False))
 
@@ -423,35 +448,56 @@ def _run(
     todo = n_done < spec.runs
     if todo:
         executor.start()  # before the progress thread (no thread when the pool starts)
+    warm = None
+    if todo:
+        from ghvppc.campaign.storage import warm_write_path
+        from ghvppc.campaign.summary import warm_plotting
+
+        warm = preload(warm_write_path, *([warm_plotting] if summary and plots else []))
     if progress is not None:
         failed0 = _n_failed(store.read_table(batches=done).to_dict("records")) if done else 0
         progress.start(spec.runs, n_done, failed0)
 
     partial: dict[int, list[BatchOutput]] = {}
     simulated = 0
+    #: finished batches not written yet: held while the preload thread imports what a
+    #: write needs (a write now would wait for those imports, the cores idle meanwhile)
+    held: list[tuple[BatchOutput, range]] = []
+
+    def record() -> None:
+        nonlocal simulated
+        while held:
+            merged, rr = held.pop(0)
+            store.write_batch(merged, spec.controllers, rr)
+            done.add(merged.batch)
+            simulated += len(merged.runs)
+            if progress is not None:
+                progress.advance(len(merged.runs), _n_failed(merged.rows))
 
     def on_output(out: BatchOutput) -> None:
-        nonlocal simulated
         pieces = partial.setdefault(out.batch, [])
         pieces.append(out)
         got = {r for o in pieces for r in o.runs}
         rr = runs_of(out.batch)
         if got != set(rr):
             return
-        merged = _merge(partial.pop(out.batch))
-        store.write_batch(merged, spec.controllers, rr)
-        done.add(out.batch)
-        simulated += len(merged.runs)
-        if progress is not None:
-            progress.advance(len(merged.runs), _n_failed(merged.rows))
+        held.append((_merge(partial.pop(out.batch)), rr))
+        if warm is None or not warm.is_alive():
+            record()
 
     try:
         if todo:
             execute_tasks(executor, make_tasks(), on_output)
+        record()
+    except Exception:
+        record()  # what finished is kept (an interrupt, KeyboardInterrupt, stops at once)
+        raise
     finally:
         if progress is not None:
             progress.stop()
     executor.close()
+    if warm is not None:
+        warm.join()  # before the summary forks its render child
 
     missing = n_batches - len(done)
     if missing:  # pragma: no cover - execute_tasks records every batch

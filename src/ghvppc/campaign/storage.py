@@ -42,10 +42,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ghvppc.results.io import atomic_path, write_netcdf_atomic, write_text_atomic
+from ghvppc.results.io import atomic_path, write_bytes_atomic, write_text_atomic
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
+    import pyarrow as pa
     import xarray as xr
 
     from ghvppc.campaign.worker import BatchOutput
@@ -558,31 +559,14 @@ class CampaignStore:
     def write_batch(self, output: BatchOutput, controllers: Sequence[str],
                     runs: range | None = None) -> None:  # fmt: skip
         """Write a finished batch: series first, then the part (atomic each, with identity)."""
-        import pandas as pd
-        import pyarrow as pa
         import pyarrow.parquet as pq
 
         rr = runs if runs is not None else range(min(output.runs), max(output.runs) + 1)
-        ident = self.identity or ""
-        if output.series is not None and output.time is not None:
-            ds = batch_dataset(output, controllers)
-            # netCDF3 (scipy): ~15x faster to write than netCDF4/HDF5 for these small
-            # files (HDF5 metadata dominates) and just as lazily readable; no int64
-            ds = ds.assign_coords(run=ds["run"].astype(np.int32))
-            ds.attrs.update(ghvppc_campaign=ident, ghvppc_batch=str(int(output.batch)),
-                            ghvppc_runs=f"{rr.start}:{rr.stop}",
-                            ghvppc_checksum=series_digest(ds))  # fmt: skip
-            write_netcdf_atomic(ds, self.series_path(output.batch), engine="scipy",
-                                format="NETCDF3_64BIT")  # fmt: skip
-        table = normalise_table(pd.DataFrame(output.rows), controllers)
-        info = {"campaign": ident, "batch": int(output.batch), "runs": [rr.start, rr.stop],
-                "rows": len(table), "checksum": table_digest(table)}  # fmt: skip
-        arrow = pa.Table.from_pandas(table, preserve_index=False)
-        meta = dict(arrow.schema.metadata or {})
-        meta[PART_META_KEY] = json.dumps(info).encode()
-        arrow = arrow.replace_schema_metadata(meta)
+        series, part = encode_batch(output, controllers, rr, self.identity or "")
+        if series is not None:
+            write_bytes_atomic(self.series_path(output.batch), series)
         with atomic_path(self.part_path(output.batch)) as tmp:
-            pq.write_table(arrow, tmp)
+            pq.write_table(part, tmp)
 
     def read_table(self, controllers: Sequence[str] | None = None,
                    batches: Iterable[int] | None = None) -> pd.DataFrame:  # fmt: skip
@@ -618,6 +602,53 @@ class CampaignStore:
         with atomic_path(path) as tmp:
             table.to_parquet(tmp, engine="pyarrow", index=False)
         return path
+
+
+def encode_batch(output: BatchOutput, controllers: Sequence[str], rr: range,
+                 ident: str) -> tuple[bytes | None, pa.Table]:  # fmt: skip
+    """A batch's series file (netCDF bytes, ``None`` without series) and Parquet part table."""
+    import pandas as pd
+    import pyarrow as pa
+
+    series = None
+    if output.series is not None and output.time is not None:
+        ds = batch_dataset(output, controllers)
+        # netCDF3 (scipy): ~15x faster to write than netCDF4/HDF5 for these small
+        # files (HDF5 metadata dominates) and just as lazily readable; no int64
+        ds = ds.assign_coords(run=ds["run"].astype(np.int32))
+        ds.attrs.update(ghvppc_campaign=ident, ghvppc_batch=str(int(output.batch)),
+                        ghvppc_runs=f"{rr.start}:{rr.stop}",
+                        ghvppc_checksum=series_digest(ds))  # fmt: skip
+        series = bytes(ds.to_netcdf(None, engine="scipy", format="NETCDF3_64BIT"))
+    table = normalise_table(pd.DataFrame(output.rows), controllers)
+    info = {"campaign": ident, "batch": int(output.batch), "runs": [rr.start, rr.stop],
+            "rows": len(table), "checksum": table_digest(table)}  # fmt: skip
+    arrow = pa.Table.from_pandas(table, preserve_index=False)
+    meta = dict(arrow.schema.metadata or {})
+    meta[PART_META_KEY] = json.dumps(info).encode()
+    return series, arrow.replace_schema_metadata(meta)
+
+
+def warm_write_path() -> None:
+    """Encode and write (to memory) a one-run batch: the imports and lazy set-up of a write.
+
+    The first :meth:`CampaignStore.write_batch` otherwise spends ~1 s importing and
+    initialising pandas, pyarrow's Parquet writer and xarray's netCDF backend;
+    :func:`ghvppc.campaign.runner.preload` runs this in a background thread.
+    """
+    import io
+
+    import pyarrow.parquet as pq
+
+    from ghvppc.campaign.worker import BatchOutput
+
+    row = {"run": 0, "controller": "c", "termination": "completed", "termination_time": 1.0,
+           "error": "", "finished": True, "in_range": True, "in_bounds": None,
+           "success": True, "draw.x": 0.0, "m": 1.0}  # fmt: skip
+    out = BatchOutput(0, (0,), [row], {"e_alpha": np.zeros((1, 1, 2), np.float32)},
+                      np.array([0.0, 0.1]))  # fmt: skip
+    _, part = encode_batch(out, ["c"], range(0, 1), "")
+    pq.write_table(part, io.BytesIO())
 
 
 def _check_identity(info: Mapping[str, Any], identity: str | None, batch: int, runs: range,

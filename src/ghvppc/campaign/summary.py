@@ -318,6 +318,28 @@ def plot_metric_distributions(
     return out
 
 
+def warm_plotting() -> None:
+    """Render a small figure to memory: matplotlib's imports, font cache and Agg set-up.
+
+    ~0.5-1 s the summary otherwise spends at the end of a campaign, when the
+    kernels are done and a core is idle; :func:`ghvppc.campaign.runner.preload`
+    runs it in a background thread while the runs simulate.
+    """
+    import io
+
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(2, 2))
+    axes = fig.subplots(2, 1, squeeze=False)
+    axes[0, 0].boxplot([np.arange(3.0)], whis=(5, 95), showfliers=False)
+    axes[0, 0].set_title("warm", fontsize=9)
+    axes[1, 0].hist(np.arange(3.0), bins=3, histtype="step", label="c")
+    axes[1, 0].fill_between([0.0, 1.0], [0.0, 1.0], [1.0, 2.0], alpha=0.2)
+    axes[1, 0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(io.BytesIO(), dpi=20, format="png")
+
+
 def _save(fig: Any, out: Path) -> None:
     from ghvppc.results.io import write_atomic
 
@@ -335,7 +357,9 @@ def render_concurrently(
     renders the others.  Each ``render(path)`` writes its file atomically and returns
     it (``None``: nothing to plot).  The child only renders, writes and exits (its
     exit status says which); if it fails, or ``fork`` is unavailable, or there is one
-    core, the job runs here.  Returns each job's path or ``None``, in order.
+    core, the job runs here.  The child dies with this process
+    (``PR_SET_PDEATHSIG``, :func:`ghvppc._procs.set_parent_death_signal`).  Returns
+    each job's path or ``None``, in order.
     """
     import os
 
@@ -345,13 +369,20 @@ def render_concurrently(
         return [render(path) for path, render in jobs]
     import matplotlib.figure  # noqa: F401  (imported once, before the fork)
 
+    from ghvppc._procs import set_parent_death_signal
+
+    parent = os.getpid()
     with warnings.catch_warnings():  # Python >= 3.12 warns about fork with threads
         warnings.simplefilter("ignore", DeprecationWarning)
         pid = os.fork()
     if pid == 0:  # pragma: no cover - the child: render, write, report, exit
         code = 1
         try:
-            code = 0 if jobs[0][1](jobs[0][0]) is not None else 3
+            # dies with this process (a killed campaign leaves no renderer behind);
+            # checked after arming, in case the parent died in between
+            set_parent_death_signal()
+            if os.getppid() == parent:
+                code = 0 if jobs[0][1](jobs[0][0]) is not None else 3
         finally:
             os._exit(code)
     rest = [render(path) for path, render in jobs[1:]]

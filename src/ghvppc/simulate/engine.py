@@ -7,6 +7,7 @@ user-written Python controller through the same step sequence.
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 from dataclasses import dataclass, field
@@ -164,6 +165,32 @@ class RunSpec:
             f"every {self.decimation} kept)",
             "raise dt or output_decimation, or shorten duration",
         )
+
+    def with_plant(self, plant: PlantParams) -> RunSpec:
+        """This run with another true plant (a dispersed draw of the same scenario).
+
+        Everything the constructor checks (timing, commands, the initial state's
+        shape, the integrator, the memory of a run) is independent of the true
+        plant, so it is not checked again (``dataclasses.replace`` would, a
+        ``/proc/meminfo`` read included); the plant must be a validated
+        :class:`~ghvppc.vehicle.params.PlantParams`.  The arrays a run may
+        modify (``x0``, ``controller_params``) are copied, the rest is shared.
+
+        Raises
+        ------
+        TypeError
+            ``plant`` is not a ``PlantParams``.
+        """
+        if not isinstance(plant, PlantParams):
+            raise TypeError(f"plant must be a PlantParams, got {type(plant).__name__}")
+        new = copy.copy(self)
+        for name, value in (
+            ("plant", plant),
+            ("x0", np.array(self.x0, copy=True)),
+            ("controller_params", np.array(self.controller_params, copy=True)),
+        ):
+            object.__setattr__(new, name, value)  # frozen: set once, on the new copy
+        return new
 
     @property
     def n_steps(self) -> int:
