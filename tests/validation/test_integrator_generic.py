@@ -185,3 +185,35 @@ def test_step_without_the_private_nrt_option_falls_back(monkeypatch):
         step(*a)
         out.append(a[-1].copy())
     np.testing.assert_array_equal(out[0], out[1])
+
+
+def test_ieee_division_step_same_bits_and_no_raise() -> None:
+    """``ieee_division=True`` (numba's ``error_model="numpy"``, the loop's plant step): the
+    same bits as the default step when no divisor is zero, and a division by zero gives
+    the IEEE inf (which the loop's health check ends as ``nonfinite_state``) instead of
+    raising ``ZeroDivisionError`` out of the step."""
+    from ghvppc.integrate import rk
+    from ghvppc.integrate.tableaus import RK4
+
+    @rk.njit(inline="always")
+    def ratio(t, x, u, p, data, work, dxdt):
+        for k in range(x.shape[0]):
+            dxdt[k] = x[k] / p[0]
+
+    def args(p0: float) -> tuple:
+        return (0.0, np.array([1.0, -2.0]), np.zeros(1), np.array([p0]), np.zeros((0, 1)),
+                0.1, RK4.A, RK4.b, RK4.c, np.empty((4, 2)), np.empty(2), np.empty(1),
+                np.empty(2))  # fmt: skip
+
+    default = rk._build(ratio, False)
+    ieee = rk._build(ratio, False, ieee_division=True)
+    a, b = args(3.0), args(3.0)
+    default(*a)
+    ieee(*b)
+    assert a[-1].tobytes() == b[-1].tobytes()
+    with pytest.raises(ZeroDivisionError):
+        default(*args(0.0))
+    c = args(0.0)
+    ieee(*c)
+    # x/0: +inf for x = 1, -inf for x = -2; every later stage keeps the sign
+    assert np.isposinf(c[-1][0]) and np.isneginf(c[-1][1])

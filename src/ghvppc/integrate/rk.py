@@ -34,7 +34,9 @@ from ghvppc._jit import njit
 _STEPS: dict[Any, Any] = {}
 
 
-def make_rk_step(rhs: Any, *, cache: bool = False, refcount: bool = True) -> Callable[..., None]:
+def make_rk_step(
+    rhs: Any, *, cache: bool = False, refcount: bool = True, ieee_division: bool = False
+) -> Callable[..., None]:
     """Compiled explicit Runge-Kutta step for the right-hand side ``rhs``.
 
     Parameters
@@ -57,6 +59,13 @@ def make_rk_step(rhs: Any, *, cache: bool = False, refcount: bool = True) -> Cal
         compile otherwise); the vehicle's derivative allocates none.  Same results.
         A numba without that option gets the reference-counted step (a warning-free
         fallback: the option is numba's private API).
+    ieee_division : bool, default False
+        ``True`` compiles the step with numba's ``error_model="numpy"``: a float
+        division by zero gives the IEEE result (inf or NaN) instead of raising
+        ``ZeroDivisionError``, so no zero test and branch precedes every division.
+        NaN and inf propagate as before (this is not a fastmath flag); results of
+        steps that divide by no zero are the same bits.  For a caller that checks
+        the state for non-finite values after each step (the simulation loop).
 
     Returns
     -------
@@ -69,13 +78,13 @@ def make_rk_step(rhs: Any, *, cache: bool = False, refcount: bool = True) -> Cal
         derivative into the row view ``K[i]`` (with ``refcount=False`` a view costs
         nothing) and is evaluated at ``x`` itself for a stage with no nonzero ``A``
         coefficient (the first); ``xout`` must not share memory with ``x``, ``xs`` or
-        ``K``.  The same object is returned for the same ``rhs``, ``cache`` and
-        ``refcount`` (one compilation per model and process).
+        ``K``.  The same object is returned for the same ``rhs`` and options (one
+        compilation per model and process).
     """
-    key = (rhs, bool(cache), bool(refcount))
+    key = (rhs, bool(cache), bool(refcount), bool(ieee_division))
     step = _STEPS.get(key)
     if step is None:
-        step = _build(rhs, bool(cache), bool(refcount))
+        step = _build(rhs, bool(cache), bool(refcount), bool(ieee_division))
         _STEPS[key] = step
     return step
 
@@ -138,7 +147,9 @@ def _nrt_switch() -> bool:
         return False
 
 
-def _build(rhs: Any, cache: bool, refcount: bool = True) -> Callable[..., None]:
+def _build(
+    rhs: Any, cache: bool, refcount: bool = True, ieee_division: bool = False
+) -> Callable[..., None]:
     # The right-hand side is bound as a *global* of a copy of ``_rk_step`` (not as a
     # closure variable): numba keys a closure's on-disk cache on a pickle of its cell
     # contents, and a dispatcher does not pickle the same way in two processes, so a
@@ -150,10 +161,14 @@ def _build(rhs: Any, cache: bool, refcount: bool = True) -> Callable[..., None]:
     env = dict(_rk_step.__globals__)
     env["_rhs"] = rhs
     fn = types.FunctionType(_rk_step.__code__, env, "rk_step")
-    fn.__qualname__ = f"rk_step__{tag}" + ("" if refcount else "__nonrt")
+    fn.__qualname__ = (
+        f"rk_step__{tag}" + ("" if refcount else "__nonrt") + ("__ieee" if ieee_division else "")
+    )
     fn.__doc__ = f"Explicit Runge-Kutta step for ``{py.__module__}.{py.__qualname__}``."
-    if refcount or not _nrt_switch():
-        return njit(cache=cache)(fn)  # type: ignore[no-any-return]
-    # ``_nrt`` is numba's (private) switch of the reference-counting runtime
-    options: dict[str, Any] = {"cache": cache, "_nrt": False}
+    options: dict[str, Any] = {"cache": cache}
+    if ieee_division:
+        options["error_model"] = "numpy"
+    if not refcount and _nrt_switch():
+        # ``_nrt`` is numba's (private) switch of the reference-counting runtime
+        options["_nrt"] = False
     return njit(**options)(fn)  # type: ignore[no-any-return]

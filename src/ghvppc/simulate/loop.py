@@ -83,8 +83,11 @@ LOOP_WORK.verify(globals())
 #: the integrator step for the vehicle's right-hand side (plant and actuator states
 #: together); the one place where the plant's derivative is handed to the integrator
 #: (compiled without reference counting: the derivative allocates nothing, and the 11
-#: array arguments' incref/decref calls cost 1.65 ms of a 21 ms plant-only run)
-rk_step = make_rk_step(derivative, cache=True, refcount=False)
+#: array arguments' incref/decref calls cost 1.65 ms of a 21 ms plant-only run; with
+#: IEEE division: a division by zero gives inf/NaN, which the health check after the
+#: step turns into ``nonfinite_state``, instead of raising out of the loop, and no zero
+#: test precedes the ~25 divisions of a derivative: 0.45-0.5 ms of a 19 ms run)
+rk_step = make_rk_step(derivative, cache=True, refcount=False, ieee_division=True)
 
 TERM_COMPLETED = 0
 TERM_NONFINITE_STATE = 1
