@@ -238,8 +238,14 @@ def affine_terms(x, MP):
     ff0 = qdot - (g00 * de + g01 * da + g02 * dr)
     ff1 = rdot - (g10 * de + g11 * da + g12 * dr)
     ff2 = pdot - (g20 * de + g21 * da + g22 * dr)
+    # sin and cos of each angle side by side: LLVM fuses each pair into one sincos call
+    # (the same values; gamma's and mu's were two calls each, apart)
     sb = math.sin(beta)
     cb = math.cos(beta)
+    sg = math.sin(gamma)
+    cg = math.cos(gamma)
+    smu = math.sin(mu)
+    cmu = math.cos(mu)
     inv_cb = 1.0 / cb
     # nominal force and gravity drift of the wind angles: the plant's own functions
     inv_v = 1.0 / v
@@ -247,9 +253,9 @@ def affine_terms(x, MP):
     g, _rad = gravity_at(MP[P_GM], MP[P_RE], h)
     _dw, _cw, _lw, qw, rw, chi_force = wind_axis_terms(
         qs * cl_, qs * cd, qs * cy, 0.0, 0.0, 0.0, g, inv_v, inv_mv,
-        math.cos(gamma), sb, cb, math.sin(mu), math.cos(mu),
+        cg, sb, cb, smu, cmu,
     )  # fmt: skip
-    fs0, fs1, fs2 = attitude_drift(qw, rw, chi_force, sb, inv_cb, math.sin(gamma))
+    fs0, fs1, fs2 = attitude_drift(qw, rw, chi_force, sb, inv_cb, sg)
     return (
         g00, g01, g02, g10, g11, g12, g20, g21, g22, ff0, ff1, ff2, fs0, fs1, fs2,
         sa, ca, sb, cb, mach, qbar,
