@@ -210,6 +210,22 @@ def uncertainty_h(hs, hc, P, i):
 
 
 @njit(cache=True, inline="always")
+def uncertainty_f(hs, hc, P, i, varying):
+    """:func:`uncertainty_h`, read as ``1 + c_i`` when ``varying`` is false (the same bits).
+
+    ``varying`` is :func:`time_varying` of ``P``.  When it is false every ``a_i cos phi_i``
+    and ``a_i sin phi_i`` is a zero (``PlantParams.pack`` counts NaN and inf as
+    nonzero) and :func:`harmonics_at` gives ``(0, 0)``, so :func:`uncertainty_h` is
+    ``((1 + c_i) + (+-0)) + (+-0) = 1 + c_i`` exactly (a signed zero added to ``1 + c_i``
+    changes nothing, ``+0`` included): two loads and two multiply-adds fewer per factor,
+    eleven factors per derivative.
+    """
+    if varying:
+        return uncertainty_h(hs, hc, P, i)
+    return 1.0 + P[P_UNC + N_UT * i + UT_C]
+
+
+@njit(cache=True, inline="always")
 def uncertainty(t, P, i):
     """Multiplicative factor ``1 + Delta_i(t)`` of uncertain quantity ``i`` (eq. 3, 28).
 
@@ -416,16 +432,19 @@ def aero_forces(
 
 
 @njit(cache=True, inline="always")
-def _factors(hs, hc, P):
-    """The seven aerodynamic uncertainty factors (qbar, CL, CD, CY, Cl, Cm, Cn)."""
+def _factors(hs, hc, P, varying=True):
+    """The seven aerodynamic uncertainty factors (qbar, CL, CD, CY, Cl, Cm, Cn).
+
+    ``varying`` as in :func:`uncertainty_f` (``True``: the full formula).
+    """
     return (
-        uncertainty_h(hs, hc, P, U_QBAR),
-        uncertainty_h(hs, hc, P, U_CL),
-        uncertainty_h(hs, hc, P, U_CD),
-        uncertainty_h(hs, hc, P, U_CY),
-        uncertainty_h(hs, hc, P, U_CLL),
-        uncertainty_h(hs, hc, P, U_CM),
-        uncertainty_h(hs, hc, P, U_CN),
+        uncertainty_f(hs, hc, P, U_QBAR, varying),
+        uncertainty_f(hs, hc, P, U_CL, varying),
+        uncertainty_f(hs, hc, P, U_CD, varying),
+        uncertainty_f(hs, hc, P, U_CY, varying),
+        uncertainty_f(hs, hc, P, U_CLL, varying),
+        uncertainty_f(hs, hc, P, U_CM, varying),
+        uncertainty_f(hs, hc, P, U_CN, varying),
     )
 
 
@@ -498,12 +517,13 @@ def derivative(t, x, u, P, D, pc, xdot):
     u1 = u[1]
     u2 = u[2]
 
+    varying = time_varying(P)
     hs, hc = harmonics_at(t, P, pc)
-    m = P[P_MASS] * uncertainty_h(hs, hc, P, U_MASS)
-    jx = P[P_JX] * uncertainty_h(hs, hc, P, U_JX)
-    jy = P[P_JY] * uncertainty_h(hs, hc, P, U_JY)
-    jz = P[P_JZ] * uncertainty_h(hs, hc, P, U_JZ)
-    fq, fcl, fcd, fcy, fcll, fcm, fcn = _factors(hs, hc, P)
+    m = P[P_MASS] * uncertainty_f(hs, hc, P, U_MASS, varying)
+    jx = P[P_JX] * uncertainty_f(hs, hc, P, U_JX, varying)
+    jy = P[P_JY] * uncertainty_f(hs, hc, P, U_JY, varying)
+    jz = P[P_JZ] * uncertainty_f(hs, hc, P, U_JZ, varying)
+    fq, fcl, fcd, fcy, fcll, fcm, fcn = _factors(hs, hc, P, varying)
     alpha_scale = P[P_ALPHA_SCALE]
     b = P[P_B]
     c = P[P_C]
@@ -621,5 +641,6 @@ __all__ = [
     "time_varying",
     "rigid_body_rates",
     "uncertainty",
+    "uncertainty_f",
     "uncertainty_h",
 ]
