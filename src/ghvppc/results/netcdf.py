@@ -171,6 +171,76 @@ def _set_attr(attrs: Any, key: str, value: Any) -> None:
         attrs[key] = np.atleast_1d(value)
 
 
+class _AttrWriter:
+    """:func:`_set_attr` through h5py's low-level API, with the HDF5 types made once.
+
+    The same HDF5 calls as ``attrs[key] = value`` (``h5a.create`` with the logical type
+    and the dataspace of the value, ``write`` with the in-memory type) without the
+    high-level layer's per-call conversions, which cost about 4x the calls themselves
+    at 290 attributes per file.  Names that are not ASCII go through h5py's ``attrs``.
+    """
+
+    def __init__(self) -> None:
+        import h5py
+
+        self._h5py = h5py
+        self._types: dict[Any, tuple[Any, Any, Any]] = {}
+        self._str = h5py.string_dtype()
+
+    def _kind(self, dtype: Any, shape: tuple[int, ...]) -> tuple[Any, Any, Any]:
+        key = (dtype, shape)
+        made = self._types.get(key)
+        if made is None:
+            h5t, h5s = self._h5py.h5t, self._h5py.h5s
+            made = (h5t.py_create(dtype, logical=True), h5t.py_create(dtype),
+                    h5s.create_simple(shape))  # fmt: skip
+            self._types[key] = made
+        return made
+
+    def set(self, obj: Any, key: str, value: Any) -> None:
+        """Store ``value`` as attribute ``key`` of the h5py object ``obj`` (new name)."""
+        import numpy as np
+
+        if not key.isascii():
+            _set_attr(obj.attrs, key, value)
+            return
+        if isinstance(value, str):
+            data = np.asarray(value, dtype=self._str)
+            htype, mtype, space = self._kind(self._str, ())
+        else:
+            data = np.atleast_1d(value)
+            htype, mtype, space = self._kind(data.dtype, data.shape)
+        attr = self._h5py.h5a.create(obj.id, key.encode("ascii"), htype, space)
+        try:
+            attr.write(data, mtype=mtype)
+        finally:
+            attr.close()
+
+
+#: zlib strategy of the chunks written by :func:`netcdf4_image` (the deflate filter's
+#: level is recorded as ZLIB_LEVEL): run-length matches only.  On the shuffled float64
+#: bytes of a reproduction's 41 runs: 0.78 s instead of 1.32 s of zlib for 54.9 instead
+#: of 52.6 MB (docs/speed-reproduce.md, session 5)
+ZLIB_STRATEGY_NAME = "Z_RLE"
+
+
+def _deflated_chunk(values: Any, level: int) -> bytes:
+    """The chunk HDF5's shuffle + deflate filters store for ``values`` (one whole chunk).
+
+    Shuffle: the bytes regrouped by their position within the element (HDF5's shuffle
+    filter); deflate: a zlib stream (what its deflate filter writes, read back by any
+    netCDF-4 reader), here with zlib's run-length strategy.
+    """
+    import zlib
+
+    import numpy as np
+
+    size = values.dtype.itemsize
+    raw = values.reshape(-1).view(np.uint8).reshape(-1, size).T if size > 1 else values
+    comp = zlib.compressobj(level, zlib.DEFLATED, 15, 8, getattr(zlib, ZLIB_STRATEGY_NAME))
+    return comp.compress(np.ascontiguousarray(raw).data) + comp.flush()
+
+
 def netcdf4_image(ds: Any, encoding: dict[str, Any] | None = None) -> bytes:
     """The netCDF-4 file of a :func:`fast_writable` dataset, as bytes (h5py, in memory).
 
@@ -199,21 +269,38 @@ def netcdf4_image(ds: Any, encoding: dict[str, Any] | None = None) -> bytes:
     # which is unique so that HDF5 never sees two open files of one name)
     name = f"ghvppc-netcdf-{os.getpid()}-{secrets.token_hex(8)}.nc"
     f = h5py.File(name, "w", driver="core", backing_store=False, track_order=True)
+    attrs = _AttrWriter()
+    space = h5py.h5s.create_simple((n,))
+    made_like: dict[tuple[str, bool], tuple[Any, Any, Any]] = {}
     try:
 
         def create(name: str, var: Any) -> Any:
             values = np.ascontiguousarray(var.values)
             enc = encoding.get(name, {})
-            kw: dict[str, Any] = {"track_order": True}
-            if values.dtype.kind == "f":
-                kw["fillvalue"] = values.dtype.type(np.nan)
-            if enc.get("zlib"):
-                kw.update(compression="gzip", compression_opts=int(enc.get("complevel", 4)),
-                          shuffle=bool(enc.get("shuffle", True)),
-                          chunks=tuple(enc.get("chunksizes") or (n,)))  # fmt: skip
-            # anonymous: linked in the dataset's order below (link creation order is
-            # the variables' order when read back)
-            return f.create_dataset(None, data=values, **kw)
+            chunks = tuple(enc.get("chunksizes") or (n,))
+            direct = bool(enc.get("zlib")) and bool(enc.get("shuffle", True)) and chunks == (n,)
+            key = (values.dtype.str, bool(enc.get("zlib")))
+            if key in made_like and made_like[key][2] == enc:
+                # the type and creation properties of the first one of this kind
+                tid, dcpl, _ = made_like[key]
+                dsid = h5py.h5d.create(f.id, None, tid, space, dcpl=dcpl)
+            else:
+                kw: dict[str, Any] = {"track_order": True}
+                if values.dtype.kind == "f":
+                    kw["fillvalue"] = values.dtype.type(np.nan)
+                if enc.get("zlib"):
+                    kw.update(compression="gzip", compression_opts=int(enc.get("complevel", 4)),
+                              shuffle=bool(enc.get("shuffle", True)), chunks=chunks)  # fmt: skip
+                # anonymous: linked in the dataset's order below (link creation order is
+                # the variables' order when read back)
+                dsid = f.create_dataset(None, shape=(n,), dtype=values.dtype, **kw).id
+                made_like[key] = (dsid.get_type(), dsid.get_create_plist(), enc)
+            if direct:  # the filters' output, written as the one chunk
+                level = int(enc.get("complevel", 4))
+                dsid.write_direct_chunk((0,), _deflated_chunk(values, level), 0)
+            else:
+                dsid.write(h5py.h5s.ALL, h5py.h5s.ALL, values)
+            return h5py.Dataset(dsid)
 
         tvar = ds.variables["time"]
         tds = create("time", tvar)
@@ -224,23 +311,23 @@ def netcdf4_image(ds: Any, encoding: dict[str, Any] | None = None) -> bytes:
             if name == "time":
                 continue
             dset = create(name, var)
-            _set_attr(dset.attrs, "_Netcdf4Coordinates", np.int32(0))
+            attrs.set(dset, "_Netcdf4Coordinates", np.int32(0))
             if dset.dtype.kind == "f":
-                dset.attrs["_FillValue"] = np.atleast_1d(dset.dtype.type(np.nan))
+                attrs.set(dset, "_FillValue", dset.dtype.type(np.nan))
             for k, v in var.attrs.items():
-                _set_attr(dset.attrs, k, v)
+                attrs.set(dset, k, v)
             h5py.h5ds.attach_scale(dset.id, tds.id, 0)
             made[name] = dset
-        _set_attr(tds.attrs, "_Netcdf4Coordinates", np.int32(0))
+        attrs.set(tds, "_Netcdf4Coordinates", np.int32(0))
         if tds.dtype.kind == "f":
-            tds.attrs["_FillValue"] = np.atleast_1d(tds.dtype.type(np.nan))
+            attrs.set(tds, "_FillValue", tds.dtype.type(np.nan))
         for k, v in tvar.attrs.items():
-            _set_attr(tds.attrs, k, v)
+            attrs.set(tds, k, v)
         made["time"] = tds
         for name in ds.variables:
             f[name] = made[name]
         for k, v in ds.attrs.items():
-            _set_attr(f.attrs, k, v)
+            attrs.set(f, k, v)
         props = (f"version=2,ghvppc={__version__},hdf5={h5py.version.hdf5_version},"
                  f"h5py={h5py.__version__}")  # fmt: skip
         f.attrs["_NCProperties"] = np.array(
