@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Set as AbcSet
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -85,30 +86,110 @@ def _attr(value: Any) -> Any:
     return value
 
 
+class _Names(AbcSet[str]):
+    """The names of a :class:`SavedRun`'s variables: each link's object type read on first ask.
+
+    ``name in names`` opens one object header (not all 67 of a file, as listing the
+    set does).
+    """
+
+    def __init__(self, run: SavedRun, links: frozenset[str]) -> None:
+        self._run = run
+        self._links = links
+        self._known: dict[str, bool] = {}
+
+    def __contains__(self, name: object) -> bool:
+        if name not in self._links:
+            return False
+        assert isinstance(name, str)
+        known = self._known.get(name)
+        if known is None:
+            known = self._known[name] = self._run._is_dataset(name)
+        return known
+
+    def _all(self) -> frozenset[str]:
+        return frozenset(k for k in self._links if k in self)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._all())
+
+    def __len__(self) -> int:
+        return len(self._all())
+
+
+class _Attrs(Mapping[str, Any]):
+    """The file attributes of a :class:`SavedRun` (``_NC*`` left out), each read on first use."""
+
+    def __init__(self, run: SavedRun, names: tuple[str, ...]) -> None:
+        self._run = run
+        self._names = names
+        self._values: dict[str, Any] = {}
+
+    def __getitem__(self, key: str) -> Any:
+        if key not in self._values:
+            if key not in self._names:
+                raise KeyError(key)
+            self._values[key] = _attr(self._run._file_handle().attrs[key])
+        return self._values[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._names)
+
+    def __len__(self) -> int:
+        return len(self._names)
+
+
 class SavedRun:
     """The series of a saved run (``timeseries.nc``), each read from the file on first use.
 
     Duck-types the part of :class:`xarray.Dataset` that :mod:`ghvppc.plotting` uses:
     ``name in run.variables``, ``run[name].values`` and ``run.attrs``.  Only the
-    drawn variables are read (h5py), so a figure of 3 series out of 67 reads 3.  The
-    values are those :func:`ghvppc.reproduce.jobs.open_dataset` gives: a variable with
-    a non-NaN ``_FillValue``, ``scale_factor`` or ``add_offset`` (which xarray would
-    decode) is read through xarray instead.
+    drawn variables and the attributes asked for are read (h5py), so a figure of 3
+    series out of 67 reads 3.  The values are those
+    :func:`ghvppc.reproduce.jobs.open_dataset` gives: a variable with a non-NaN
+    ``_FillValue``, ``scale_factor`` or ``add_offset`` (which xarray would decode) is
+    read through xarray instead.
+
+    The file stays open (read-only) from the first read until :meth:`close` (or the
+    end of a ``with`` block); a read after that opens it again.
     """
 
     def __init__(self, path: str | Path) -> None:
-        import h5py
-
         self.path = Path(path)
         self._cache: dict[str, _Variable] = {}
         self._xr: Any = None
-        with h5py.File(self.path, "r") as f:
-            # the object type from the object header, without opening each object
-            # (``f.items()`` costs 4x more: 11 ms per 67-variable file)
-            self.variables = frozenset(
-                k for k in f if h5py.h5o.get_info(f.id, k.encode()).type == h5py.h5o.TYPE_DATASET
-            )
-            self.attrs = {k: _attr(v) for k, v in f.attrs.items() if not k.startswith("_NC")}
+        self._file: Any = None
+        f = self._file_handle()
+        self.variables: AbcSet[str] = _Names(self, frozenset(f))
+        self.attrs: Mapping[str, Any] = _Attrs(
+            self, tuple(k for k in f.attrs if not k.startswith("_NC"))
+        )
+
+    def _file_handle(self) -> Any:
+        import h5py
+
+        if self._file is None or not self._file.id.valid:
+            self._file = h5py.File(self.path, "r")
+        return self._file
+
+    def _is_dataset(self, name: str) -> bool:
+        import h5py
+
+        # the object type from the object header, without opening the object
+        f = self._file_handle()
+        return bool(h5py.h5o.get_info(f.id, name.encode()).type == h5py.h5o.TYPE_DATASET)
+
+    def close(self) -> None:
+        """Close the file (values already read stay available)."""
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+    def __enter__(self) -> SavedRun:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     def __contains__(self, name: str) -> bool:
         return name in self.variables
@@ -121,16 +202,13 @@ class SavedRun:
         return self._cache[name]
 
     def _read(self, name: str) -> np.ndarray:
-        import h5py
-
-        with h5py.File(self.path, "r") as f:
-            var = f[name]
-            fill = var.attrs.get("_FillValue")
-            plain = not ({"scale_factor", "add_offset"} & set(var.attrs)) and (
-                fill is None or (var.dtype.kind == "f" and all(map(math.isnan, np.ravel(fill))))
-            )
-            if plain:
-                return np.asarray(var[()])
+        var = self._file_handle()[name]
+        fill = var.attrs.get("_FillValue")
+        plain = not ({"scale_factor", "add_offset"} & set(var.attrs)) and (
+            fill is None or (var.dtype.kind == "f" and all(map(math.isnan, np.ravel(fill))))
+        )
+        if plain:
+            return np.asarray(var[()])
         if self._xr is None:  # an encoding xarray decodes: let xarray read the file
             self._xr = open_dataset(self.path)
         return np.asarray(self._xr[name].values)
@@ -229,26 +307,34 @@ def figure_tasks(
 
 def draw_task(task: FigureTask) -> list[Path]:
     """Draw one :class:`FigureTask`; returns the written files."""
+    import contextlib
+
     import ghvppc.plotting as plotting
 
     kw: dict[str, Any] = dict(task.options)
     common: dict[str, Any] = {"prefix": task.prefix, "title": task.title, "formats": task.formats}
     written: list[Path]
-    if task.family == "shock":
-        sweeps: dict[str, dict[float, Any]] = {}
-        for ctrl, value, _variant, path in task.runs:
-            if value is not None:
-                sweeps.setdefault(ctrl, {})[value] = SavedRun(path)
-        written = plotting.plot_shock_study(sweeps, task.out_dir, **common, **kw)
-    elif task.family == "reentry":
-        runs = {c: SavedRun(p) for c, _v, variant, p in task.runs if not variant}
-        nominal = next((SavedRun(p) for _c, _v, variant, p in task.runs if variant == NOMINAL),
-                       None)  # fmt: skip
-        written = plotting.plot_reentry(runs, nominal, task.out_dir, only=task.only, **common,
-                                        **kw)  # fmt: skip
-    else:
-        runs = {c: SavedRun(p) for c, _v, _variant, p in task.runs}
-        written = plotting.plot_step_family(runs, task.out_dir, only=task.only, **common, **kw)
+    with contextlib.ExitStack() as files:
+
+        def saved(path: Path) -> SavedRun:
+            return files.enter_context(SavedRun(path))
+
+        if task.family == "shock":
+            sweeps: dict[str, dict[float, Any]] = {}
+            for ctrl, value, _variant, path in task.runs:
+                if value is not None:
+                    sweeps.setdefault(ctrl, {})[value] = saved(path)
+            written = plotting.plot_shock_study(sweeps, task.out_dir, **common, **kw)
+        elif task.family == "reentry":
+            runs = {c: saved(p) for c, _v, variant, p in task.runs if not variant}
+            nominal = next((saved(p) for _c, _v, variant, p in task.runs if variant == NOMINAL),
+                           None)  # fmt: skip
+            written = plotting.plot_reentry(runs, nominal, task.out_dir, only=task.only,
+                                            **common, **kw)  # fmt: skip
+        else:
+            runs = {c: saved(p) for c, _v, _variant, p in task.runs}
+            written = plotting.plot_step_family(runs, task.out_dir, only=task.only, **common,
+                                                **kw)  # fmt: skip
     return [Path(p) for p in written]
 
 
