@@ -185,3 +185,33 @@ def test_image_of_a_small_dataset_and_atomic_replace(tmp_path: Path) -> None:
     assert [p.name for p in tmp_path.iterdir()] == ["d.nc"]  # no temporary left
     with xr.open_dataset(target) as back:
         xr.testing.assert_identical(back.load(), ds)
+
+
+@pytest.mark.parametrize("controller", ["nppc", "pid"])
+def test_run_series_is_the_dataset_without_xarray(tmp_path: Path, controller: str) -> None:
+    """``SimulationResult.series`` holds what ``to_xarray`` holds, and writes the same file.
+
+    The names in order, the values (same arrays, same dtypes), the variable and file
+    attributes (with the tracked status added as ``ScenarioResult.to_xarray`` adds it, the
+    way a reproduction's job does); written by ``write_netcdf`` with every storage option,
+    the file is the one of the Dataset (every HDF5 object, attribute, filter, value).
+    """
+    from ghvppc.simulate.api import run_metrics, simulate, tracking_attrs
+
+    result = simulate("paper-pitch-step", controller, duration=10.0)
+    ref = result.to_xarray()
+    series = result.series()
+    series.attrs.update(tracking_attrs(run_metrics(series, result.info)))
+    assert list(series.variables) == list(ref.variables)
+    assert list(series.data_vars) == list(ref.data_vars)
+    assert list(series.coords) == list(ref.coords) and series.sizes == dict(ref.sizes)
+    assert series.attrs == ref.attrs and list(series.attrs) == list(ref.attrs)
+    for name, var in ref.variables.items():
+        mine = series[name]
+        assert mine.dims == var.dims and mine.attrs == var.attrs
+        assert mine.dtype == var.dtype and np.array_equal(mine.values, var.values, equal_nan=True)
+    xr.testing.assert_identical(series.to_xarray(), ref)
+    for case, (_duration, options) in OPTIONS.items():
+        a = write_netcdf(ref, tmp_path / f"ref-{case}.nc", options)
+        b = write_netcdf(series, tmp_path / f"series-{case}.nc", options)
+        assert _hdf5_layout(b) == _hdf5_layout(a), case

@@ -240,13 +240,16 @@ def execute(job: Job, root: str | Path, output: Any = None) -> Outcome:
     is stored; the metrics are always computed from the full-resolution run.
     """
     from ghvppc.results.io import write_text_atomic
-    from ghvppc.simulate.api import run_spec
+    from ghvppc.simulate.api import run_metrics, run_spec, tracking_attrs
 
     t0 = time.perf_counter()
     result = run_spec(job.spec)
     folder = Path(root) / job.reldir
     folder.mkdir(parents=True, exist_ok=True)
-    ds = result.to_xarray()  # with the tracked status in its attributes
+    # the series of ``result.to_xarray()`` without xarray (a worker never imports it):
+    # the same variables and attributes, the tracked status added as ScenarioResult does
+    ds = result.series()
+    ds.attrs.update(tracking_attrs(run_metrics(ds, job.info)))
     metrics = job_metrics(ds, job.info)
     save_dataset(ds, folder / "timeseries.nc", output)
     doc = {

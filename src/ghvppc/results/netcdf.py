@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from ghvppc.results.io import write_bytes_atomic, write_netcdf_atomic
+from ghvppc.results.series import RunSeries
 
 __all__ = [
     "MIN_COMPRESS_SAMPLES",
@@ -81,6 +82,11 @@ def prepare_dataset(ds: Any, options: NetcdfOptions) -> tuple[Any, dict[str, Any
             if ds[name].dtype == np.float64:
                 ds[name] = ds[name].astype(np.float32)
         ds.attrs["stored_dtype"] = "float32"
+    return ds, _encoding(ds, options)
+
+
+def _encoding(ds: Any, options: NetcdfOptions) -> dict[str, Any]:
+    """Per-variable encoding of a prepared dataset (zlib + shuffle, one chunk per series)."""
     encoding: dict[str, Any] = {}
     n = int(ds.sizes.get("time", 0))
     if options.compress and n >= MIN_COMPRESS_SAMPLES:
@@ -89,7 +95,7 @@ def prepare_dataset(ds: Any, options: NetcdfOptions) -> tuple[Any, dict[str, Any
             if ds[name].dims == ("time",):
                 encoding[name] = {"zlib": True, "complevel": ZLIB_LEVEL, "shuffle": True,
                                   "chunksizes": chunk}  # fmt: skip
-    return ds, encoding
+    return encoding
 
 
 def write_netcdf(
@@ -102,9 +108,17 @@ def write_netcdf(
     in the layout h5netcdf gives it (about 3-8x less time per file); anything else
     goes through xarray and h5netcdf.  Either way the file is rendered in memory,
     then written with one ordinary write to a temporary file in the same folder
-    and renamed onto ``path``.
+    and renamed onto ``path``.  ``ds`` may also be a
+    :class:`~ghvppc.results.series.RunSeries` (:meth:`SimulationResult.series
+    <ghvppc.results.result.SimulationResult.series>`): stored every sample in float64,
+    it is written without xarray (otherwise through its Dataset).
     """
-    out, encoding = prepare_dataset(ds, options or NetcdfOptions())
+    opts = options or NetcdfOptions()
+    if isinstance(ds, RunSeries):  # a run's series without xarray (SimulationResult.series)
+        if opts.decimate == 1 and not opts.float32 and fast_writable(ds):
+            return write_bytes_atomic(path, netcdf4_image(ds, _encoding(ds, opts)))
+        ds = ds.to_xarray()
+    out, encoding = prepare_dataset(ds, opts)
     if not fast_writable(out):
         # rendered in memory, then one ordinary write: a full disk is one OSError (ENOSPC),
         # not an HDF5 error cascade (and, in a worker, a crash)

@@ -17,6 +17,8 @@ from ghvppc.vehicle.layout import S_ALPHA, S_BETA, S_H, S_MU, STATE, STATE_NAMES
 if TYPE_CHECKING:  # pragma: no cover
     import xarray as xr
 
+    from ghvppc.results.series import RunSeries
+
 _CMD = ("alpha", "beta", "mu")
 #: decimals kept in a step time (the float error of ``t0 + k*dt`` is ~1e-14 s at 100 s)
 STEP_TIME_DECIMALS = 12
@@ -94,8 +96,20 @@ class SimulationResult:
         return self.x[:, [S_ALPHA, S_BETA, S_MU]] - self.cmd
 
     def to_xarray(self) -> xr.Dataset:
-        """Self-describing :class:`xarray.Dataset` (SI, ``units``/``long_name`` attributes)."""
-        import xarray as xr
+        """Self-describing :class:`xarray.Dataset` (SI, ``units``/``long_name`` attributes).
+
+        The Dataset of :meth:`series` (``SimulationResult.series``: without what a
+        subclass adds there).
+        """
+        return SimulationResult.series(self).to_xarray()  # type: ignore[no-any-return]
+
+    def series(self) -> RunSeries:
+        """The variables and attributes of :meth:`to_xarray`, as arrays, without xarray.
+
+        Same names, order, values (the same arrays), dtypes and attributes
+        (:class:`ghvppc.results.series.RunSeries`).
+        """
+        from ghvppc.results.series import RunSeries, Series
 
         data: dict[str, Any] = {}
         for k, name, unit, long_name in STATE.columns():
@@ -156,11 +170,11 @@ class SimulationResult:
             Conventions="CF-1.8",
         )
         attrs = {k: ("" if v is None else v) for k, v in attrs.items()}
-        return xr.Dataset(
-            data,
-            coords={"time": ("time", self.t, {"units": "s", "long_name": "time"})},
-            attrs=attrs,
-        )  # noqa: E501
+        return RunSeries(
+            {name: Series(values, va) for name, (_dim, values, va) in data.items()},
+            Series(self.t, {"units": "s", "long_name": "time"}),
+            attrs,
+        )
 
     def save(
         self,
