@@ -17,6 +17,10 @@ Prints:
 * **stages** (in this process, :func:`ghvppc.reproduce.reproduce` with a recording
   reporter): runs, figures after the last run (the figures drawn while the last runs end
   are inside "runs"), claims and report.
+* with ``--timeline``: one more ``ghvppc reproduce`` as a fresh process with every pool
+  task stamped (start, end, CPU, worker): when the first task starts (the serial
+  start-up), when the last run ends, what each worker does in the last seconds, when
+  the process ends; the critical path of the run.
 * with ``--profile``: one process, serially: per run, the simulation, result assembly
   (``to_xarray``), metrics and the netCDF write, summed over the 41 runs; reading the
   saved runs (xarray vs :class:`~ghvppc.reproduce.figures.SavedRun`); per figure family,
@@ -94,6 +98,89 @@ def totals(args: argparse.Namespace, tmp: Path) -> None:
               f"CPU {min(cpus[b]) / min(cpus[m]):.2f}x")  # fmt: skip
     w, c, _ = run_cli(tmp / "pdf", None, "--figure-formats", "png,pdf")
     print(f"  this checkout, --figure-formats png,pdf: wall {w:.2f} s, CPU {c:.2f} s")
+
+
+TIMELINE_CHILD = r"""
+import json, os, sys, time
+T0 = time.time()
+log = sys.argv[2]
+
+def rec(**kw):
+    with open(log, "a") as fh:
+        fh.write(json.dumps(kw) + "\n")
+
+import ghvppc.reproduce.figures as figures
+import ghvppc.reproduce.runner as runner
+
+_execute, _draw = runner.execute, figures.draw_task
+
+def timed_execute(job, root, output=None):
+    a, c = time.time(), time.process_time()
+    out = _execute(job, root, output)
+    rec(pid=os.getpid(), kind="run", name=job.label, t0=a - T0, t1=time.time() - T0,
+        cpu=time.process_time() - c)
+    return out
+
+def timed_draw(task):
+    a, c = time.time(), time.process_time()
+    out = _draw(task)
+    name = task.scenario + ":" + (task.only[0] if task.only else task.runs[0][0])
+    rec(pid=os.getpid(), kind="fig", name=name, t0=a - T0, t1=time.time() - T0,
+        cpu=time.process_time() - c)
+    return out
+
+runner.execute, figures.draw_task = timed_execute, timed_draw  # forked workers see these
+rec(pid=os.getpid(), kind="imported", t1=time.time() - T0, cpu=time.process_time())
+from ghvppc.cli.main import main
+rc = main(["reproduce", "--out", sys.argv[1]])
+rec(pid=os.getpid(), kind="end", t1=time.time() - T0, cpu=time.process_time())
+sys.exit(rc)
+"""
+
+
+def timeline(tmp: Path, src: Path | None) -> None:
+    """One stamped ``ghvppc reproduce``: the pool's tasks per worker, the critical path."""
+    import json
+
+    log = tmp / "timeline.jsonl"
+    env = dict(os.environ, GHVPPC_PROGRESS_EVERY="1000")
+    if src is not None:
+        env["PYTHONPATH"] = str(src)
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-c", TIMELINE_CHILD, str(tmp / "timeline"), str(log)],
+                          capture_output=True, text=True, env=env, check=False)  # fmt: skip
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if proc.returncode != 0:
+        sys.exit(f"timeline run failed ({proc.returncode}): {proc.stderr[-2000:]}")
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    rows = [json.loads(line) for line in log.read_text().splitlines()]
+    tasks = sorted((r for r in rows if r["kind"] in ("run", "fig")), key=lambda r: r["t0"])
+    pids = sorted({r["pid"] for r in tasks}, key=lambda p: min(r["t0"] for r in tasks
+                                                                if r["pid"] == p))  # fmt: skip
+    parent = {r["kind"]: r for r in rows if r["kind"] in ("imported", "end")}
+    print(f"\ntimeline of one warm ghvppc reproduce (load {load()}): {wall:.2f} s wall, "
+          f"{cpu:.2f} s CPU")  # fmt: skip
+    print(f"  parent: imports done {parent['imported']['t1']:.2f} s; first task starts "
+          f"{tasks[0]['t0']:.2f} s; last run ends "
+          f"{max(r['t1'] for r in tasks if r['kind'] == 'run'):.2f} s; last task ends "
+          f"{max(r['t1'] for r in tasks):.2f} s; process ends {parent['end']['t1']:.2f} s "
+          f"(parent CPU {parent['end']['cpu']:.2f} s)")  # fmt: skip
+    for w, pid in enumerate(pids):
+        mine = [r for r in tasks if r["pid"] == pid]
+        busy = sum(r["t1"] - r["t0"] for r in mine)
+        span_w = mine[-1]["t1"] - mine[0]["t0"]
+        cpu_k = {k: sum(r["cpu"] for r in mine if r["kind"] == k) for k in ("run", "fig")}
+        print(f"  worker {w}: {len(mine)} tasks, busy {busy:.2f} of {span_w:.2f} s, CPU runs "
+              f"{cpu_k['run']:.2f} s, figures {cpu_k['fig']:.2f} s; first run CPU "
+              f"{next((r['cpu'] for r in mine if r['kind'] == 'run'), 0.0):.2f} s")  # fmt: skip
+    end = max(r["t1"] for r in tasks)
+    print("  the last 3 s (worker, kind, start, end, CPU, task):")
+    for r in tasks:
+        if r["t1"] >= end - 3.0:
+            print(f"    w{pids.index(r['pid'])} {r['kind']:3s} {r['t0']:7.2f} {r['t1']:7.2f} "
+                  f"{r['cpu']:5.2f}  {r['name']}")  # fmt: skip
 
 
 class Recorder:
@@ -200,6 +287,8 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--baseline", help="another checkout to time alternately (its src/)")
     ap.add_argument("--profile", action="store_true", help="per-run and per-figure costs")
+    ap.add_argument("--timeline", action="store_true", help="one stamped run: the critical path")
+    ap.add_argument("--no-stages", action="store_true", help="skip the in-process stages")
     ap.add_argument("--no-total", action="store_true", help="skip the CLI runs")
     ap.add_argument("-j", "--jobs", type=int, default=2)
     args = ap.parse_args()
@@ -208,7 +297,10 @@ def main() -> None:
         tmp = Path(d)
         if not args.no_total:
             totals(args, tmp)
-        stages(tmp, args.jobs)
+        if args.timeline:
+            timeline(tmp, None)
+        if not args.no_stages:
+            stages(tmp, args.jobs)
         if args.profile:
             profile(tmp)
     print(f"load average at end: {load()}")
