@@ -116,10 +116,10 @@ def _rk_step(t, x, u, p, data, dt, A, b, c, K, xs, work, xout):  # pragma: no co
                 else:
                     for k in range(n):
                         xs[k] += a * K[j, k]
-        if first:
-            _rhs(t + c[i] * dt, x, u, p, data, work, K[i])
-        else:
-            _rhs(t + c[i] * dt, xs, u, p, data, work, K[i])
+        # one call site: the right-hand side is inlined, and a second site would compile
+        # the whole derivative twice (+6 s CPU of a cold compile)
+        at = x if first else xs
+        _rhs(t + c[i] * dt, at, u, p, data, work, K[i])
     w = b[0]
     for k in range(n):
         xout[k] = 0.0 + w * K[0, k]
