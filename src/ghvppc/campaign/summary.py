@@ -311,7 +311,12 @@ def plot_metric_distributions(
     axes[1, 0].legend(fontsize=8)
     axes[0, 0].set_ylabel("5/25/50/75/95 %")
     axes[1, 0].set_ylabel("runs")
-    fig.tight_layout()
+    # fixed margins in inches (the labels' room; ``tight_layout`` measured every tick
+    # label for the same result and took ~40 % of the figure's time, the end phase's
+    # longest task: docs/campaign.md)
+    width = 3.2 * len(cols)
+    fig.subplots_adjust(left=0.85 / width, right=1.0 - 0.12 / width, bottom=0.09, top=0.95,
+                        wspace=0.35, hspace=0.3)  # fmt: skip
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     _save(fig, out)
