@@ -353,3 +353,56 @@ def test_shared_funnel_decays_are_the_per_channel_values(case):
         assert diag[G_RHO_L + k] == rho_l
         assert diag[G_RHO_U + k] == rho_u
         assert diag[G_EPS_REF + k] == eps_ref
+
+
+@pytest.mark.parametrize("name", list(MODES))
+def test_builtin_steps_divide_as_ieee(name):
+    """The built-ins' step kernels compile with IEEE division (``KERNEL_OPTIONS``): a zero
+    divisor gives inf, here ``exp(-dt / tau_w) = exp(-inf) = 0`` (the filter then passes
+    omega_v straight through), where numba's default error model raises
+    ``ZeroDivisionError``; the values otherwise are those of the inlined ``ismc_step``."""
+    from numba import njit
+
+    from ghvppc.control.ismc import KERNEL_OPTIONS
+    from ghvppc.control.registry import get_controller
+
+    assert KERNEL_OPTIONS["error_model"] == "numpy"
+    ctl = get_controller(name)
+    mode, params = MODES[name]
+    MP, x = _trim_state("faithful", 1.0)
+    cmd = x[I.S_ALPHA : I.S_ALPHA + 3].copy()
+    cmd[0] += 1e-3
+    z = np.zeros(3)
+    CP = params().pack()
+    outs = []
+    for kernels in (ctl, I):
+        CS = np.zeros(I.N_ISMC_STATE)
+        u, d = np.zeros(3), np.zeros(N_DIAG)
+        if kernels is ctl:
+            ctl.reset(0.0, x, cmd, DT, CP, CS, MP)
+            for k in range(3):
+                ctl.step(k * DT, x, cmd, z, DT, CP, CS, MP, u, d)
+        else:
+            I.ismc_reset(mode, 0.0, x, cmd, CP, CS)
+            for k in range(3):
+                I.ismc_step(mode, k * DT, x, cmd, z, DT, CP, CS, MP, u, d)
+        outs.append((u, d, CS))
+    for a, b in zip(*outs, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+    CP0 = CP.copy()
+    CP0[I.IP_TAU_W] = 0.0  # tau_w > 0 is validated: only a hand-made CP divides by zero
+    CS = np.zeros(I.N_ISMC_STATE)
+    u, d = np.zeros(3), np.zeros(N_DIAG)
+    ctl.reset(0.0, x, cmd, DT, CP0, CS, MP)
+    ctl.step(0.0, x, cmd, z, DT, CP0, CS, MP, u, d)
+    assert CS[I.IS_DECAY] == 0.0 and np.all(np.isfinite(u))
+
+    @njit  # numba's default error model, for contrast
+    def default_step(t, x, cmd, cd, CP, CS, MP, u, d):
+        I.ismc_step(mode, t, x, cmd, cd, DT, CP, CS, MP, u, d)
+
+    CS[:] = 0.0
+    I.ismc_reset(mode, 0.0, x, cmd, CP0, CS)
+    with pytest.raises(ZeroDivisionError):
+        default_step(0.0, x, cmd, z, CP0, CS, MP, u, d)

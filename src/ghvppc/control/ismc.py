@@ -87,6 +87,14 @@ MODE_RAW = 0
 MODE_NOVEL = 1
 MODE_CONVENTIONAL = 2
 
+#: numba options of the kernels that inline :func:`ismc_reset`/:func:`ismc_step` (the
+#: built-ins' ``reset``/``step``): IEEE division (``error_model="numpy"``, not a fastmath
+#: flag: NaN and inf propagate as before).  A float division by zero gives inf/NaN -- a
+#: non-finite command ends the run (``nonfinite_control``) -- instead of numba's default
+#: test of every divisor and a ``ZeroDivisionError`` out of ``simulate``; the same values
+#: otherwise (one NPPC sample: ~20 ns of ~460 ns fewer)
+KERNEL_OPTIONS: dict[str, object] = {"cache": True, "error_model": "numpy"}
+
 SWITCH_SIGN = 0
 SWITCH_TANH = 1
 SWITCH_SAT = 2

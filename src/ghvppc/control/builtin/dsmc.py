@@ -9,7 +9,13 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 from ghvppc._jit import njit
-from ghvppc.control.ismc import MODE_RAW, N_ISMC_STATE, ismc_reset, ismc_step
+from ghvppc.control.ismc import (
+    KERNEL_OPTIONS,
+    MODE_RAW,
+    N_ISMC_STATE,
+    ismc_reset,
+    ismc_step,
+)
 from ghvppc.control.params import DSMCParams
 from ghvppc.control.protocol import ParametrisedController
 
@@ -19,13 +25,13 @@ if TYPE_CHECKING:
 __all__ = ["DSMC"]
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def reset(t, x, cmd, dt, CP, CS, MP):
     """Zero the integrators."""
     ismc_reset(MODE_RAW, t, x, cmd, CP, CS)
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
     """One sample of the ISMC on the raw tracking errors."""
     ismc_step(MODE_RAW, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag)

@@ -12,7 +12,13 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 from ghvppc._jit import njit
-from ghvppc.control.ismc import MODE_NOVEL, N_ISMC_STATE, ismc_reset, ismc_step
+from ghvppc.control.ismc import (
+    KERNEL_OPTIONS,
+    MODE_NOVEL,
+    N_ISMC_STATE,
+    ismc_reset,
+    ismc_step,
+)
 from ghvppc.control.params import NPPCParams
 from ghvppc.control.protocol import ParametrisedController
 
@@ -22,13 +28,13 @@ if TYPE_CHECKING:
 __all__ = ["NPPC"]
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def reset(t, x, cmd, dt, CP, CS, MP):
     """Zero the integrators; start each channel's funnel period at ``(t, e(t))``."""
     ismc_reset(MODE_NOVEL, t, x, cmd, CP, CS)
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
     """One sample of the ISMC on the novel funnel's transformed errors."""
     ismc_step(MODE_NOVEL, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag)

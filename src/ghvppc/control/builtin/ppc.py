@@ -10,7 +10,13 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 from ghvppc._jit import njit
-from ghvppc.control.ismc import MODE_CONVENTIONAL, N_ISMC_STATE, ismc_reset, ismc_step
+from ghvppc.control.ismc import (
+    KERNEL_OPTIONS,
+    MODE_CONVENTIONAL,
+    N_ISMC_STATE,
+    ismc_reset,
+    ismc_step,
+)
 from ghvppc.control.params import PPCParams
 from ghvppc.control.protocol import ParametrisedController
 
@@ -20,13 +26,13 @@ if TYPE_CHECKING:
 __all__ = ["PPC"]
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def reset(t, x, cmd, dt, CP, CS, MP):
     """Zero the integrators; start each channel's funnel at ``(t, e(t))``."""
     ismc_reset(MODE_CONVENTIONAL, t, x, cmd, CP, CS)
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
     """One sample of the ISMC on the conventional funnel's transformed errors."""
     ismc_step(MODE_CONVENTIONAL, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag)
