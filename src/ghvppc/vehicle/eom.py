@@ -493,64 +493,45 @@ def derivative(t, x, u, P, D, pc, xdot):
     xdot : ndarray, shape (18,)
         Output.
     """
-    # Every array element is read here, in straight-line code before any branch or
-    # loop, and xdot is written once at the end (fewer reference-count pairs when the
-    # arrays are ordinary numpy arrays; the simulation loop passes borrowed views).
+    # Each value is read where it is first needed: what the aero forces need first, the
+    # rigid-body and servo inputs after the aero call (values read before the calls to
+    # the polynomial kernel and libm would be kept live across them, i.e. spilled; the
+    # loop's step is compiled without reference counting, so the order of the reads
+    # costs no incref/decref pairs there).  Same operations as any other order.
     v = x[S_V]
-    gamma = x[S_GAMMA]
-    chi = x[S_CHI]
     h = x[S_H]
-    xpos = x[S_X]
     alpha = x[S_ALPHA]
     beta = x[S_BETA]
-    mu = x[S_MU]
     p = x[S_P]
     q = x[S_Q]
     r = x[S_R]
     d0 = x[S_DE]
     d1 = x[S_DA]
     d2 = x[S_DR]
-    dd0 = x[S_DE_DOT]
-    dd1 = x[S_DA_DOT]
-    dd2 = x[S_DR_DOT]
-    u0 = u[0]
-    u1 = u[1]
-    u2 = u[2]
 
     varying = time_varying(P)
     hs, hc = harmonics_at(t, P, pc)
+    fq, fcl, fcd, fcy, fcll, fcm, fcn = _factors(hs, hc, P, varying)
+    # (each call stays below 30 arguments: CPython passes longer calls as *args, which
+    # numba cannot inline and which cost a tuple per call)
+    lift, drag, side, l_roll, m_pitch, n_yaw, _mach, _qbar = aero_forces(
+        v, h, alpha, beta, p, q, r, d0, d1, d2, P[P_ALPHA_SCALE], P[P_B], P[P_C], P[P_S],
+        P[P_XCG], fq, fcl, fcd, fcy, fcll, fcm, fcn, pc,
+    )  # fmt: skip
+    fdd, fdy, fdl, mdx, mdy, mdz = disturbances(t, D)
     m = P[P_MASS] * uncertainty_f(hs, hc, P, U_MASS, varying)
     jx = P[P_JX] * uncertainty_f(hs, hc, P, U_JX, varying)
     jy = P[P_JY] * uncertainty_f(hs, hc, P, U_JY, varying)
     jz = P[P_JZ] * uncertainty_f(hs, hc, P, U_JZ, varying)
-    fq, fcl, fcd, fcy, fcll, fcm, fcn = _factors(hs, hc, P, varying)
-    alpha_scale = P[P_ALPHA_SCALE]
-    b = P[P_B]
-    c = P[P_C]
-    s = P[P_S]
-    xcg = P[P_XCG]
-    re = P[P_RE]
-    gm = P[P_GM]
-    flat = P[P_EARTH] == 0.0
-    order = P[P_ACT_ORDER]
-    lim = P[P_ACT_LIMIT]
-    rate = P[P_ACT_RATE]
-    tau = P[P_ACT_TAU]
-    wn = P[P_ACT_WN]
-    zeta = P[P_ACT_ZETA]
-
-    fdd, fdy, fdl, mdx, mdy, mdz = disturbances(t, D)
-    # (each call stays below 30 arguments: CPython passes longer calls as *args, which
-    # numba cannot inline and which cost a tuple per call)
-    lift, drag, side, l_roll, m_pitch, n_yaw, _mach, _qbar = aero_forces(
-        v, h, alpha, beta, p, q, r, d0, d1, d2, alpha_scale, b, c, s, xcg,
-        fq, fcl, fcd, fcy, fcll, fcm, fcn, pc,
-    )  # fmt: skip
     rb = rigid_body_rates(
-        v, gamma, chi, h, xpos, alpha, beta, mu, p, q, r, m, jx, jy, jz,
-        lift, drag, side, l_roll + mdx, m_pitch + mdy, n_yaw + mdz, re, gm, flat, fdd, fdy, fdl,
+        v, x[S_GAMMA], x[S_CHI], h, x[S_X], alpha, beta, x[S_MU], p, q, r, m, jx, jy, jz,
+        lift, drag, side, l_roll + mdx, m_pitch + mdy, n_yaw + mdz, P[P_RE], P[P_GM],
+        P[P_EARTH] == 0.0, fdd, fdy, fdl,
     )  # fmt: skip
-    act = servo_rates(order, lim, rate, tau, wn, zeta, d0, d1, d2, dd0, dd1, dd2, u0, u1, u2)
+    act = servo_rates(
+        P[P_ACT_ORDER], P[P_ACT_LIMIT], P[P_ACT_RATE], P[P_ACT_TAU], P[P_ACT_WN], P[P_ACT_ZETA],
+        d0, d1, d2, x[S_DE_DOT], x[S_DA_DOT], x[S_DR_DOT], u[0], u[1], u[2],
+    )  # fmt: skip
     for k in range(N_PLANT):
         xdot[S_V + k] = rb[k]
     for k in range(N_ACT_STATE):
