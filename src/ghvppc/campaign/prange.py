@@ -9,10 +9,10 @@ calling thread with exactly the code of :func:`~ghvppc.campaign.worker.run_batch
 so the rows are identical.
 
 The simulation runs in numba threads with the GIL released, in a background
-thread, while the calling thread builds the next chunk, post-processes the
-previous one and writes finished batches: a pipeline across batch boundaries.
-Results view two alternating sets of stacked buffers (no per-run allocation or
-copy).  Measured figures: ``docs/campaign.md``.
+thread, while the calling thread builds and packs the next chunks, post-processes
+the oldest one and writes finished batches: a pipeline across batch boundaries,
+two chunks queued ahead.  Results view rotating sets of stacked buffers (no
+per-run allocation or copy).  Measured figures: ``docs/campaign.md``.
 """
 
 from __future__ import annotations
@@ -280,12 +280,12 @@ class _Open:
 class PrangeExecutor(Executor):
     """All cores of this process as numba threads (``prange`` over runs).
 
-    The calling thread builds the specs of the next chunk of runs, post-processes
-    the previous one (metrics, flags, series) and writes finished batches while
-    one background thread runs the current chunk in ``chunk`` numba threads with
-    the GIL released: a pipeline that runs across batch boundaries, so the
-    kernels never wait for a Parquet write.  Two sets of output buffers
-    alternate (one simulating, one being read).
+    The calling thread builds and packs the next chunks of runs (:class:`Packed`),
+    post-processes the oldest simulated one (metrics, flags, series) and writes
+    finished batches while one background thread runs the queued chunks in
+    ``threads`` numba threads with the GIL released: a pipeline across batch
+    boundaries with :attr:`DEPTH` chunks queued, so the kernels do not wait for a
+    post or a Parquet write.  ``DEPTH + 1`` sets of output buffers rotate.
 
     Parameters
     ----------
