@@ -30,6 +30,9 @@ __all__ = ["ZLIB_LEVEL", "encode_png", "text_chunks_ok"]
 ZLIB_LEVEL = 3
 
 _SIGNATURE = b"\x89PNG\r\n\x1a\n"
+#: bytes of an 8-bit RGBA pixel, and of the filter-type byte that starts each stored row
+_PIXEL_BYTES = 4
+_FILTER_BYTES = 1
 
 
 def _chunk(kind: bytes, data: bytes) -> bytes:
@@ -79,11 +82,12 @@ def encode_png(
     bytes
     """
     img = np.asarray(rgba)
-    if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] != 4:
+    if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] != _PIXEL_BYTES:
         raise ValueError(f"need an (height, width, 4) uint8 image, got {img.dtype} {img.shape}")
     height, width = int(img.shape[0]), int(img.shape[1])
-    rows = np.zeros((height, 4 * width + 1), dtype=np.uint8)  # filter byte 0: none
-    rows[:, 1:] = img.reshape(height, 4 * width)
+    # every row starts with filter type 0 (none)
+    rows = np.zeros((height, _PIXEL_BYTES * width + _FILTER_BYTES), dtype=np.uint8)
+    rows[:, _FILTER_BYTES:] = img.reshape(height, _PIXEL_BYTES * width)
     ppm = int(dpi / 0.0254 + 0.5)
     parts = [
         _SIGNATURE,
