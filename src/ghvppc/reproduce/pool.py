@@ -21,10 +21,17 @@ __all__ = ["forwarded_logs", "pool_context"]
 def _worker_logging(queue: Any, owner: int | None = None) -> None:
     """Pool initializer: send every log record of the worker to the parent's ``queue``.
 
-    The worker also dies with its parent (:func:`ghvppc._procs.die_with_parent`).
+    The worker also dies with its parent (:func:`ghvppc._procs.die_with_parent`), and
+    moves what it inherited from the parent (about 80,000 objects after ``plan``: numba,
+    the kernels, the jobs) out of the garbage collector's view (:func:`gc.freeze`): its
+    collections then traverse only its own objects (measured on 12 runs and 12 figure
+    tasks in one process: 0.47 -> 0.28 CPU s of collection).
     """
+    import gc
+
     from ghvppc._procs import die_with_parent
 
+    gc.freeze()
     die_with_parent(owner)
     root = logging.getLogger()
     for h in list(root.handlers):
