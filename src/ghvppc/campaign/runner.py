@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import math
+import threading
 import time
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field, replace
@@ -235,7 +236,6 @@ def preload(*work: Callable[[], None]) -> Any:
     ignored (what failed fails again where it is used).  Join the thread before
     forking.
     """
-    import threading
 
     def run() -> None:
         for w in work:
@@ -449,11 +449,13 @@ def _run(
     if todo:
         executor.start()  # before the progress thread (no thread when the pool starts)
     warm = None
+    write_ready = threading.Event()  # the write path is warm (the plots may still warm up)
     if todo:
         from ghvppc.campaign.storage import warm_write_path
         from ghvppc.campaign.summary import warm_plotting
 
-        warm = preload(warm_write_path, *([warm_plotting] if summary and plots else []))
+        warm = preload(warm_write_path, write_ready.set,
+                       *([warm_plotting] if summary and plots else []))  # fmt: skip
     if progress is not None:
         failed0 = _n_failed(store.read_table(batches=done).to_dict("records")) if done else 0
         progress.start(spec.runs, n_done, failed0)
@@ -482,7 +484,7 @@ def _run(
         if got != set(rr):
             return
         held.append((_merge(partial.pop(out.batch)), rr))
-        if warm is None or not warm.is_alive():
+        if warm is None or write_ready.is_set():
             record()
 
     try:
