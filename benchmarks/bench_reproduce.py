@@ -51,21 +51,28 @@ def load() -> str:
     return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
-def run_cli(out: Path, src: Path | None, *extra: str) -> tuple[float, float, str]:
-    """Wall s, CPU s (process + workers) and stderr of one ``ghvppc reproduce``."""
+def timed_child(argv: list[str], src: Path | None, what: str) -> tuple[float, float, str]:
+    """Wall s, CPU s (the child + its workers) and stderr of ``python argv`` (``src`` first
+    on its path); exits with the child's stderr tail if it fails."""
     env = dict(os.environ, GHVPPC_PROGRESS_EVERY="1000")
     if src is not None:
         env["PYTHONPATH"] = str(src)
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-c", CLI, "reproduce", "--out", str(out), *extra],
-                          capture_output=True, text=True, env=env, check=False)  # fmt: skip
+    proc = subprocess.run([sys.executable, *argv], capture_output=True, text=True, env=env,
+                          check=False)  # fmt: skip
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if proc.returncode != 0:
-        sys.exit(f"ghvppc reproduce failed ({proc.returncode}): {proc.stderr[-2000:]}")
+        sys.exit(f"{what} failed ({proc.returncode}): {proc.stderr[-2000:]}")
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     return wall, cpu, proc.stderr
+
+
+def run_cli(out: Path, src: Path | None, *extra: str) -> tuple[float, float, str]:
+    """Wall s, CPU s (process + workers) and stderr of one ``ghvppc reproduce``."""
+    argv = ["-c", CLI, "reproduce", "--out", str(out), *extra]
+    return timed_child(argv, src, "ghvppc reproduce")
 
 
 def span(xs: list[float]) -> str:
@@ -143,18 +150,8 @@ def timeline(tmp: Path, src: Path | None) -> None:
     import json
 
     log = tmp / "timeline.jsonl"
-    env = dict(os.environ, GHVPPC_PROGRESS_EVERY="1000")
-    if src is not None:
-        env["PYTHONPATH"] = str(src)
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-c", TIMELINE_CHILD, str(tmp / "timeline"), str(log)],
-                          capture_output=True, text=True, env=env, check=False)  # fmt: skip
-    wall = time.perf_counter() - t0
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    if proc.returncode != 0:
-        sys.exit(f"timeline run failed ({proc.returncode}): {proc.stderr[-2000:]}")
-    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    argv = ["-c", TIMELINE_CHILD, str(tmp / "timeline"), str(log)]
+    wall, cpu, _ = timed_child(argv, src, "timeline run")
     rows = [json.loads(line) for line in log.read_text().splitlines()]
     tasks = sorted((r for r in rows if r["kind"] in ("run", "fig")), key=lambda r: r["t0"])
     pids = sorted({r["pid"] for r in tasks}, key=lambda p: min(r["t0"] for r in tasks
