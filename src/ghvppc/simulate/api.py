@@ -12,7 +12,6 @@ and returns a :class:`ScenarioResult` (a :class:`SimulationResult` with
 
 from __future__ import annotations
 
-import copy
 import json
 import logging
 import math
@@ -311,10 +310,10 @@ def build_run_spec(
     hit = _SPECS.get(key)
     if hit is not None and hit[0] is sc:
         _SPECS.move_to_end(key)
-        return _fresh(hit[1])
+        return hit[1].owned_copy()
     spec = _build_run_spec(sc, ref, sweep_value)
     if _cacheable(spec):
-        _SPECS[key] = (sc, _fresh(spec))
+        _SPECS[key] = (sc, spec.owned_copy())
         while len(_SPECS) > _SPEC_CACHE_SIZE:
             _SPECS.popitem(last=False)
     return spec
@@ -346,21 +345,6 @@ def _spec_key(sc: Scenario, ref: Any, sweep_value: float | None) -> tuple[Any, .
 def _cacheable(spec: RunSpec) -> bool:
     ctl = spec.controller
     return getattr(ctl, "compiled", False) and spec.python_controller is None
-
-
-def _fresh(spec: RunSpec) -> RunSpec:
-    """A copy of ``spec`` sharing only its immutable parts (frozen configs, controller).
-
-    The arrays and ``attrs`` are copied; ``spec`` passed ``RunSpec``'s checks when it
-    was built, so the copy is not checked again (they read ``/proc/meminfo``).
-    """
-    out = copy.copy(spec)
-    for name in ("x0", "cmd_times", "cmd_values", "controller_params"):
-        object.__setattr__(out, name, np.copy(getattr(spec, name)))
-    if spec.health is not None:
-        object.__setattr__(out, "health", np.copy(spec.health))
-    object.__setattr__(out, "attrs", dict(spec.attrs))
-    return out
 
 
 def _build_run_spec(sc: Scenario, ref: Any, sweep_value: float | None) -> RunSpec:

@@ -166,15 +166,36 @@ class RunSpec:
             "raise dt or output_decimation, or shorten duration",
         )
 
+    #: the fields a run or its caller may modify: every :meth:`owned_copy` has its own
+    _OWNED = ("x0", "cmd_times", "cmd_values", "controller_params", "health", "attrs")
+
+    def owned_copy(self, **shared: Any) -> RunSpec:
+        """This spec, with its arrays and ``attrs`` copied and ``shared`` fields replaced.
+
+        The constructor's checks are not run again (``dataclasses.replace`` would, a
+        ``/proc/meminfo`` read included): the copy is for fields they do not depend
+        on.  Everything not listed in ``_OWNED`` or ``shared`` (frozen configs, the
+        controller) is shared with this spec.
+        """
+        new = copy.copy(self)
+        for name in self._OWNED:
+            value = getattr(self, name)
+            if isinstance(value, np.ndarray):
+                value = value.copy()
+            elif isinstance(value, dict):
+                value = dict(value)
+            object.__setattr__(new, name, value)  # frozen: set once, on the new copy
+        for name, value in shared.items():
+            object.__setattr__(new, name, value)
+        return new
+
     def with_plant(self, plant: PlantParams) -> RunSpec:
         """This run with another true plant (a dispersed draw of the same scenario).
 
         Everything the constructor checks (timing, commands, the initial state's
         shape, the integrator, the memory of a run) is independent of the true
-        plant, so it is not checked again (``dataclasses.replace`` would, a
-        ``/proc/meminfo`` read included); the plant must be a validated
-        :class:`~ghvppc.vehicle.params.PlantParams`.  The arrays a run may
-        modify (``x0``, ``controller_params``) are copied, the rest is shared.
+        plant, so it is not checked again (:meth:`owned_copy`); the plant must be a
+        validated :class:`~ghvppc.vehicle.params.PlantParams`.
 
         Raises
         ------
@@ -183,14 +204,7 @@ class RunSpec:
         """
         if not isinstance(plant, PlantParams):
             raise TypeError(f"plant must be a PlantParams, got {type(plant).__name__}")
-        new = copy.copy(self)
-        for name, value in (
-            ("plant", plant),
-            ("x0", np.array(self.x0, copy=True)),
-            ("controller_params", np.array(self.controller_params, copy=True)),
-        ):
-            object.__setattr__(new, name, value)  # frozen: set once, on the new copy
-        return new
+        return self.owned_copy(plant=plant)
 
     @property
     def n_steps(self) -> int:
