@@ -29,8 +29,13 @@ def _caller(x):
 
 
 def _block_copy_memos(monkeypatch) -> list[int | None]:
-    """Compile ``_caller`` and return the memo id each copied block was deep-copied with."""
-    memos: list[int | None] = []
+    """Compile ``_caller`` and return the memo id each copied block was deep-copied with.
+
+    The memo dicts themselves are kept alive until the ids are taken: a memo freed
+    after its IR copy lets CPython hand its address (its ``id``) to the next memo,
+    and two copies would then look like one (CI saw 3 distinct ids for 4 copies).
+    """
+    kept: list[dict | None] = []
 
     class Counting:
         def __getattr__(self, name):
@@ -38,15 +43,15 @@ def _block_copy_memos(monkeypatch) -> list[int | None]:
 
         def deepcopy(self, x, memo=None):
             if type(x).__name__ == "Block":
-                memos.append(None if memo is None else id(memo))
+                kept.append(memo)
             return copy.deepcopy(x, memo)
 
     monkeypatch.setattr(ic, "copy", Counting())
     fn = numba.njit(_caller)
     for x in (-1.0, 0.5, 2.5):
         assert fn(x) == _branchy.py_func(x) + _branchy.py_func(x + 1.0)
-    assert memos, "the inliner copied no block"
-    return memos
+    assert kept, "the inliner copied no block"
+    return [None if memo is None else id(memo) for memo in kept]
 
 
 def test_inlined_blocks_share_one_scope_copy(monkeypatch):
