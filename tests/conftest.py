@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import settings
+from hypothesis import HealthCheck, settings
 from numba import njit
 
 import ghvppc
@@ -31,9 +31,26 @@ from ghvppc.vehicle.trim import trim
 
 # Hypothesis: the default profile is deterministic and keeps no example database, so a stale
 # local .hypothesis/ folder cannot turn a clean clone red and every run tries the same
-# examples.  HYPOTHESIS_PROFILE=explore searches randomly (with the database) when hunting bugs.
-settings.register_profile("ci", derandomize=True, database=None, print_blob=True)
-settings.register_profile("explore", derandomize=False, max_examples=500)
+# examples.  It also measures no time: no deadline (hypothesis's default fails an example
+# that takes over 200 ms, which a busy machine or a first numba compile reaches) and no
+# too_slow health check (input generation timed by the wall clock).  Registering "ci"
+# replaces hypothesis's own profile of that name (loaded when CI is set), so these are
+# spelled out.  HYPOTHESIS_PROFILE=explore searches randomly (with the database).
+settings.register_profile(
+    "ci",
+    derandomize=True,
+    database=None,
+    print_blob=True,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow],
+)
+settings.register_profile(
+    "explore",
+    derandomize=False,
+    max_examples=500,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow],
+)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 #: The paper's initial flight condition (Sec. 4): V0 = 4590 m/s, h0 = 33 km.
