@@ -65,13 +65,15 @@ def _drop_stale_rk_run_cache() -> None:
     file changes; ``rk_run`` inlines ``rk_step`` -> ``derivative`` -> aero, atmosphere
     kernels from other files, so an edit there would leave a stale ``rk_run``
     (silently integrating the old equations).  The cache is keyed here on the
-    contents of every module it depends on (and on the package location).
+    contents of every module of the package (and on its location), as ghvppc's own
+    kernel cache is (``ghvppc._jitcache``); a hand-kept list of the sub-packages it
+    depends on left out the top-level modules (``_jit``, whose inliner change applies
+    to it, ``_borrow``, ``_layout``).
     """
     root = Path(ghvppc.__file__).resolve().parent
     digest = hashlib.sha256(str(root).encode())
-    for sub in ("integrate", "vehicle", "aero", "atmosphere", "actuators", "simulate"):
-        for src in sorted((root / sub).glob("*.py")):
-            digest.update(src.name.encode() + src.read_bytes())
+    for src in sorted(root.rglob("*.py")):
+        digest.update(str(src.relative_to(root)).encode() + src.read_bytes())
     cache = Path(__file__).resolve().parent / "__pycache__"
     stamp = cache / "conftest.rk_run.deps"
     key = digest.hexdigest()
