@@ -190,10 +190,14 @@ def test_a_failed_start_leaves_no_folder(tmp_path):
     assert not (tmp_path / "new").exists()
 
 
-def test_draws_are_lazy_and_huge_run_counts_are_refused_up_front(tmp_path):
+def test_draws_are_lazy_and_huge_run_counts_are_refused_up_front(tmp_path, monkeypatch):
+    import ghvppc.simulate.engine as engine
     from ghvppc.campaign.runner import check_folder
     from ghvppc.simulate.engine import MemoryLimitError
 
+    # the run table of 10**9 runs x 2 controllers (~4.8 TB) against a pinned 16 GiB,
+    # not against this machine's memory
+    monkeypatch.setattr(engine, "available_memory", lambda: 16 * 2**30)
     with pytest.raises(MemoryLimitError, match=r"would need about .* of memory") as err:
         check_folder(_spec(runs=10**9, batch_size=64), tmp_path / "huge", False)
     assert "1000000000 runs" in str(err.value) and "\n" not in str(err.value)

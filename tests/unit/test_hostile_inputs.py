@@ -107,10 +107,15 @@ def test_run_rejects_hostile_overrides(work, capsys, override, fragment):
     _check(argv, work, capsys, fragment=fragment)
 
 
-def test_memory_is_estimated_before_allocating(work, capsys):
+def test_memory_is_estimated_before_allocating(work, capsys, monkeypatch):
+    # about 100 GiB asked for: refused on this machine only if it has less available, so
+    # the available memory is pinned (16 GiB) and the test means the same everywhere
+    import ghvppc.simulate.engine as engine
+
+    monkeypatch.setattr(engine, "available_memory", lambda: 16 * 2**30)
     line = _check(["run", STEP, "--set", "duration=100", "--set", "dt=1e-6", "--out", "o"],
                   work, capsys, fragment="would need about")  # fmt: skip
-    assert "GiB" in line and "available" in line
+    assert "GiB" in line and "16 GiB is available" in line
 
 
 # ----------------------------------------------------------------------------- names
