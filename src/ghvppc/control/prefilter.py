@@ -14,8 +14,21 @@ from ghvppc._jit import njit
 
 
 @njit(cache=True, inline="always")
-def prefilter_step(y, raw, tau, dt, y_out, ydot_out):
-    """Advance the filter ``tau y' + y = raw`` by ``dt`` for each channel.
+def prefilter_decay(tau, dt):
+    """The filter's factor over one step, ``exp(-dt / tau)`` (0 when ``tau <= 0``).
+
+    ``dt`` and ``tau`` are fixed for a run, so the loop evaluates it once per run and
+    passes it to every :func:`prefilter_step` (the same float as evaluating it per
+    step: one ``exp`` per step fewer).
+    """
+    if tau <= 0.0:
+        return 0.0
+    return math.exp(-dt / tau)
+
+
+@njit(cache=True, inline="always")
+def prefilter_step(y, raw, tau, decay, y_out, ydot_out):
+    """Advance the filter ``tau y' + y = raw`` by one step for each channel.
 
     Parameters
     ----------
@@ -25,8 +38,8 @@ def prefilter_step(y, raw, tau, dt, y_out, ydot_out):
         Raw command held over the step.
     tau : float
         Time constant, s (``tau <= 0`` means no filter: y = raw, derivative 0).
-    dt : float
-        Step, s.
+    decay : float
+        ``prefilter_decay(tau, dt)`` of the step ``dt``.
     y_out, ydot_out : ndarray
         Filtered command at the end of the step and its derivative there.
     """
@@ -35,7 +48,6 @@ def prefilter_step(y, raw, tau, dt, y_out, ydot_out):
             y_out[k] = raw[k]
             ydot_out[k] = 0.0
         return
-    decay = math.exp(-dt / tau)
     for k in range(y.shape[0]):
         yn = raw[k] + (y[k] - raw[k]) * decay
         y_out[k] = yn

@@ -28,7 +28,7 @@ from ghvppc._jitcache import covers
 from ghvppc._layout import Layout, entry
 from ghvppc.actuators.servo import actuator_sample
 from ghvppc.control.diagnostics import N_DIAG
-from ghvppc.control.prefilter import prefilter_step
+from ghvppc.control.prefilter import prefilter_decay, prefilter_step
 from ghvppc.integrate.rk import make_rk_step
 from ghvppc.scenarios.commands import command_at
 
@@ -189,10 +189,13 @@ def record(
 
 
 @njit(cache=True, inline="always")
-def advance(t, x, u, P, D, dt, A, b, c, K, xs, pc, xn, yf, raw, tau_f, yf_next, ydot, H):
-    """One RK step of the coupled state and the prefilter; returns the health code."""
+def advance(t, x, u, P, D, dt, A, b, c, K, xs, pc, xn, yf, raw, tau_f, decay, yf_next, ydot, H):
+    """One RK step of the coupled state and the prefilter; returns the health code.
+
+    ``decay``: the prefilter's factor over the step (:func:`prefilter_decay`).
+    """
     rk_step(t, x, u, P, D, dt, A, b, c, K, xs, pc, xn)
-    prefilter_step(yf, raw, tau_f, dt, yf_next, ydot)
+    prefilter_step(yf, raw, tau_f, decay, yf_next, ydot)
     for k in range(3):
         yf[k] = yf_next[k]
     for k in range(x.shape[0]):
@@ -264,6 +267,8 @@ def run_loop(
     out_flag = borrow(out_flag)
     out_mach = borrow(out_mach)
     out_qbar = borrow(out_qbar)
+    # dt and tau_f are fixed: the prefilter's exp(-dt / tau_f) once per run
+    decay = prefilter_decay(tau_f, dt)
     command_at(t0, cmd_times, cmd_values, raw)
     for k in range(3):
         yf[k] = raw[k]
@@ -286,7 +291,8 @@ def run_loop(
             saved += 1
         if code != TERM_COMPLETED or step == n_steps:
             break
-        code = advance(t, x, u, P, D, dt, A, b, c, K, xs, pc, xn, yf, raw, tau_f, yf_next, ydot, H)
+        code = advance(t, x, u, P, D, dt, A, b, c, K, xs, pc, xn, yf, raw, tau_f, decay, yf_next,
+                       ydot, H)  # fmt: skip
         if code != TERM_COMPLETED:
             # record the failing state so the reason can be inspected
             t = t + dt

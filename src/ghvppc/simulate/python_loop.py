@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ghvppc.control.diagnostics import N_DIAG
+from ghvppc.control.prefilter import prefilter_decay
 from ghvppc.scenarios.commands import command_at
 from ghvppc.simulate.loop import (
     TERM_COMPLETED,
@@ -114,6 +115,7 @@ def run_python_controller(
     diag = np.zeros(N_DIAG)
     nan_diag = np.full(N_DIAG, np.nan)
     outs = (out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag, out_mach, out_qbar)
+    decay = prefilter_decay(tau_f, dt)
     command_at(t0, cmd_times, cmd_values, raw)
     yf[:] = raw
     controller.reset(t0, x.copy(), yf.copy())
@@ -133,7 +135,9 @@ def run_python_controller(
         if code != TERM_COMPLETED or step == n_steps:
             break
         code = int(
-            advance(t, x, u, P, D, dt, A, b, c, K, xs, pc, xn, yf, raw, tau_f, yf_next, ydot, H)
+            advance(
+                t, x, u, P, D, dt, A, b, c, K, xs, pc, xn, yf, raw, tau_f, decay, yf_next, ydot, H
+            )
         )
         if code != TERM_COMPLETED:
             t = t + dt
