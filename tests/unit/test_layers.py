@@ -138,8 +138,9 @@ def test_kernel_cache_is_scoped_to_the_package(tmp_path):
 
 
 def test_every_kernel_module_places_its_cache_through_ghvppc_jit():
-    """A module that decorates with numba imports ``ghvppc._jit`` first (else its cached
-    kernels would go next to the source and could run stale inlined callees)."""
+    """A module that compiles kernels takes ``njit`` from ``ghvppc._jit`` (else its cached
+    kernels would go next to the source and could run stale inlined callees, and would
+    load from the disk cache through numba's registry refresh: ``_jit.cached_loads``)."""
     import ast
     from pathlib import Path
 
@@ -161,7 +162,9 @@ def test_every_kernel_module_places_its_cache_through_ghvppc_jit():
                 if any(a.name in ("njit", "jit", "vectorize", "prange") for a in node.names):
                     bad.append(f"{path.name}: from numba import {node.names[0].name}")
             elif isinstance(node, ast.Attribute) and node.attr in ("njit", "jit"):
-                decorates = decorates or getattr(node.value, "id", "") == "numba"
+                if getattr(node.value, "id", "") == "numba":
+                    decorates = True
+                    bad.append(f"{path.name}:{node.lineno}: numba.{node.attr}, not ghvppc._jit's")
         if decorates and not imports_jit:
             bad.append(f"{path.name}: numba.njit without ghvppc._jit")
     assert bad == []

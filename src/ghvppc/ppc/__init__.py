@@ -12,9 +12,9 @@ time ``t`` per channel and return the transformed error and its partial derivati
 * :mod:`ghvppc.ppc.params` -- validated parameter objects and the array layouts
   (``NP_*``, ``NS_*``, ``CP_*``, ``CS_*``, ``OUT_*`` index constants).
 
-All per-step functions are ``numba.njit(cache=True)`` scalar kernels usable from other
-compiled code; see ``docs/ppc.md`` for every equation as implemented and the corrections
-to the paper.
+All per-step functions are ``njit(cache=True)`` scalar kernels (``ghvppc._jit``: numba's,
+with ghvppc's disk-cache placement and loads) usable from other compiled code; see
+``docs/ppc.md`` for every equation as implemented and the corrections to the paper.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Performance functions with exact time derivatives (paper eqs. 8, 10, 11, 12).
 
-Every per-step function here is a scalar ``@numba.njit(cache=True)`` kernel (floats in,
+Every per-step function here is a scalar ``@njit(cache=True)`` kernel (floats in,
 floats or tuples of floats out, no allocation).  The ``evaluate_*`` functions are thin
 NumPy wrappers that loop over arrays with the *same* kernels (for plotting and tests).
 
@@ -21,11 +21,10 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-import ghvppc._jit  # noqa: F401  (kernel disk-cache placement, before the decorators below)
+from ghvppc._jit import njit
 from ghvppc.ppc.params import (
     BOUND_CAP,
     N_BP,
@@ -66,7 +65,7 @@ _LN2 = math.log(2.0)
 
 
 # =========================================================================== kernels
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def sign_pos(x: float) -> float:
     """Sign of ``x`` with the convention ``sign_pos(0) = +1``.
 
@@ -83,7 +82,7 @@ def sign_pos(x: float) -> float:
     return 1.0 if x >= 0.0 else -1.0
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def exp_decay(x: float) -> tuple[float, float]:
     """``(E, 1 - E)`` with ``E = exp(-x)``, one transcendental call, both to full accuracy.
 
@@ -110,7 +109,7 @@ def exp_decay(x: float) -> tuple[float, float]:
     return 1.0 + em1, -em1
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def exp_performance(t: float, v0: float, v_inf: float, rate: float) -> tuple[float, float]:
     """Exponential performance function, eq. (8), and its exact time derivative.
 
@@ -144,7 +143,7 @@ def exp_performance(t: float, v0: float, v_inf: float, rate: float) -> tuple[flo
     return exp_from_decay(v0, v_inf, rate, decay, rest)
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def exp_from_decay(
     v0: float, v_inf: float, rate: float, decay: float, rest: float
 ) -> tuple[float, float]:
@@ -152,7 +151,7 @@ def exp_from_decay(
     return v0 * decay + v_inf * rest, -rate * (v0 - v_inf) * decay
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def g_pair(
     t: float, lam: float, eta: float, zeta: float, xi: float, g01: float, g02: float
 ) -> tuple[float, float, float, float]:
@@ -178,7 +177,7 @@ def g_pair(
     return g_pair_decays(lam, eta, zeta, xi, g01, g02, d1, r1, d2, r2)
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def g_pair_decays(
     lam: float,
     eta: float,
@@ -202,7 +201,7 @@ def g_pair_decays(
     return g1, g1d, g2, g2d
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def aac_factor(e0: float, z0: float, a: float) -> float:
     """Sign-symmetric adaptively-alterable-constraint factor (corrected eq. 11).
 
@@ -226,7 +225,7 @@ def aac_factor(e0: float, z0: float, a: float) -> float:
     return sign_pos(e0) * math.tanh(max(abs(e0), z0) / a)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def aac_initial_bound(e0: float, s_c: float, g02: float, margin: float) -> float:
     """Error-side initial bound of a convergence period that contains ``e0``.
 
@@ -254,7 +253,7 @@ def aac_initial_bound(e0: float, s_c: float, g02: float, margin: float) -> float
     return min(max(g02, need), BOUND_CAP)
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def novel_bounds(
     tr: float,
     s_c: float,
@@ -289,7 +288,7 @@ def novel_bounds(
     return novel_bounds_decays(s_c, lam, eta, zeta, xi, g01, g02, d1, r1, d2, r2)
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def novel_bounds_decays(
     s_c: float,
     lam: float,
@@ -310,7 +309,7 @@ def novel_bounds_decays(
     return s_c * g2, s_c * g2d, -s_c * g1, -s_c * g1d
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def novel_bounds_p(
     tr: float, s_c: float, g02_eff: float, params: FloatArray
 ) -> tuple[float, float, float, float]:
@@ -345,13 +344,13 @@ def novel_bounds_p(
 
 
 # =========================================================================== array loops
-@numba.njit(cache=True)
+@njit(cache=True)
 def _exp_loop(t, v0, v_inf, rate, out_v, out_d):  # pragma: no cover - trivial loop
     for i in range(t.size):
         out_v[i], out_d[i] = exp_performance(t[i], v0, v_inf, rate)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _g_loop(t, p, g02, out):  # pragma: no cover - trivial loop
     for i in range(t.size):
         r = g_pair(t[i], p[NP_LAMBDA], p[NP_ETA], p[NP_ZETA], p[NP_XI], p[NP_G01], g02)
@@ -359,7 +358,7 @@ def _g_loop(t, p, g02, out):  # pragma: no cover - trivial loop
             out[j, i] = r[j]
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _bounds_loop(t, s_c, g02_eff, p, out):  # pragma: no cover - trivial loop
     for i in range(t.size):
         r = novel_bounds_p(t[i], s_c, g02_eff, p)
@@ -367,7 +366,7 @@ def _bounds_loop(t, s_c, g02_eff, p, out):  # pragma: no cover - trivial loop
             out[j, i] = r[j]
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _aac_loop(e0, z0, a, out):  # pragma: no cover - trivial loop
     for i in range(e0.size):
         out[i] = aac_factor(e0[i], z0, a)

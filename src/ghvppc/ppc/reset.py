@@ -38,11 +38,10 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-import ghvppc._jit  # noqa: F401  (kernel disk-cache placement, before the decorators below)
+from ghvppc._jit import njit
 from ghvppc.ppc.params import (
     CP_KAPPA_MIN,
     CP_L,
@@ -114,7 +113,7 @@ StepTuple = tuple[float, float, float, float, float, float, float]
 
 
 # =========================================================================== novel scheme
-@numba.njit(cache=True)
+@njit(cache=True)
 def novel_start_period(t: float, e: float, params: FloatArray, state: FloatArray) -> None:
     """Start a convergence period at time ``t`` with error ``e`` (mutates ``state``).
 
@@ -137,7 +136,7 @@ def novel_start_period(t: float, e: float, params: FloatArray, state: FloatArray
     state[NS_G02_EFF] = aac_initial_bound(e, s_c, params[NP_G02], params[NP_CONTAIN_MARGIN])
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def novel_init(t0: float, e0: float, params: FloatArray, state: FloatArray) -> None:
     """Initialise a channel state: first convergence period, zero resets.
 
@@ -156,7 +155,7 @@ def novel_init(t0: float, e0: float, params: FloatArray, state: FloatArray) -> N
     state[NS_PEAK_SEARCH] = 0.0
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def novel_current_bounds(
     t: float, params: FloatArray, state: FloatArray
 ) -> tuple[float, float, float, float]:
@@ -177,7 +176,7 @@ def novel_current_bounds(
     return novel_bounds_p(t - state[NS_T0], state[NS_SC], state[NS_G02_EFF], params)
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def pcr_update_bounds(
     t: float, e: float, params: FloatArray, state: FloatArray
 ) -> tuple[float, float, float, float, float]:
@@ -198,7 +197,7 @@ def pcr_update_bounds(
     return pcr_update_bounds_decays(t, e, params, state, d1, r1, d2, r2)
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def period_decays(
     t: float, params: FloatArray, state: FloatArray
 ) -> tuple[float, float, float, float]:
@@ -210,7 +209,7 @@ def period_decays(
     return d1, r1, d2, r2
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def pcr_update_bounds_decays(
     t: float,
     e: float,
@@ -257,7 +256,7 @@ def pcr_update_bounds_decays(
     return 0.0, rho_L, rho_L_dot, rho_U, rho_U_dot
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def pcr_update(t: float, e: float, params: FloatArray, state: FloatArray) -> float:
     """Performance constraint resetting: end the period if ``e`` left the funnel.
 
@@ -278,7 +277,7 @@ def pcr_update(t: float, e: float, params: FloatArray, state: FloatArray) -> flo
     return pcr_update_bounds(t, e, params, state)[0]
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def novel_step(t: float, e: float, params: FloatArray, state: FloatArray) -> StepTuple:
     """One step of the novel scheme: PCR update, then bounds and clamped T2.
 
@@ -302,7 +301,7 @@ def novel_step(t: float, e: float, params: FloatArray, state: FloatArray) -> Ste
 
 
 # =========================================================================== conventional
-@numba.njit(cache=True)
+@njit(cache=True)
 def conventional_init(t0: float, e0: float, params: FloatArray, state: FloatArray) -> None:
     """Initialise a conventional-scheme state (gains of eq. 4 from the sign of e0).
 
@@ -324,7 +323,7 @@ def conventional_init(t0: float, e0: float, params: FloatArray, state: FloatArra
     state[CS_LAST_OUTSIDE] = 0.0
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def conventional_step(t: float, e: float, params: FloatArray, state: FloatArray) -> StepTuple:
     """One step of the conventional scheme (eqs. 4, 8, 9): no AAC, no reset.
 
@@ -356,7 +355,7 @@ def conventional_step(t: float, e: float, params: FloatArray, state: FloatArray)
 
 
 # =========================================================================== array runners
-@numba.njit(cache=True)
+@njit(cache=True)
 def novel_run(
     t: FloatArray, e: FloatArray, params: FloatArray, state: FloatArray, out: FloatArray
 ) -> None:
@@ -379,7 +378,7 @@ def novel_run(
             out[i, j] = r[j]
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def conventional_run(
     t: FloatArray, e: FloatArray, params: FloatArray, state: FloatArray, out: FloatArray
 ) -> None:

@@ -33,11 +33,10 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-import ghvppc._jit  # noqa: F401  (kernel disk-cache placement, before the decorators below)
+from ghvppc._jit import njit
 from ghvppc.ppc.params import N_TO
 
 __all__ = [
@@ -57,7 +56,7 @@ FloatArray = NDArray[np.float64]
 
 
 # =========================================================================== kernels
-@numba.njit(cache=True)
+@njit(cache=True)
 def sigmoid(z: float) -> float:
     """Overflow-free logistic function ``1 / (1 + exp(-z))`` (inverse of the logit).
 
@@ -77,7 +76,7 @@ def sigmoid(z: float) -> float:
     return ez / (1.0 + ez)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def conventional_gains(e0: float, m_overshoot: float) -> tuple[float, float]:
     """Gains ``(k_L, k_U)`` of eq. (4) from the sign of the initial error.
 
@@ -101,7 +100,7 @@ def conventional_gains(e0: float, m_overshoot: float) -> tuple[float, float]:
     return 1.0, m_overshoot
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def t2_eval(
     e: float,
     rho_L: float,
@@ -151,7 +150,7 @@ def t2_eval(
     return eps, deps_de, deps_dt, outside
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def t1_eval(
     e: float,
     rho: float,
@@ -190,7 +189,7 @@ def t1_eval(
     return 0.5 * (math.log(k_U / k_L) + eps2), 0.5 * de2, 0.5 * dt2, outside
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def t2_inverse(eps: float, rho_L: float, rho_U: float) -> float:
     """Inverse of T2: ``e = rho_L + sigmoid(eps) (rho_U - rho_L)`` (eq. 15).
 
@@ -215,7 +214,7 @@ def t2_inverse(eps: float, rho_L: float, rho_U: float) -> float:
     return rho_L + d * sigmoid(eps)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def t1_inverse(eps: float, rho: float, k_L: float, k_U: float) -> float:
     """Inverse of T1: ``e = rho S(eps)``, ``S(eps) = k_L k_U (e^{2eps}-1)/(k_U + k_L e^{2eps})``.
 
@@ -239,7 +238,7 @@ def t1_inverse(eps: float, rho: float, k_L: float, k_U: float) -> float:
 
 
 # =========================================================================== array loops
-@numba.njit(cache=True)
+@njit(cache=True)
 def _t2_loop(e, lo, lod, up, upd, kmin, out):  # pragma: no cover - trivial loop
     for i in range(e.size):
         r = t2_eval(e[i], lo[i], lod[i], up[i], upd[i], kmin)
@@ -247,7 +246,7 @@ def _t2_loop(e, lo, lod, up, upd, kmin, out):  # pragma: no cover - trivial loop
             out[j, i] = r[j]
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _t1_loop(e, rho, rhod, kl, ku, kmin, out):  # pragma: no cover - trivial loop
     for i in range(e.size):
         r = t1_eval(e[i], rho[i], rhod[i], kl[i], ku[i], kmin)
@@ -255,13 +254,13 @@ def _t1_loop(e, rho, rhod, kl, ku, kmin, out):  # pragma: no cover - trivial loo
             out[j, i] = r[j]
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _t2_inv_loop(eps, lo, up, out):  # pragma: no cover - trivial loop
     for i in range(eps.size):
         out[i] = t2_inverse(eps[i], lo[i], up[i])
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _t1_inv_loop(eps, rho, kl, ku, out):  # pragma: no cover - trivial loop
     for i in range(eps.size):
         out[i] = t1_inverse(eps[i], rho[i], kl[i], ku[i])
