@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import inspect
 import textwrap
+import types
 from typing import Any
 
 from numba import njit as _numba_njit
@@ -21,7 +22,7 @@ from numba.core import event as _event
 
 from ghvppc._jitcache import covers, install
 
-__all__ = ["cached_loads", "njit", "prange", "share_scope_copies"]
+__all__ = ["cached_loads", "njit", "prange", "rebound", "share_scope_copies"]
 
 # numba 0.5x-0.6x, ``numba.core.inline_closurecall.InlineWorker.inline_ir``: each block
 # of the callee's IR is deep-copied on its own, and every copy drags along a copy of the
@@ -164,6 +165,31 @@ def njit(*args: Any, **kws: Any) -> Any:
         return cached_loads(made(func))
 
     return decorate
+
+
+def rebound(
+    template: Any, bindings: dict[str, Any], name: str, qualname: str, doc: str | None,
+    **options: Any,
+) -> Any:  # fmt: skip
+    """Compile (with :func:`njit` and numba's ``options``) a copy of the Python function
+    ``template`` whose globals ``bindings`` rebinds; return its dispatcher.
+
+    The copy shares the template's code, file and defaults, so it stays in ghvppc's
+    disk cache (keyed on the package sources); it is named ``name`` and ``qualname``,
+    which numba's cache index uses, so each binding needs a ``qualname`` of its own.
+    The callees are globals, not closure variables: numba keys a closure's cache on a
+    pickle of its cells, and a dispatcher does not pickle the same way in two
+    processes, so a closure would recompile in every process; a global is resolved at
+    compile time like any other (and frozen then: rebinding it later changes nothing).
+    Used for the RK step of a right-hand side (:func:`ghvppc.integrate.rk.make_rk_step`)
+    and the loop of a controller (:func:`ghvppc.simulate.loop.specialise`).
+    """
+    scope = dict(template.__globals__)
+    scope.update(bindings)
+    fn = types.FunctionType(template.__code__, scope, name, template.__defaults__)
+    fn.__qualname__ = qualname
+    fn.__doc__ = doc
+    return njit(**options)(fn)
 
 
 class _ShareOnFirstCompile(_event.Listener):  # type: ignore[misc]

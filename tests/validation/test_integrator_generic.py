@@ -169,7 +169,7 @@ def test_step_without_the_private_nrt_option_falls_back(monkeypatch):
     from ghvppc.integrate import rk
     from ghvppc.integrate.tableaus import RK4
 
-    @rk.njit(inline="always")
+    @njit(inline="always")
     def decay(t, x, u, p, data, work, dxdt):
         for k in range(x.shape[0]):
             dxdt[k] = -p[0] * x[k]
@@ -195,7 +195,7 @@ def test_ieee_division_step_same_bits_and_no_raise() -> None:
     from ghvppc.integrate import rk
     from ghvppc.integrate.tableaus import RK4
 
-    @rk.njit(inline="always")
+    @njit(inline="always")
     def ratio(t, x, u, p, data, work, dxdt):
         for k in range(x.shape[0]):
             dxdt[k] = x[k] / p[0]

@@ -25,11 +25,10 @@ cached per right-hand side (one compiled step, one on-disk cache entry per model
 
 from __future__ import annotations
 
-import types
 from collections.abc import Callable
 from typing import Any
 
-from ghvppc._jit import njit
+from ghvppc._jit import rebound
 
 _STEPS: dict[Any, Any] = {}
 
@@ -150,25 +149,23 @@ def _nrt_switch() -> bool:
 def _build(
     rhs: Any, cache: bool, refcount: bool = True, ieee_division: bool = False
 ) -> Callable[..., None]:
-    # The right-hand side is bound as a *global* of a copy of ``_rk_step`` (not as a
-    # closure variable): numba keys a closure's on-disk cache on a pickle of its cell
-    # contents, and a dispatcher does not pickle the same way in two processes, so a
-    # closure would recompile in every process.  A global is resolved at compile time
-    # like any other; the copy's qualified name carries the right-hand side's, so each
-    # model gets its own cache index.
+    # The right-hand side is bound as a *global* of a copy of ``_rk_step``
+    # (:func:`ghvppc._jit.rebound`: a closure would recompile in every process); the
+    # copy's qualified name carries the right-hand side's, so each model gets its own
+    # cache index.
     py = getattr(rhs, "py_func", rhs)
     tag = f"{py.__module__}.{py.__qualname__}".replace(".", "_").replace("<", "").replace(">", "")
-    env = dict(_rk_step.__globals__)
-    env["_rhs"] = rhs
-    fn = types.FunctionType(_rk_step.__code__, env, "rk_step")
-    fn.__qualname__ = (
+    qualname = (
         f"rk_step__{tag}" + ("" if refcount else "__nonrt") + ("__ieee" if ieee_division else "")
     )
-    fn.__doc__ = f"Explicit Runge-Kutta step for ``{py.__module__}.{py.__qualname__}``."
+    doc = f"Explicit Runge-Kutta step for ``{py.__module__}.{py.__qualname__}``."
     options: dict[str, Any] = {"cache": cache}
     if ieee_division:
         options["error_model"] = "numpy"
     if not refcount and _nrt_switch():
         # ``_nrt`` is numba's (private) switch of the reference-counting runtime
         options["_nrt"] = False
-    return njit(**options)(fn)  # type: ignore[no-any-return]
+    step: Callable[..., None] = rebound(
+        _rk_step, {"_rhs": rhs}, "rk_step", qualname, doc, **options
+    )
+    return step

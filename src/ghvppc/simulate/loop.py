@@ -17,13 +17,12 @@ from __future__ import annotations
 
 import hashlib
 import math
-import types
 from typing import Any
 
 import numpy as np
 
 from ghvppc._borrow import borrow, keep_alive
-from ghvppc._jit import njit
+from ghvppc._jit import njit, rebound
 from ghvppc._jitcache import covers
 from ghvppc._layout import Layout, entry
 from ghvppc.actuators.servo import actuator_sample
@@ -329,12 +328,8 @@ def specialise(template: Any, name: str, bindings: dict[str, Any], tag: str, **o
     ``<template>__<tag>``, so each binding has its own cache entry.  ``options`` are
     numba's (``cache``, ``parallel``, ``nogil``).
     """
-    scope = dict(template.__globals__)
-    scope.update(bindings)
-    fn = types.FunctionType(template.__code__, scope, name, template.__defaults__)
-    fn.__qualname__ = f"{template.__qualname__}__{tag}"
-    fn.__doc__ = template.__doc__
-    return njit(**options)(fn)
+    qualname = f"{template.__qualname__}__{tag}"
+    return rebound(template, bindings, name, qualname, template.__doc__, **options)
 
 
 def kernels_cacheable(*kernels: Any) -> bool:
