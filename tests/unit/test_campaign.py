@@ -332,3 +332,55 @@ def test_a_folder_is_used_by_one_campaign_at_a_time(tmp_path):
         with pytest.raises(CampaignError, match="in use by another campaign process"):
             _run(tmp_path, "l", _spec(case, d, runs=2, series=None))
     assert _run(tmp_path, "l", _spec(case, d, runs=2, series=None)).simulated == 2
+
+
+def test_rows_and_series_kept_in_memory_equal_the_files(tmp_path):
+    """What the store keeps of the batches it wrote is what its files hold.
+
+    The campaign's final table and its envelope figure read them instead of the
+    files; a run that fails to build and one whose control goes non-finite (NaN
+    series) are included, batches written out of order.
+    """
+    from ghvppc.campaign.draws import draw_run
+    from ghvppc.campaign.runner import build_manifest
+    from ghvppc.campaign.worker import BatchTask, run_batch, series_grid
+
+    case, d = _case(faults={1: "raise", 2: "nan"})
+    spec = _spec(case, d, runs=6, batch_size=2)
+    grid = series_grid(*case.timing(), spec.series.every)
+    store = CampaignStore(tmp_path / "m")
+    store.root.mkdir()
+    manifest = build_manifest(spec, 2)
+    store.write_manifest(manifest)
+    store.bind(manifest)
+    store.keep_series(("e_alpha", "e_mu"), 2**20)
+    for b in (2, 0, 1):
+        runs = tuple(range(2 * b, 2 * b + 2))
+        task = BatchTask(b, runs[::-1], tuple(draw_run(d, 11, i) for i in runs[::-1]), case,
+                         spec.controllers, spec.series, grid)  # fmt: skip
+        store.write_batch(run_batch(task), spec.controllers, range(2 * b, 2 * b + 2))
+    files = CampaignStore(store.root)
+    files.bind(manifest)
+    kept = store.read_table(spec.controllers, batches=range(3))
+    pd.testing.assert_frame_equal(kept, files.read_table(spec.controllers, batches=range(3)),
+                                  check_exact=True)  # fmt: skip
+    assert kept.loc[kept["run"] == 1, "termination"].eq("error").all()
+    mem = store.memory_series(range(3), spec.controllers, grid)
+    assert mem is not None and set(mem.data_vars) == {"e_alpha", "e_mu"}
+    with open_series(store.root, lazy=False) as ds:
+        assert [int(r) for r in mem["run"].values] == [int(r) for r in ds["run"].values]
+        assert list(mem["controller"].values) == list(ds["controller"].values)
+        np.testing.assert_array_equal(mem["time"].values, ds["time"].values)
+        for v in mem.data_vars:
+            assert mem[v].dtype == ds[v].dtype == np.float32
+            np.testing.assert_array_equal(mem[v].values, ds[v].values)  # NaN where NaN
+        assert np.isnan(ds["e_alpha"].sel(run=2).values).any()
+    assert store.memory_series(range(4), spec.controllers, grid) is None  # batch 3: not here
+    assert files.memory_series(range(3), spec.controllers, grid) is None  # wrote nothing
+    small = CampaignStore(store.root)
+    small.bind(manifest)
+    small.keep_series(("e_alpha",), 1)  # over the limit: nothing kept, the files are read
+    task = BatchTask(0, (0, 1), tuple(draw_run(d, 11, i) for i in (0, 1)), case,
+                     spec.controllers, spec.series, grid)  # fmt: skip
+    small.write_batch(run_batch(task), spec.controllers, range(0, 2))
+    assert small.memory_series(range(1), spec.controllers, grid) is None

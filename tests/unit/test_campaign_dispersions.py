@@ -15,7 +15,7 @@ from ghvppc.campaign.dispersions import (
     load_dispersions,
 )
 from ghvppc.campaign.draws import draw_run, run_generator, run_seed_sequence
-from ghvppc.campaign.summary import rate_table, wilson_interval
+from ghvppc.campaign.summary import PERCENTILES, envelope_percentiles, rate_table, wilson_interval
 
 
 def _one(**param):
@@ -190,3 +190,32 @@ def test_wilson_interval_edges_and_rate_table():
     assert r.loc[("b", "in_bounds"), "ci_low"] == lo and math.isclose(
         r.loc[("b", "in_bounds"), "ci_high"], hi
     )
+
+
+@pytest.mark.parametrize("runs", [1, 2, 3, 7, 64, 1001])
+def test_envelope_percentiles_equal_nanpercentile(runs):
+    """The envelope figure's percentiles: ``np.nanpercentile``'s numbers exactly.
+
+    Columns without NaN (through ``np.percentile``) and with NaN (partly, wholly:
+    a diverged run's series is NaN after its end), infinities, ties, a seeded
+    random field (fixed seed: the same arrays on every run of the test).
+    """
+    import warnings
+
+    rng = np.random.default_rng(runs)
+    a = rng.standard_normal((runs, 40)) * 10.0 ** rng.integers(-6, 6, size=40)
+    a[:, 3] = 1.25  # ties
+    a[rng.random((runs, 40)) < 0.1] = np.inf
+    a[:, 5] = -np.inf
+    a[: runs // 2 + 1, 7:12] = np.nan  # partly NaN (wholly for one run)
+    a[:, 20] = np.nan  # wholly NaN
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        want = np.nanpercentile(a, PERCENTILES, axis=0)
+        got = envelope_percentiles(a)
+        clean = a[:, :3]
+        got_clean = envelope_percentiles(clean)
+        want_clean = np.nanpercentile(clean, PERCENTILES, axis=0)
+    assert got.shape == want.shape == (len(PERCENTILES), 40)
+    np.testing.assert_array_equal(got, want)  # equal, NaN where NaN
+    np.testing.assert_array_equal(got_clean, want_clean)

@@ -152,6 +152,11 @@ def batch_runs(batch: int, runs: int, batch_size: int) -> range:
     return range(batch * batch_size, min(runs, (batch + 1) * batch_size))
 
 
+#: most memory the envelope figure's series may take when kept from the batches (else
+#: the summary reads them from the series files), bytes: ~21,000 runs x 1 controller
+#: of a 100 s scenario at the default 0.1 s spacing
+SERIES_MEMORY_BYTES = 256 * 2**20
+
 #: largest default batch, runs (bounds the work an interrupt or a lost worker costs)
 MAX_DEFAULT_BATCH = 256
 
@@ -415,6 +420,10 @@ def _run(
     store.clean_temporaries()
     store.write_manifest(manifest)
     store.bind(manifest)
+    if summary and plots and spec.series is not None:
+        from ghvppc.campaign.summary import ENVELOPE_VARIABLES
+
+        store.keep_series(ENVELOPE_VARIABLES, SERIES_MEMORY_BYTES)
 
     n_batches = -(-spec.runs // batch_size)
     rejected: list[tuple[Path, str]] = []
@@ -510,6 +519,9 @@ def _run(
     if summary:
         from ghvppc.campaign.summary import write_summary
 
-        summ = write_summary(store.root, table, manifest, plots=plots)
+        series = None
+        if plots and t_grid is not None:
+            series = store.memory_series(range(n_batches), spec.controllers, t_grid)
+        summ = write_summary(store.root, table, manifest, plots=plots, series=series)
     return CampaignResult(store.root, table, simulated, time.perf_counter() - t_start, summ,
                           rejected)  # fmt: skip

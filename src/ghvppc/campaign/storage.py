@@ -327,6 +327,14 @@ class CampaignStore:
         self.rejected = self.root / "rejected"
         #: the campaign identity files must carry (set by :meth:`bind`)
         self.identity: str | None = None
+        #: the normalised rows of every batch this object wrote (what its part holds):
+        #: :meth:`read_table` of those batches concatenates them instead of reading
+        #: the parts back
+        self._tables: dict[int, pd.DataFrame] = {}
+        #: series of the batches written here kept in memory (:meth:`keep_series`)
+        self._series: dict[int, tuple[np.ndarray, dict[str, np.ndarray]]] = {}
+        self._keep: tuple[str, ...] = ()
+        self._keep_left = 0
 
     def bind(self, manifest: Mapping[str, Any]) -> None:
         """Accept only files of the campaign described by ``manifest``."""
@@ -556,29 +564,83 @@ class CampaignStore:
                     rejected.append((self.reject(f, why), why))
         return good, rejected
 
+    def keep_series(self, variables: Sequence[str], limit_bytes: int) -> None:
+        """Keep ``variables`` of the series of every batch written from now on in memory.
+
+        The summary's envelope figure then reads them from :meth:`memory_series`
+        instead of opening every series file again (~0.45 s CPU for 1,000 runs, the
+        end phase's longest task); above ``limit_bytes`` in all, nothing is kept.
+        """
+        self._keep = tuple(variables)
+        self._keep_left = int(limit_bytes)
+
+    def _remember(self, output: BatchOutput, table: pd.DataFrame) -> None:
+        self._tables[output.batch] = table
+        if not self._keep or output.series is None:
+            return
+        order = np.argsort(np.asarray(output.runs), kind="stable")  # as batch_dataset
+        kept = {v: output.series[v][order] for v in self._keep if v in output.series}
+        self._keep_left -= sum(a.nbytes for a in kept.values())
+        if self._keep_left < 0:  # too large: read the files at the end, as before
+            self._keep, self._series = (), {}
+            return
+        self._series[output.batch] = (np.asarray(output.runs, dtype=np.int64)[order], kept)
+
+    def memory_series(self, batches: Iterable[int], controllers: Sequence[str],
+                      time: np.ndarray) -> xr.Dataset | None:  # fmt: skip
+        """The kept series of ``batches`` (in order) as one Dataset, or ``None``.
+
+        ``None`` unless every batch was written by this object with its series kept
+        (a resumed campaign's earlier batches are in files only).  The values are
+        those of the files (:func:`open_series`): float32, runs in batch order.
+        """
+        import xarray as xr
+
+        bs = list(batches)
+        if not bs or any(b not in self._series for b in bs):
+            return None
+        runs = np.concatenate([self._series[b][0] for b in bs])
+        names = list(self._series[bs[0]][1])
+        data = {v: (("run", "controller", "time"),
+                    np.concatenate([self._series[b][1][v] for b in bs], axis=0))
+                for v in names}  # fmt: skip
+        return xr.Dataset(data, coords={
+            "run": ("run", runs),
+            "controller": ("controller", np.array(list(controllers), dtype=object)),
+            "time": ("time", np.asarray(time, dtype=np.float64)),
+        })  # fmt: skip
+
     def write_batch(self, output: BatchOutput, controllers: Sequence[str],
                     runs: range | None = None) -> None:  # fmt: skip
         """Write a finished batch: series first, then the part (atomic each, with identity)."""
         import pyarrow.parquet as pq
 
         rr = runs if runs is not None else range(min(output.runs), max(output.runs) + 1)
-        series, part = encode_batch(output, controllers, rr, self.identity or "")
+        series, part, table = _encode(output, controllers, rr, self.identity or "")
         if series is not None:
             write_bytes_atomic(self.series_path(output.batch), series)
         with atomic_path(self.part_path(output.batch)) as tmp:
             pq.write_table(part, tmp)
+        self._remember(output, table)
 
     def read_table(self, controllers: Sequence[str] | None = None,
                    batches: Iterable[int] | None = None) -> pd.DataFrame:  # fmt: skip
         """The parts of ``batches`` (default: every part), concatenated and normalised.
 
         Without ``batches`` every part must prove it belongs (identity, batch,
-        row count, checksum) against the bound manifest (:meth:`bind`).
+        row count, checksum) against the bound manifest (:meth:`bind`).  With
+        ``batches``, the rows of a batch this object wrote are the ones it wrote
+        (kept in memory; its part holds exactly those), the others are read.
         """
         import pandas as pd
 
         if batches is not None:
-            files = [self.part_path(b) for b in sorted(batches)]
+            wanted = sorted(batches)
+            if wanted and all(b in self._tables for b in wanted):
+                frames = [self._tables[b] for b in wanted]
+                return normalise_table(pd.concat(frames, ignore_index=True, sort=False),
+                                       controllers)  # fmt: skip
+            files = [self.part_path(b) for b in wanted]
         else:
             files = sorted(self.parts.glob("part-*.parquet")) if self.parts.is_dir() else []
             if files and self.identity is not None:
@@ -607,6 +669,13 @@ class CampaignStore:
 def encode_batch(output: BatchOutput, controllers: Sequence[str], rr: range,
                  ident: str) -> tuple[bytes | None, pa.Table]:  # fmt: skip
     """A batch's series file (netCDF bytes, ``None`` without series) and Parquet part table."""
+    series, part, _ = _encode(output, controllers, rr, ident)
+    return series, part
+
+
+def _encode(output: BatchOutput, controllers: Sequence[str], rr: range,
+            ident: str) -> tuple[bytes | None, pa.Table, pd.DataFrame]:  # fmt: skip
+    """:func:`encode_batch` and the normalised rows the part holds."""
     import pandas as pd
     import pyarrow as pa
 
@@ -626,7 +695,7 @@ def encode_batch(output: BatchOutput, controllers: Sequence[str], rr: range,
     arrow = pa.Table.from_pandas(table, preserve_index=False)
     meta = dict(arrow.schema.metadata or {})
     meta[PART_META_KEY] = json.dumps(info).encode()
-    return series, arrow.replace_schema_metadata(meta)
+    return series, arrow.replace_schema_metadata(meta), table
 
 
 def warm_write_path() -> None:

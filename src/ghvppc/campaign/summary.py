@@ -28,6 +28,7 @@ if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
 
 __all__ = [
+    "ENVELOPE_VARIABLES",
     "HEADLINE_METRICS",
     "PERCENTILES",
     "Z_95",
@@ -51,6 +52,8 @@ HEADLINE_METRICS: tuple[str, ...] = (
     "alpha.time_outside", "delta_e.effort", "aero.time_any_out",
 )  # fmt: skip
 _NON_METRICS = {"run", "termination_time"}
+#: the series the envelope figure draws
+ENVELOPE_VARIABLES: tuple[str, ...] = ("e_alpha", "e_beta", "e_mu")
 
 
 def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, float]:
@@ -235,8 +238,31 @@ def _f(v: Any) -> float:
 
 
 # ----------------------------------------------------------------------------- plots
+def envelope_percentiles(data: np.ndarray) -> np.ndarray:
+    """``np.nanpercentile(data, PERCENTILES, axis=0)``, the same numbers, faster.
+
+    NumPy's ``nanpercentile`` along an axis evaluates each column separately in
+    Python (``apply_along_axis``): ~0.1 s for 1,000 runs x 1,001 times.  A column
+    without NaN has the same percentiles through ``np.percentile`` (the same
+    partition and linear interpolation, vectorised), so those columns go through
+    it and only the others through ``nanpercentile`` (tested equal, NaN and inf
+    included).
+    """
+    a = np.asarray(data, dtype=np.float64)
+    q = np.asarray(PERCENTILES)
+    if a.ndim != 2 or a.shape[0] == 0:
+        return np.asarray(np.nanpercentile(a, q, axis=0))
+    clean = ~np.isnan(a).any(axis=0)
+    out = np.empty((q.size, a.shape[1]))
+    if clean.any():
+        out[:, clean] = np.percentile(a[:, clean], q, axis=0)
+    if not clean.all():
+        out[:, ~clean] = np.nanpercentile(a[:, ~clean], q, axis=0)
+    return out
+
+
 def plot_envelopes(
-    ds: Any, path: str | Path, variables: Sequence[str] = ("e_alpha", "e_beta", "e_mu")
+    ds: Any, path: str | Path, variables: Sequence[str] = ENVELOPE_VARIABLES
 ) -> Path | None:
     """5/50/95 % envelopes over runs of each variable against time, per controller (deg)."""
     import matplotlib as mpl
@@ -257,7 +283,7 @@ def plot_envelopes(
                 continue
             with np.errstate(all="ignore"), warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
-                p5, p50, p95 = np.nanpercentile(data, PERCENTILES, axis=0)
+                p5, p50, p95 = envelope_percentiles(data)
             col = colours[j % len(colours)]
             ax.fill_between(t, p5, p95, color=col, alpha=0.25, linewidth=0)
             ax.plot(t, p50, color=col, linewidth=1.2, label=f"{ctrl} (median, 5–95 %)")
@@ -405,8 +431,15 @@ def write_summary(
     manifest: Mapping[str, Any],
     *,
     plots: bool = True,
+    series: Any = None,
 ) -> dict[str, Any]:
-    """Write ``summary.md``, ``summary.json``, ``percentiles.csv`` and the plots."""
+    """Write ``summary.md``, ``summary.json``, ``percentiles.csv`` and the plots.
+
+    ``series``: the campaign's series as a Dataset (dims run, controller, time)
+    holding at least :data:`ENVELOPE_VARIABLES`, when the caller has them in memory
+    (:meth:`~ghvppc.campaign.storage.CampaignStore.memory_series`); else the
+    envelope figure reads the series files (:func:`~ghvppc.campaign.storage.open_series`).
+    """
     root = Path(root)
     controllers = list(manifest.get("controllers") or [])
     summ = summarise(table, controllers)
@@ -415,9 +448,13 @@ def write_summary(
     made: list[str] = []
     if plots and len(table):
         jobs: list[tuple[Path, Callable[[Path], Path | None]]] = []
-        if (root / "series").is_dir() and any((root / "series").glob("batch-*.nc")):
+        if series is not None or (
+            (root / "series").is_dir() and any((root / "series").glob("batch-*.nc"))
+        ):
 
             def envelopes(path: Path) -> Path | None:
+                if series is not None:  # in memory: no file opened again
+                    return plot_envelopes(series, path)
                 from ghvppc.campaign.storage import open_series
 
                 with open_series(root, lazy=False) as ds:
