@@ -749,10 +749,14 @@ def _one_pass(t, x, cmd, diag, flags, ppc, t_ref, band, ss_fraction, amp_thr, ra
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _all(t, x, cmd, diag, flags, ppc, t_ref, band, ss_fraction, amp_thr, rate_thr, F, B,
          fast=2):  # fmt: skip
     """Every compiled metric of one run; the arrays are read row by row once; no allocation.
+
+    The entry points called from Python (this one, the range and bound checks) release
+    the GIL: in the prange executor the calling thread computes the metrics while the
+    simulation thread needs the GIL to hand the next chunk to the kernel threads.
 
     A run whose every sample is finite (the usual case) takes, with ``fast=2`` (the
     default), the single pass :func:`_one_pass` over the recorded arrays, with
@@ -935,7 +939,7 @@ def run_metrics(
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _in_range(x, mach_lo, mach_hi, scale, alpha_lo, alpha_hi):  # pragma: no cover - compiled
     """Every sample's Mach (nominal US76, as ``SimulationResult.mach``) and alpha in range."""
     for i in range(x.shape[0]):
@@ -952,7 +956,7 @@ def _in_range(x, mach_lo, mach_hi, scale, alpha_lo, alpha_hi):  # pragma: no cov
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _in_range_mach(x, mach, mach_lo, mach_hi, scale, alpha_lo, alpha_hi):  # pragma: no cover
     """:func:`_in_range` on the Mach numbers the loop recorded (the same values)."""
     for i in range(x.shape[0]):
@@ -989,7 +993,7 @@ def in_database_range(
     return bool(_in_range(xa, *lims))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _outside(diag):  # pragma: no cover - compiled
     for i in range(diag.shape[0]):
         for k in range(3):

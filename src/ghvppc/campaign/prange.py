@@ -17,6 +17,7 @@ per-run allocation or copy).  Measured figures: ``docs/campaign.md``.
 
 from __future__ import annotations
 
+import sys
 import time
 from collections import deque
 from collections.abc import Iterable, Iterator
@@ -299,6 +300,11 @@ class PrangeExecutor(Executor):
     #: chunks queued for the simulation thread while the calling thread post-processes
     #: the oldest (so a batch write or a slow post does not leave the cores idle)
     DEPTH = 2
+    #: the interpreter's GIL switch interval while the pipeline runs, s (Python's default:
+    #: 5 ms).  When a parallel call returns, the simulation thread needs the GIL to start
+    #: the next chunk; while the calling thread runs Python it gets it only after this
+    #: interval, and the kernel threads idle meanwhile (docs/campaign.md, Session 6)
+    SWITCH_INTERVAL = 0.0005
 
     def __init__(self, threads: int | None = None, chunk: int | None = None) -> None:
         self.n_workers = int(threads) if threads else cpu_count()
@@ -362,6 +368,14 @@ class PrangeExecutor(Executor):
     ) -> Iterator[Outcome]:
         """Run the batches through the pipeline; yield each as soon as it is complete."""
         self.start()
+        switch = sys.getswitchinterval()
+        sys.setswitchinterval(min(switch, self.SWITCH_INTERVAL))
+        try:
+            yield from self._pipeline(tasks)
+        finally:
+            sys.setswitchinterval(switch)
+
+    def _pipeline(self, tasks: Iterable[BatchTask]) -> Iterator[Outcome]:
         done: list[Outcome] = []
         queued: deque[tuple[list[Any], Packed | None, Any]] = deque()
         flip = 0
