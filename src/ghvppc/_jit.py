@@ -22,7 +22,7 @@ from numba.core import event as _event
 
 from ghvppc._jitcache import covers, install
 
-__all__ = ["cached_loads", "njit", "prange", "rebound", "share_scope_copies"]
+__all__ = ["cached_loads", "njit", "nrt_switch", "prange", "rebound", "share_scope_copies"]
 
 # numba 0.5x-0.6x, ``numba.core.inline_closurecall.InlineWorker.inline_ir``: each block
 # of the callee's IR is deep-copied on its own, and every copy drags along a copy of the
@@ -50,6 +50,19 @@ def copy_ir(the_ir):
 """
 
 _state: dict[str, Any] = {"shared": None}
+
+
+def nrt_switch() -> bool:
+    """Whether this numba has the (private) ``_nrt`` target option (``_nrt=False``: a
+    kernel compiled without the reference-counting runtime, no ``NRT_incref``/``NRT_decref``
+    call for its array arguments); without it such kernels keep numba's reference counting
+    (same results, a little slower) rather than fail."""
+    try:
+        from numba.core.options import DefaultOptions
+
+        return hasattr(DefaultOptions, "_nrt")
+    except ImportError:  # pragma: no cover - another numba layout
+        return False
 
 
 def _ours(caller_ir: Any) -> bool:

@@ -406,3 +406,22 @@ def test_builtin_steps_divide_as_ieee(name):
     I.ismc_reset(mode, 0.0, x, cmd, CP0, CS)
     with pytest.raises(ZeroDivisionError):
         default_step(0.0, x, cmd, z, CP0, CS, MP, u, d)
+
+
+@pytest.mark.parametrize("name", list(MODES))
+def test_builtin_kernels_compile_without_refcounting(name):
+    """The built-ins' kernels take ``_nrt=False`` where numba has the switch
+    (``KERNEL_OPTIONS``): the loop hands them borrowed arrays, whose incref/decref calls
+    were pure cost; their values are those of the inlined ``ismc_step``
+    (:func:`test_builtin_steps_divide_as_ieee`)."""
+    from ghvppc._jit import nrt_switch
+    from ghvppc.control.ismc import KERNEL_OPTIONS
+    from ghvppc.control.registry import get_controller
+
+    ctl = get_controller(name)
+    for kernel in (ctl.reset, ctl.step):
+        if nrt_switch():
+            assert KERNEL_OPTIONS["_nrt"] is False
+            assert kernel.targetoptions["_nrt"] is False
+        else:  # pragma: no cover - a numba without the private switch
+            assert "_nrt" not in KERNEL_OPTIONS

@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import math
 
-from ghvppc._jit import njit
+from ghvppc._jit import njit, nrt_switch
 from ghvppc._layout import Layout, entry
 from ghvppc.actuators.servo import clip
 from ghvppc.control.affine import affine_terms, gs_solve_trig
@@ -92,8 +92,16 @@ MODE_CONVENTIONAL = 2
 #: flag: NaN and inf propagate as before).  A float division by zero gives inf/NaN -- a
 #: non-finite command ends the run (``nonfinite_control``) -- instead of numba's default
 #: test of every divisor and a ``ZeroDivisionError`` out of ``simulate``; the same values
-#: otherwise (one NPPC sample: ~20 ns of ~460 ns fewer)
-KERNEL_OPTIONS: dict[str, object] = {"cache": True, "error_model": "numpy"}
+#: otherwise (one NPPC sample: ~20 ns of ~460 ns fewer).  No reference counting
+#: (``_nrt=False``, as the loop's plant step; where numba has the switch): the kernels
+#: allocate nothing, and the loop calls them with borrowed arrays, whose 16
+#: ``NRT_incref``/``NRT_decref`` calls per sample did nothing but cost ~70 ns (1.4 ms of a
+#: 100 s NPPC run); an allocation in such a kernel is a compile error, not a leak.
+KERNEL_OPTIONS: dict[str, object] = {
+    "cache": True,
+    "error_model": "numpy",
+    **({"_nrt": False} if nrt_switch() else {}),
+}
 
 SWITCH_SIGN = 0
 SWITCH_TANH = 1

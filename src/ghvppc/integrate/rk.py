@@ -28,7 +28,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from ghvppc._jit import rebound
+from ghvppc._jit import nrt_switch, rebound
 
 _STEPS: dict[Any, Any] = {}
 
@@ -136,14 +136,8 @@ def _rk_step(t, x, u, p, data, dt, A, b, c, K, xs, work, xout):  # pragma: no co
 
 
 def _nrt_switch() -> bool:
-    """Whether this numba has the (private) ``_nrt`` target option; without it the step
-    keeps numba's reference counting (same results, a little slower) rather than fail."""
-    try:
-        from numba.core.options import DefaultOptions
-
-        return hasattr(DefaultOptions, "_nrt")
-    except ImportError:  # pragma: no cover - another numba layout
-        return False
+    """:func:`ghvppc._jit.nrt_switch` (a name of this module, so a test can switch it)."""
+    return nrt_switch()
 
 
 def _build(
