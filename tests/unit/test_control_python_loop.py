@@ -28,8 +28,7 @@ GAINS = np.array(
 def _buffers(m):
     return [
         np.zeros(m), np.zeros((m, 18)), np.zeros((m, 3)), np.zeros((m, 3)),
-        np.zeros((m, 3)), np.zeros((m, N_DIAG)), np.zeros(m, dtype=np.int64),
-        np.zeros(m), np.zeros(m),
+        np.zeros((m, 3)), np.zeros((m, N_DIAG)), np.zeros(m, dtype=np.int64), np.zeros(m),
     ]  # fmt: skip
 
 

@@ -164,3 +164,54 @@ def test_recorded_air_data_of_a_non_finite_altitude() -> None:
     got = [recorded_air_data(row) for row in x]
     mach, qbar = _air_data_reference(x)
     assert got[0] == got[1] == (mach[0], qbar[0]) == (mach[1], qbar[1])
+
+
+def _altitudes() -> np.ndarray:
+    """Altitudes over every US76 layer: a grid, each layer base and its neighbouring
+    floats, below sea level, above the top, and the non-finite ones."""
+    from ghvppc.atmosphere.us76 import LAYER_BASE_GEOPOTENTIAL_M, geopotential_to_geometric
+
+    bases = np.array([geopotential_to_geometric(hb) for hb in LAYER_BASE_GEOPOTENTIAL_M])
+    near = np.concatenate([np.nextafter(bases, -np.inf), bases, np.nextafter(bases, np.inf)])
+    grid = np.linspace(-2000.0, 120_000.0, 2001)
+    return np.concatenate([grid, near, [np.nan, np.inf, -np.inf]])
+
+
+def test_recorded_mach_is_the_mach_of_recorded_air_data() -> None:
+    # the loop records Mach from the layer temperature alone (no pressure); it must be
+    # the float recorded_air_data gives, at every altitude and for both speeds' signs
+    from ghvppc.atmosphere.us76 import atmosphere_scalar, sound_speed_inline
+    from ghvppc.simulate.loop import recorded_air_data, recorded_mach
+    from ghvppc.vehicle.layout import N_STATE, S_H, S_V
+
+    hs = _altitudes()
+    x = np.zeros((hs.size, N_STATE))
+    x[:, S_H] = hs
+    x[:, S_V] = np.linspace(-100.0, 7000.0, hs.size)
+    got = np.array([recorded_mach(row) for row in x])
+    want = np.array([recorded_air_data(row)[0] for row in x])
+    assert got.tobytes() == want.tobytes()
+    finite = hs[np.isfinite(hs)]
+    a_inline = np.array([sound_speed_inline(h) for h in finite])
+    a_full = np.array([atmosphere_scalar(h)[3] for h in finite])
+    assert a_inline.tobytes() == a_full.tobytes()
+
+
+def test_qbar_is_evaluated_when_first_read() -> None:
+    # the loop records no dynamic pressure: the result holds it deferred (also through
+    # ScenarioResult.wrap) until the first read, which gives the recorded_air_data
+    # values; a pickled result carries the array
+    import pickle
+
+    from ghvppc.results.result import Deferred
+    from ghvppc.simulate.loop import recorded_air_data
+
+    res = simulate("faithful-pitch-step", "nppc", duration=1.0)
+    assert isinstance(res.stored("qbar"), Deferred)
+    back = pickle.loads(pickle.dumps(res))
+    assert isinstance(back.stored("qbar"), np.ndarray)
+    want = np.array([recorded_air_data(row)[1] for row in res.x])
+    first = res.qbar
+    assert isinstance(res.stored("qbar"), np.ndarray) and res.qbar is first
+    assert first.tobytes() == want.tobytes() == back.qbar.tobytes()
+    assert res.series()["qbar"].values is first

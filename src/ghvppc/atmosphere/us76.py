@@ -56,6 +56,7 @@ __all__ = [
     "atmosphere_scalar",
     "density_and_sound_speed",
     "density_and_sound_speed_inline",
+    "sound_speed_inline",
     "geometric_to_geopotential",
     "geopotential_to_geometric",
     "in_range",
@@ -231,17 +232,33 @@ def _layer_index(hp: float) -> int:
 
 
 @njit(cache=True, fastmath=False, inline="always")
-def _atmosphere_core(h: float) -> tuple[float, float, float, float]:
-    """The body of :func:`atmosphere_scalar`, inlined into :func:`density_and_sound_speed`."""
+def _layer_temperature(h: float) -> tuple[int, float, float, float, float]:
+    """Layer index, lapse rate, base temperature, height above the base and ``T_M`` at ``h``.
+
+    The first part of :func:`_atmosphere_core` (and all :func:`sound_speed_inline` needs).
+    """
     hp = R0_M * (h / (R0_M + h))
     i = _layer_index(hp)
     lapse = _LB_A[i]
     t_base = _TB_A[i]
     dh = hp - _HB_A[i]
     t = t_base + lapse * dh
+    return i, lapse, t_base, dh, t
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def _sound_speed_of(t: float) -> float:
+    """``sqrt(gamma R T_M)`` [m/s]."""
+    return math.sqrt(_GAMMA_R * t)
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def _atmosphere_core(h: float) -> tuple[float, float, float, float]:
+    """The body of :func:`atmosphere_scalar`, inlined into :func:`density_and_sound_speed`."""
+    i, lapse, t_base, dh, t = _layer_temperature(h)
     p = _PB_A[i] * _pressure_ratio(t_base, t, lapse, dh, _EXPO_A[i])
     rho = p / (R_AIR * t)
-    a = math.sqrt(_GAMMA_R * t)
+    a = _sound_speed_of(t)
     return t, p, rho, a
 
 
@@ -311,6 +328,16 @@ def density_and_sound_speed_inline(h: float) -> tuple[float, float]:
     """
     _, _, rho, a = _atmosphere_core(h)
     return rho, a
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def sound_speed_inline(h: float) -> float:
+    """The speed of sound alone, inlined into the caller [m/s].
+
+    Identical to ``atmosphere_scalar(h)[3]`` (the same operations), without the
+    pressure's ``pow``/``exp``: the temperature of the layer is all it needs.
+    """
+    return _sound_speed_of(_layer_temperature(h)[4])
 
 
 @njit(cache=True, fastmath=False)

@@ -46,7 +46,7 @@ run_loop: Any = None
 
 def _run_many(
     x0s, t0s, dts, nsteps, Ps, Ds, A, b, c, cts, cvs, taus, CPs, CSs, MPs, Hs, decims,
-    out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag, out_mach, out_qbar,
+    out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag, out_mach,
     saved, codes, t_ends,
 ):  # fmt: skip
     """Template: ``run_loop`` (one controller's) over the stacked runs, in parallel."""
@@ -55,7 +55,7 @@ def _run_many(
             x0s[i], t0s[i], dts[i], nsteps[i], Ps[i], Ds[i], A, b, c, cts[i], cvs[i], taus[i],
             CPs[i], CSs[i], MPs[i], Hs[i], decims[i],
             out_t[i], out_x[i], out_cmd[i], out_cmd_dot[i], out_u[i], out_diag[i], out_flag[i],
-            out_mach[i], out_qbar[i],
+            out_mach[i],
         )  # fmt: skip
         saved[i] = s
         codes[i] = code

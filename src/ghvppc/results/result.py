@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -32,6 +33,51 @@ def step_time(t0: float, dt: float, k: int) -> float:
 _SURF = ("delta_e", "delta_a", "delta_r")
 
 
+class Deferred:
+    """A series given as ``fn(*args)``, evaluated when a result's field is first read.
+
+    A :class:`SimulationResult` field that allows it (``qbar``) may be constructed with
+    one; the first read evaluates it once and the result keeps the array (reads after
+    that are plain attribute reads).  A pickled or copied result holds the array.
+    """
+
+    __slots__ = ("args", "fn")
+
+    def __init__(self, fn: Callable[..., NDArray[np.float64]], *args: Any) -> None:
+        self.fn = fn
+        self.args = args
+
+    def __call__(self) -> NDArray[np.float64]:
+        return self.fn(*self.args)
+
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        return np.asarray, (self(),)
+
+
+class _DeferredSeries:
+    """Data descriptor of a result field that may be given as a :class:`Deferred`.
+
+    The value lives in the instance's ``__dict__`` under the field's name; a
+    :class:`Deferred` is replaced by its array on the first read.  The dataclass sees
+    no default (the class-level read raises ``AttributeError``).
+    """
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj: Any, owner: type | None = None) -> NDArray[np.float64]:
+        if obj is None:
+            raise AttributeError(self.name)
+        value = obj.__dict__[self.name]
+        if isinstance(value, Deferred):
+            value = value()
+            obj.__dict__[self.name] = value
+        return value  # type: ignore[no-any-return]
+
+    def __set__(self, obj: Any, value: NDArray[np.float64] | Deferred) -> None:
+        obj.__dict__[self.name] = value
+
+
 @dataclass(frozen=True)
 class SimulationResult:
     """Time series of one run, everything in SI.
@@ -53,7 +99,10 @@ class SimulationResult:
     flags : ndarray (n,)
         Aero-validity bits (1 Mach outside the fit, 2 alpha outside the fit).
     mach, qbar : ndarray (n,)
-        Recomputed from the state (nominal atmosphere).
+        Recomputed from the state (nominal atmosphere).  ``qbar`` may be given as a
+        :class:`Deferred` (what the loop's results do: its ``pow`` per sample is paid
+        when the series is first read, by :meth:`series`, :meth:`to_xarray` or
+        :meth:`save`).
     termination : str
         ``completed`` or the failure reason.
     termination_time : float
@@ -73,13 +122,20 @@ class SimulationResult:
     diag: NDArray[np.float64]
     flags: NDArray[np.int64]
     mach: NDArray[np.float64]
-    qbar: NDArray[np.float64]
+    if TYPE_CHECKING:  # read as an array; the constructor also takes a Deferred
+        qbar: NDArray[np.float64]
+    else:
+        qbar: _DeferredSeries = _DeferredSeries()
     termination: str
     termination_time: float
     dt: float
     is_ppc: bool = False
     attrs: dict[str, Any] = field(default_factory=dict)
     termination_step: int = -1
+
+    def stored(self, name: str) -> Any:
+        """Field ``name`` as stored: a :class:`Deferred` series is not evaluated."""
+        return self.__dict__[name]
 
     @property
     def completed(self) -> bool:

@@ -63,7 +63,8 @@ class ScenarioResult(SimulationResult):
     @classmethod
     def wrap(cls, result: SimulationResult, info: Mapping[str, Any]) -> ScenarioResult:
         """Attach ``info`` to a plain :class:`SimulationResult`."""
-        kw = {f.name: getattr(result, f.name) for f in fields(SimulationResult)}
+        # stored values: a deferred series (``qbar``) stays deferred
+        kw = {f.name: result.stored(f.name) for f in fields(SimulationResult)}
         return cls(**kw, info=dict(info))
 
     def metrics(self, **kwargs: Any) -> dict[str, Any]:

@@ -21,15 +21,20 @@ from ghvppc.control.errors import ControllerError
 from ghvppc.control.fixed import N_FIXED_PARAMS
 from ghvppc.control.registry import LoadedController
 from ghvppc.integrate.tableaus import get_tableau
-from ghvppc.results.result import SimulationResult, step_time
-from ghvppc.simulate.loop import TERMINATION_REASONS, controller_loop, default_health
+from ghvppc.results.result import Deferred, SimulationResult, step_time
+from ghvppc.simulate.loop import (
+    TERMINATION_REASONS,
+    controller_loop,
+    default_health,
+    recorded_qbar,
+)
 from ghvppc.vehicle.layout import N_STATE
 from ghvppc.vehicle.params import PlantParams
 
 #: bytes of one sample in the loop's output buffers (t, x, cmd, cmd_dot, u, diag, flag)
 LOOP_SAMPLE_BYTES = 8 * (1 + N_STATE + 3 + 3 + 3 + N_DIAG + 1)
 #: bytes kept per stored sample: the loop's buffers, the result's trimmed copies of
-#: them and its recomputed Mach and dynamic pressure
+#: them and its Mach number and dynamic pressure
 SAMPLE_BYTES = 2 * LOOP_SAMPLE_BYTES + 2 * 8
 
 
@@ -282,7 +287,6 @@ class LoopBuffers:
     diag: NDArray[np.float64]
     flag: NDArray[np.int64]
     mach: NDArray[np.float64]
-    qbar: NDArray[np.float64]
 
     @classmethod
     def allocate(cls, capacity: int, runs: int | None = None) -> LoopBuffers:
@@ -294,7 +298,7 @@ class LoopBuffers:
         rows = (int(capacity),) if runs is None else (int(runs), int(capacity))
         e = np.empty
         return cls(e(rows), e((*rows, N_STATE)), e((*rows, 3)), e((*rows, 3)), e((*rows, 3)),
-                   e((*rows, N_DIAG)), e(rows, dtype=np.int64), e(rows), e(rows))  # fmt: skip
+                   e((*rows, N_DIAG)), e(rows, dtype=np.int64), e(rows))  # fmt: skip
 
     @property
     def capacity(self) -> int:
@@ -302,10 +306,9 @@ class LoopBuffers:
         return int(self.t.shape[-1])
 
     def arrays(self) -> tuple[NDArray[Any], ...]:
-        """``(t, x, cmd, cmd_dot, u, diag, flag, mach, qbar)``: the loop's output arguments,
-        in order."""
+        """``(t, x, cmd, cmd_dot, u, diag, flag, mach)``: the loop's output arguments, in order."""
         return (self.t, self.x, self.cmd, self.cmd_dot, self.u, self.diag, self.flag,
-                self.mach, self.qbar)  # fmt: skip
+                self.mach)  # fmt: skip
 
     def run(self, i: int) -> LoopBuffers:
         """Run ``i`` of stacked buffers (views)."""
@@ -376,7 +379,11 @@ def result_from(
     filled most of them, trimmed copies when it stopped early (to free the rest);
     ``views=True``: always views (a campaign's reused buffers: valid until the next
     run).  ``air_data=False`` leaves ``mach`` and ``qbar`` empty (for callers that
-    read neither).
+    read neither).  The dynamic pressure is not recorded by the loop: ``qbar`` is
+    evaluated from the result's states when first read
+    (:func:`~ghvppc.simulate.loop.recorded_qbar`, the values the loop recorded before:
+    a nominal US76 with its ``pow`` per sample, ~0.5 ms for a 100 s run, which a
+    caller that never reads it -- a campaign -- does not pay).
     """
     k_end = int(round((float(t_end) - spec.t0) / spec.dt))
     if views is None:
@@ -387,7 +394,8 @@ def result_from(
     keep = _view if views else _trimmed
     x = keep(out.x, saved)
     if air_data:
-        mach, qbar = keep(out.mach, saved), keep(out.qbar, saved)
+        mach = keep(out.mach, saved)
+        qbar: Any = Deferred(recorded_qbar, x)  # evaluated when first read
     else:
         mach = qbar = np.empty(0)
     return SimulationResult(

@@ -5,7 +5,8 @@ One step ``k`` (time ``t_k = t0 + k dt``):
 1. raw command at ``t_k``; prefiltered command and its derivative;
 2. controller sample on the measured state (zero-order hold);
 3. actuator sample (amplitude and rate limits, or clipping of servo states);
-4. record ``(t, x, u)`` and diagnostics (every ``decim`` steps);
+4. record ``(t, x, u)``, diagnostics, Mach number and validity flag (every ``decim``
+   steps; the result evaluates the dynamic pressure when it is first read);
 5. one RK step of the whole coupled state; prefilter advance;
 6. health checks: NaN/inf, divergence, aero-database validity.
 
@@ -44,7 +45,7 @@ from ghvppc.simulate.health import H_MIN_H as H_MIN_H
 from ghvppc.simulate.health import H_MIN_V as H_MIN_V
 from ghvppc.simulate.health import N_HEALTH as N_HEALTH
 from ghvppc.simulate.health import default_health as default_health
-from ghvppc.vehicle.eom import N_WORK, air_data_at, derivative, reset_work
+from ghvppc.vehicle.eom import N_WORK, air_data_at, derivative, mach_at, reset_work
 from ghvppc.vehicle.layout import N_STATE, P_ALPHA_SCALE, S_ALPHA, S_BETA, S_H, S_P, S_Q, S_R, S_V
 
 #: the loop's own work array (one allocation per run; every part a borrowed view)
@@ -105,18 +106,47 @@ F_ALPHA_OUT = 2
 
 
 @njit(cache=True, inline="always")
+def _recorded_altitude(x):
+    """The altitude a recorded state's air data are evaluated at (a non-finite one: 0 m)."""
+    h = x[S_H]
+    if not math.isfinite(h):
+        h = 0.0
+    return h
+
+
+@njit(cache=True, inline="always")
 def recorded_air_data(x):
     """``(mach, qbar)`` of a recorded state (nominal US76; a non-finite altitude reads as 0 m).
 
     The values the result's ``mach`` and ``qbar`` series hold
     (:func:`ghvppc.vehicle.eom.air_data_at`; the failing state of a run may have a
-    non-finite altitude: it is evaluated at 0 m, its velocity kept).
+    non-finite altitude: it is evaluated at 0 m, its velocity kept).  The loop records
+    the Mach number alone (:func:`recorded_mach`, the same float); the dynamic
+    pressure is evaluated when the result's ``qbar`` is first read
+    (:func:`recorded_qbar`).
     """
-    h = x[S_H]
-    if not math.isfinite(h):
-        h = 0.0
-    mach, qbar, _rho, _a = air_data_at(h, x[S_V])
+    mach, qbar, _rho, _a = air_data_at(_recorded_altitude(x), x[S_V])
     return mach, qbar
+
+
+@njit(cache=True, inline="always")
+def recorded_mach(x):
+    """The Mach number of :func:`recorded_air_data`, bit for bit, without the pressure.
+
+    What the loop records per sample (and the validity flag reads): the speed of
+    sound needs the layer's temperature only, so no ``pow`` per sample (0.4-0.6 ms of
+    a 100 s run, measured).
+    """
+    return mach_at(_recorded_altitude(x), x[S_V])
+
+
+@njit(cache=True)
+def recorded_qbar(x):
+    """The dynamic pressure of :func:`recorded_air_data` for every row of ``x`` (n, 18), Pa."""
+    out = np.empty(x.shape[0])
+    for i in range(x.shape[0]):
+        out[i] = recorded_air_data(x[i])[1]
+    return out
 
 
 @njit(cache=True, inline="always")
@@ -169,13 +199,12 @@ def apply_control(x, u, P, dt):
 
 @njit(cache=True, inline="always")
 def record(
-    i, t, x, yf, ydot, u, diag, flag, mach, qbar,
-    out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag, out_mach, out_qbar,
+    i, t, x, yf, ydot, u, diag, flag, mach,
+    out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag, out_mach,
 ):  # fmt: skip
     """Store one sample at row ``i``."""
     out_t[i] = t
     out_mach[i] = mach
-    out_qbar[i] = qbar
     for k in range(x.shape[0]):
         out_x[i, k] = x[k]
     for k in range(3):
@@ -211,7 +240,7 @@ controller_step: Any = None
 def run_loop(
     x0, t0, dt, n_steps, P, D, A, b, c, cmd_times, cmd_values, tau_f,
     CP, CS, MP, H, decim,
-    out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag, out_mach, out_qbar,
+    out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag, out_mach,
 ):  # fmt: skip
     """Run ``n_steps`` steps; fill the ``out_*`` arrays every ``decim`` steps.
 
@@ -265,7 +294,6 @@ def run_loop(
     out_diag = borrow(out_diag)
     out_flag = borrow(out_flag)
     out_mach = borrow(out_mach)
-    out_qbar = borrow(out_qbar)
     # dt and tau_f are fixed: the prefilter's exp(-dt / tau_f) once per run
     decay = prefilter_decay(tau_f, dt)
     command_at(t0, cmd_times, cmd_values, raw)
@@ -283,10 +311,10 @@ def run_loop(
         controller_step(t, x, yf, ydot, dt, CP, CS, MP, u, diag)
         code = apply_control(x, u, P, dt)
         if step % decim == 0 or step == n_steps or code != TERM_COMPLETED:
-            mach, qbar = recorded_air_data(x)
-            record(saved, t, x, yf, ydot, u, diag, _validity(mach, x, P, H), mach, qbar,
+            mach = recorded_mach(x)
+            record(saved, t, x, yf, ydot, u, diag, _validity(mach, x, P, H), mach,
                    out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag,
-                   out_mach, out_qbar)  # fmt: skip
+                   out_mach)  # fmt: skip
             saved += 1
         if code != TERM_COMPLETED or step == n_steps:
             break
@@ -295,10 +323,9 @@ def run_loop(
         if code != TERM_COMPLETED:
             # record the failing state so the reason can be inspected
             t = t + dt
-            mach, qbar = recorded_air_data(x)
-            record(saved, t, x, yf, ydot, u, nan_diag, 0, mach, qbar,
+            record(saved, t, x, yf, ydot, u, nan_diag, 0, recorded_mach(x),
                    out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag,
-                   out_mach, out_qbar)  # fmt: skip
+                   out_mach)  # fmt: skip
             saved += 1
             break
     keep_alive((x_own, K_own, w_own))

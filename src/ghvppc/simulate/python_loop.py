@@ -26,7 +26,7 @@ from ghvppc.simulate.loop import (
     apply_control,
     begin_step,
     record,
-    recorded_air_data,
+    recorded_mach,
 )
 from ghvppc.vehicle.eom import new_work
 
@@ -74,7 +74,6 @@ def run_python_controller(
     out_diag: FloatArray,
     out_flag: NDArray[np.int64],
     out_mach: FloatArray,
-    out_qbar: FloatArray,
 ) -> tuple[int, int, float]:
     """Run ``n_steps`` steps with a Python ``controller``; same outputs as ``run_loop``.
 
@@ -88,7 +87,7 @@ def run_python_controller(
         Object with ``reset(t, x, cmd)`` and ``step(t, x, cmd, cmd_dot) -> (u, diag)``
         (:class:`ghvppc.control.protocol.Controller`); it receives copies of the
         state and commands.
-    out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag, out_mach, out_qbar : ndarray
+    out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag, out_mach : ndarray
         Output buffers with room for ``n_steps // decim + 2`` samples, filled every
         ``decim`` steps (and at the end / at a failure).
 
@@ -114,7 +113,7 @@ def run_python_controller(
     u = np.zeros(3)
     diag = np.zeros(N_DIAG)
     nan_diag = np.full(N_DIAG, np.nan)
-    outs = (out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag, out_mach, out_qbar)
+    outs = (out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag, out_mach)
     decay = prefilter_decay(tau_f, dt)
     command_at(t0, cmd_times, cmd_values, raw)
     yf[:] = raw
@@ -129,8 +128,8 @@ def run_python_controller(
         _controller_output(controller.step(t, x.copy(), yf.copy(), ydot.copy()), u, diag)
         code = int(apply_control(x, u, P, dt))
         if step % decim == 0 or step == n_steps or code != TERM_COMPLETED:
-            mach, qbar = recorded_air_data(x)
-            record(saved, t, x, yf, ydot, u, diag, _validity(mach, x, P, H), mach, qbar, *outs)
+            mach = recorded_mach(x)
+            record(saved, t, x, yf, ydot, u, diag, _validity(mach, x, P, H), mach, *outs)
             saved += 1
         if code != TERM_COMPLETED or step == n_steps:
             break
@@ -141,8 +140,7 @@ def run_python_controller(
         )
         if code != TERM_COMPLETED:
             t = t + dt
-            mach, qbar = recorded_air_data(x)
-            record(saved, t, x, yf, ydot, u, nan_diag, 0, mach, qbar, *outs)
+            record(saved, t, x, yf, ydot, u, nan_diag, 0, recorded_mach(x), *outs)
             saved += 1
             break
     return saved, code, t

@@ -39,7 +39,11 @@ from ghvppc.actuators.layout import (
 from ghvppc.actuators.servo import actuator_sample, servo_rates
 from ghvppc.aero.kernels import N_AERO_WORK, RAD2DEG, ensure_fold, folded_totals
 from ghvppc.aero.kernels import reset_work as reset_aero_work
-from ghvppc.atmosphere.us76 import density_and_sound_speed, density_and_sound_speed_inline
+from ghvppc.atmosphere.us76 import (
+    density_and_sound_speed,
+    density_and_sound_speed_inline,
+    sound_speed_inline,
+)
 from ghvppc.vehicle.layout import (
     CH_FD,
     CH_FL,
@@ -300,6 +304,12 @@ def air_data_at(h, v):
     """``(mach, qbar, rho, a)`` at altitude ``h`` and speed ``v`` (nominal US76)."""
     rho, a = density_and_sound_speed(h)
     return v / a, 0.5 * rho * v * v, rho, a
+
+
+@njit(cache=True, inline="always")
+def mach_at(h, v):
+    """The Mach number of :func:`air_data_at` alone, bit for bit (no pressure: no ``pow``)."""
+    return v / sound_speed_inline(h)
 
 
 @njit(cache=True, inline="always")
@@ -611,6 +621,7 @@ __all__ = [
     "cg_transfer",
     "euler_rates",
     "gravity_at",
+    "mach_at",
     "new_work",
     "reset_work",
     "wind_axis_terms",
