@@ -7,6 +7,7 @@ are designed to enforce (to ~1e-10 relative: pure floating-point re-association)
 
 from __future__ import annotations
 
+import decimal
 import math
 
 import numpy as np
@@ -231,6 +232,46 @@ def test_switch_functions():
     assert I.switch_fn(I.SWITCH_SAT, 0.5, 1.0) == 0.5
     assert I.switch_fn(I.SWITCH_SAT, -5.0, 1.0) == -1.0
     assert math.isclose(I.switch_fn(I.SWITCH_TANH, 0.3, 0.1), math.tanh(3.0))
+
+
+def _tanh_correctly_rounded(z: float) -> float:
+    """``tanh(z)`` rounded once to the nearest float (60-digit decimal, then ``float``).
+
+    ``exp(2z) - 1`` loses at most the 19 leading digits to cancellation for the
+    arguments used (``|z| >= 2^-60``), leaving 40 or more correct digits: far more than
+    the 17 that decide the rounding.
+    """
+    with decimal.localcontext() as ctx:
+        ctx.prec = 60
+        e = (2 * decimal.Decimal(z)).exp()
+        return float((e - 1) / (e + 1))
+
+
+def test_small_argument_tanh_is_correctly_rounded():
+    # below 2^-27 the switching function returns z, which must be tanh(z) correctly
+    # rounded; above, it is libm's tanh unchanged.  Arguments: every power of two from
+    # 2^-60 to 2^-20 and its neighbouring floats, and 400 seeded values in between.
+    rng = np.random.default_rng(20261222)
+    zs = []
+    for e in range(-60, -19):
+        p2 = 2.0**e
+        zs += [p2, math.nextafter(p2, 0.0), math.nextafter(p2, 1.0)]
+    zs += list(2.0 ** rng.uniform(-60.0, -20.0, 400))
+    below = above = 0
+    for z in zs:
+        for v in (z, -z):
+            got = I.switch_fn(I.SWITCH_TANH, v, 1.0)
+            if abs(v) < I.TANH_LINEAR_BELOW:
+                below += 1
+                assert got == v == _tanh_correctly_rounded(v), v
+            else:
+                above += 1
+                assert got == math.tanh(v), v
+    assert below > 500 and above > 100
+    # signed zero, NaN and the saturated ends go through as tanh gives them
+    assert math.copysign(1.0, I.switch_fn(I.SWITCH_TANH, -0.0, 1.0)) == -1.0
+    assert math.isnan(I.switch_fn(I.SWITCH_TANH, math.nan, 1.0))
+    assert I.switch_fn(I.SWITCH_TANH, -math.inf, 1.0) == -1.0
 
 
 def test_novel_channel_is_novel_step_plus_reference():

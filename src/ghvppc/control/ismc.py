@@ -231,9 +231,22 @@ N_ISMC_STATE = 35  # floats in ISMC state
 ISMC_STATE.verify(globals())
 
 
+#: below this magnitude ``tanh(z)`` rounds to ``z`` itself: ``tanh z = z (1 - z^2/3 + ...)``
+#: falls short of ``z`` by less than ``|z| z^2/3 < |z| 2^-54 / 3``, under half the gap to
+#: the next float towards zero (at least ``|z| 2^-54``), so ``z`` is the correctly rounded
+#: value.  glibc's ``tanh`` takes its ``expm1`` path there and is one ulp off in 18-19 %
+#: of such arguments (docs/speed.md, kernc6); the switching functions of a sliding
+#: variable held at round-off level by the integral surface live there.
+TANH_LINEAR_BELOW = 2.0**-27
+
+
 @njit(cache=True, inline="always")
 def switch_fn(kind, sigma, phi):
-    """Switching function of the reaching laws: sign, tanh(sigma/phi) or sat(sigma/phi)."""
+    """Switching function of the reaching laws: sign, tanh(sigma/phi) or sat(sigma/phi).
+
+    ``tanh`` is correctly rounded as ``z`` itself for ``|z| < 2^-27``
+    (:data:`TANH_LINEAR_BELOW`); NaN and larger arguments go to ``math.tanh``.
+    """
     if kind == SWITCH_SIGN:
         if sigma > 0.0:
             return 1.0
@@ -243,6 +256,8 @@ def switch_fn(kind, sigma, phi):
     z = sigma / phi
     if kind == SWITCH_SAT:
         return -1.0 if z < -1.0 else (1.0 if z > 1.0 else z)
+    if abs(z) < TANH_LINEAR_BELOW:
+        return z
     return math.tanh(z)
 
 
