@@ -201,11 +201,18 @@ def _clean(v: Any) -> Any:
     return v
 
 
-def job_metrics(ds: Any, info: Mapping[str, Any]) -> dict[str, Any]:
-    """All metrics of one run: the metrics package's, post-shock window, and extras."""
+def job_metrics(
+    ds: Any, info: Mapping[str, Any], base: Mapping[str, Any] | None = None
+) -> dict[str, Any]:
+    """All metrics of one run: the metrics package's, post-shock window, and extras.
+
+    ``base``: ``run_metrics(ds, info)`` when the caller has computed it already
+    (:func:`execute` does, for the tracked status it stores in the series' attributes,
+    which no metric reads); computed here otherwise.
+    """
     from ghvppc.simulate.api import run_metrics
 
-    m = run_metrics(ds, info)
+    m = dict(base) if base is not None else run_metrics(ds, info)
     shock = info.get("shock")
     if shock:
         post = run_metrics(ds, info, t_window=(float(shock["t0"]), None))
@@ -249,8 +256,9 @@ def execute(job: Job, root: str | Path, output: Any = None) -> Outcome:
     # the series of ``result.to_xarray()`` without xarray (a worker never imports it):
     # the same variables and attributes, the tracked status added as ScenarioResult does
     ds = result.series()
-    ds.attrs.update(tracking_attrs(run_metrics(ds, job.info)))
-    metrics = job_metrics(ds, job.info)
+    base = run_metrics(ds, job.info)
+    ds.attrs.update(tracking_attrs(base))
+    metrics = job_metrics(ds, job.info, base)  # the run's metrics computed once
     save_dataset(ds, folder / "timeseries.nc", output)
     doc = {
         "scenario": job.scenario,
