@@ -337,3 +337,21 @@ def test_no_literal_index_into_packed_arrays_in_src() -> None:
     assert not extra, "literal indices of packed arrays: " + "; ".join(
         f"{s.path}:{s.line} {s.text}" for s in sites if (s.path, s.kind) in extra
     )
+
+
+def test_loop_outputs_declaration_drives_buffers_and_memory_estimate() -> None:
+    """The loop's output arrays, their order and the bytes per sample come from one declaration."""
+    import dataclasses
+    import inspect
+
+    from ghvppc.simulate import engine, loop
+
+    names = [name for name, _, _ in engine.LOOP_OUTPUTS]
+    assert [f.name for f in dataclasses.fields(engine.LoopBuffers)] == names
+    params = list(inspect.signature(loop.run_loop).parameters)
+    assert params[-len(names) :] == [f"out_{n}" for n in names]
+    buf = engine.LoopBuffers.allocate(7)
+    assert [a.shape for a in buf.arrays()] == [(7, *s) for _, s, _ in engine.LOOP_OUTPUTS]
+    assert sum(a.nbytes for a in buf.arrays()) == 7 * engine.LOOP_SAMPLE_BYTES
+    stacked = engine.LoopBuffers.allocate(5, runs=3)
+    assert sum(a.nbytes for a in stacked.arrays()) == 15 * engine.LOOP_SAMPLE_BYTES

@@ -31,11 +31,24 @@ from ghvppc.simulate.loop import (
 from ghvppc.vehicle.layout import N_STATE
 from ghvppc.vehicle.params import PlantParams
 
-#: bytes of one sample in the loop's output buffers (t, x, cmd, cmd_dot, u, diag, flag)
-LOOP_SAMPLE_BYTES = 8 * (1 + N_STATE + 3 + 3 + 3 + N_DIAG + 1)
+#: the compiled loop's output arrays, in its argument order: ``(name, shape of one
+#: sample, dtype)``; the one declaration :class:`LoopBuffers` allocates from and the
+#: memory estimates read
+LOOP_OUTPUTS: tuple[tuple[str, tuple[int, ...], type], ...] = (
+    ("t", (), np.float64),
+    ("x", (N_STATE,), np.float64),
+    ("cmd", (3,), np.float64),
+    ("cmd_dot", (3,), np.float64),
+    ("u", (3,), np.float64),
+    ("diag", (N_DIAG,), np.float64),
+    ("flag", (), np.int64),
+    ("mach", (), np.float64),
+)
+#: bytes of one sample in the loop's output buffers (:data:`LOOP_OUTPUTS`)
+LOOP_SAMPLE_BYTES = sum(np.dtype(d).itemsize * math.prod(s) for _, s, d in LOOP_OUTPUTS)
 #: bytes kept per stored sample: the loop's buffers, the result's trimmed copies of
-#: them and its Mach number and dynamic pressure
-SAMPLE_BYTES = 2 * LOOP_SAMPLE_BYTES + 2 * 8
+#: them and its dynamic pressure (evaluated when first read)
+SAMPLE_BYTES = 2 * LOOP_SAMPLE_BYTES + 8
 
 
 class MemoryLimitError(ValueError):
@@ -296,9 +309,7 @@ class LoopBuffers:
         passes them to its parallel loop); :meth:`run` is one run's view.
         """
         rows = (int(capacity),) if runs is None else (int(runs), int(capacity))
-        e = np.empty
-        return cls(e(rows), e((*rows, N_STATE)), e((*rows, 3)), e((*rows, 3)), e((*rows, 3)),
-                   e((*rows, N_DIAG)), e(rows, dtype=np.int64), e(rows))  # fmt: skip
+        return cls(*(np.empty((*rows, *shape), dtype=d) for _, shape, d in LOOP_OUTPUTS))
 
     @property
     def capacity(self) -> int:
@@ -307,8 +318,7 @@ class LoopBuffers:
 
     def arrays(self) -> tuple[NDArray[Any], ...]:
         """``(t, x, cmd, cmd_dot, u, diag, flag, mach)``: the loop's output arguments, in order."""
-        return (self.t, self.x, self.cmd, self.cmd_dot, self.u, self.diag, self.flag,
-                self.mach)  # fmt: skip
+        return tuple(getattr(self, name) for name, _, _ in LOOP_OUTPUTS)
 
     def run(self, i: int) -> LoopBuffers:
         """Run ``i`` of stacked buffers (views)."""
