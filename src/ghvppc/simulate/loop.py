@@ -381,7 +381,10 @@ def controller_loop(controller: Any) -> Any:
     loops are disk-cached (:func:`kernels_cacheable`); a third-party controller's
     compiles once per process.  Returns the same object for the same kernels.
 
-    The compiled loop's signature is :func:`run_loop`'s.
+    The compiled loop's signature is :func:`run_loop`'s.  It releases the GIL
+    (``nogil``: the loop touches no Python object; the campaign's ``threads``
+    executor runs one loop per worker thread), which changes only numba's wrapper,
+    not the compiled loop.
     """
     reset, step = controller.reset, controller.step
     key = (reset, step)
@@ -390,7 +393,7 @@ def controller_loop(controller: Any) -> Any:
         loop = specialise(
             run_loop, "run_loop",
             {"controller_reset": reset, "controller_step": step},
-            _tag(reset, step), cache=kernels_cacheable(reset, step),
+            _tag(reset, step), cache=kernels_cacheable(reset, step), nogil=True,
         )  # fmt: skip
         _LOOPS[key] = loop
     return loop
