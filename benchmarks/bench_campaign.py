@@ -169,23 +169,32 @@ def stage_costs(spec: Any, n: int = 10, batch: int | None = None) -> dict[str, f
     return out
 
 
-def _campaign(spec: Any, executor: Any) -> tuple[float, Any]:
+def _campaign(spec: Any, executor: Any) -> tuple[float, float, Any]:
+    """Wall, CPU of this process (all its threads; a pool's workers not included), table."""
     from ghvppc.campaign.runner import run_campaign
 
     with tempfile.TemporaryDirectory(prefix="ghvppc-bench-") as tmp:
+        c = time.process_time()
         t = time.perf_counter()
         res = run_campaign(spec, Path(tmp) / "c", executor, summary=False, plots=False)
-        return time.perf_counter() - t, res.table
+        return time.perf_counter() - t, time.process_time() - c, res.table
 
 
-def _cli(scenario: str, controller: str, runs: int, extra: list[str]) -> float:
+def _cli(scenario: str, controller: str, runs: int, extra: list[str]) -> tuple[float, float]:
+    """Wall and CPU (user + system of the command and its children) of the CLI command."""
     with tempfile.TemporaryDirectory(prefix="ghvppc-bench-") as tmp:
         cmd = [sys.executable, "-m", "ghvppc.cli.main", "campaign", scenario,
                "--controllers", controller, "--runs", str(runs), "--seed", "1",
                "--out", str(Path(tmp) / "c"), "--quiet", *extra]  # fmt: skip
+        before = os.times()
         t = time.perf_counter()
         subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
-        return time.perf_counter() - t
+        wall = time.perf_counter() - t
+        after = os.times()
+        cpu = (after.children_user - before.children_user) + (
+            after.children_system - before.children_system
+        )
+        return wall, cpu
 
 
 def main() -> None:
@@ -193,12 +202,15 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=200)
     ap.add_argument("--stage-runs", type=int, default=10)
     ap.add_argument("--cli", type=int, default=0, help="also time the N-run CLI command")
-    ap.add_argument("--cli-executors", action="store_true",
-                    help="--cli also with --executor processes")  # fmt: skip
+    ap.add_argument("--cli-executors", nargs="?", const="processes", default="",
+                    help="--cli also with each --executor of this comma list "
+                         "(default: processes); rounds alternate (--repeat)")  # fmt: skip
     ap.add_argument("--scenario", default="faithful-reentry")
     ap.add_argument("--controller", default="nppc")
     ap.add_argument("--workers", type=int, default=None)
-    ap.add_argument("--skip", default="", help="skip some of: serial,pool1,pool,dask,prange")
+    ap.add_argument(
+        "--skip", default="", help="skip some of: serial,pool1,pool,dask,prange,threads"
+    )
     ap.add_argument("--repeat", type=int, default=1, help="interleaved rounds (best is kept)")
     args = ap.parse_args()
 
@@ -212,6 +224,7 @@ def main() -> None:
         make_executor,
     )
     from ghvppc.campaign.prange import PrangeExecutor
+    from ghvppc.campaign.threads import ThreadExecutor
 
     k = args.workers or cpu_count()
     print(f"machine: {cpu_count()} cores, load average {os.getloadavg()[0]:.2f} "
@@ -241,6 +254,7 @@ def main() -> None:
         ("pool1", "process pool, 1 worker", lambda: ProcessExecutor(1)),
         ("pool", f"process pool, {k} workers", lambda: ProcessExecutor(k)),
         ("prange", f"numba prange, {k} threads", lambda: PrangeExecutor(k)),
+        ("threads", f"worker threads, {k}", lambda: ThreadExecutor(k)),
         ("dask", f"dask LocalCluster, {k} workers", lambda: DaskExecutor("local", n_workers=k)),
     ]
     skip = {s.strip() for s in args.skip.split(",") if s.strip()}
@@ -258,14 +272,21 @@ def main() -> None:
         for key, label, make in configs:
             if key in skip:
                 continue
-            walls = []
+            walls, cpus = [], []
             for sp in (spec, small):
-                wall, table = _campaign(sp, make())
+                wall, cpu, table = _campaign(sp, make())
                 walls.append(wall)
+                cpus.append(cpu)
                 if sp.runs not in ref:
                     ref[sp.runs] = table
                 else:  # every executor must give the very same table
                     pd.testing.assert_frame_equal(ref[sp.runs], table, check_exact=True)
+            if args.repeat > 1:
+                pr = (walls[0] - walls[1]) / (args.runs - small_n)
+                pc = (cpus[0] - cpus[1]) / (args.runs - small_n)
+                print(f"    round: {label:30s} {walls[0]:7.2f} s / {walls[1]:6.2f} s, "
+                      f"{pr * 1e3:6.2f} ms/run wall, {pc * 1e3:6.2f} ms/run CPU (this "
+                      f"process), load {os.getloadavg()[0]:.2f}")  # fmt: skip
             old = best.get(label, (float("inf"), float("inf")))
             best[label] = (min(old[0], walls[0]), min(old[1], walls[1]))
     default = make_executor(k)
@@ -282,24 +303,31 @@ def main() -> None:
 
     if args.cli:
         runs_cli = args.cli
-        variants: list[tuple[str, list[str]]] = [("default executor", [])]
-        if args.cli_executors:  # the default is prange (auto): compare the process pool
-            variants += [("--executor processes", ["--executor", "processes"])]
+        variants: list[tuple[str, list[str]]] = [(f"default ({default.name})", [])]
+        for kind in (x.strip() for x in args.cli_executors.split(",")):
+            if kind:  # compare other executors with the default, rounds alternating
+                variants.append((f"--executor {kind}", ["--executor", kind]))
         print(f"\nghvppc campaign {args.scenario} --controllers {args.controller} "
-              f"--runs {runs_cli} (subprocess: import, summary and plots included):")  # fmt: skip
+              f"--runs {runs_cli} (subprocess: import, summary and plots included; "
+              f"wall, and CPU of the command's processes):")  # fmt: skip
         scale = runs_cli / 1000
-        for label, extra in variants:
-            wall = _cli(args.scenario, args.controller, runs_cli, extra)
-            load = os.getloadavg()[0]
-            print(f"  {label:22s} {wall:6.2f} s  = {wall / (FLOOR_1000_S * scale):4.2f}x the "
-                  f"floor, {wall / (BAR_1000_S * scale):4.2f}x the 10 s bar, "
-                  f"{wall / (ideal * scale):4.2f}x kernel-only; load {load:.2f}")  # fmt: skip
+        for _ in range(args.repeat):
+            for label, extra in variants:
+                wall, cpu = _cli(args.scenario, args.controller, runs_cli, extra)
+                load = os.getloadavg()[0]
+                print(f"  {label:22s} {wall:6.2f} s ({cpu:6.2f} s CPU) = "
+                      f"{wall / (FLOOR_1000_S * scale):4.2f}x the floor, "
+                      f"{wall / (BAR_1000_S * scale):4.2f}x the 10 s bar, "
+                      f"{wall / (ideal * scale):4.2f}x kernel-only; load {load:.2f}")  # fmt: skip
 
 
 def _label_prefix(ex: Any) -> str:
-    return {"processes": "process pool,", "prange": "numba prange", "serial": "serial"}.get(
-        ex.name, ex.name
-    )
+    return {
+        "processes": "process pool,",
+        "prange": "numba prange",
+        "serial": "serial",
+        "threads": "worker threads",
+    }.get(ex.name, ex.name)
 
 
 if __name__ == "__main__":

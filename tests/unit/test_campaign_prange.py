@@ -41,14 +41,12 @@ def test_prange_campaign_matches_serial(tmp_path, chunk):
     pd.testing.assert_frame_equal(ref.table, got.table, check_exact=True)
 
 
-def test_default_local_executor_is_prange_unless_a_controller_is_python():
+def test_prange_executor_is_selectable():
     from ghvppc.campaign.executors import ProcessExecutor, make_executor
 
-    assert isinstance(make_executor(2), PrangeExecutor)
-    assert isinstance(make_executor(2, compiled=False), ProcessExecutor)
-    assert isinstance(make_executor(2, kind="processes"), ProcessExecutor)
     assert isinstance(make_executor(2, kind="prange"), PrangeExecutor)
-    assert isinstance(make_executor(1), SerialExecutor)
+    assert isinstance(make_executor(2, kind="processes"), ProcessExecutor)
+    assert isinstance(make_executor(1, kind="prange"), SerialExecutor)  # one worker: in-process
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="prctl is Linux only")

@@ -205,7 +205,7 @@ def test_killing_a_campaign_driver_leaves_no_process_alive(tmp_path):
             "400", "-c", "pid", "--workers", "2", "--set", "duration=5", "--batch-size", "1",
             "--no-plots", "-q", "--seed", "1", "--out", str(out),
             "--executor", "processes"]  # fmt: skip
-    # the pool's processes are what this is about (the default prange starts none)
+    # the pool's processes are what this is about (the default threads executor starts none)
     proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)  # fmt: skip
     procs: dict[int, str | None] = {}

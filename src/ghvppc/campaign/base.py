@@ -1,7 +1,8 @@
 """The executor interface: what every place batches run in offers (no executor imports).
 
 :mod:`ghvppc.campaign.executors` implements it in-process, on a process pool and on
-Dask, :mod:`ghvppc.campaign.prange` on numba threads; both import this module, and
+Dask, :mod:`ghvppc.campaign.threads` on worker threads and :mod:`ghvppc.campaign.prange`
+on numba ``prange`` threads; all import this module, and
 ``executors.make_executor`` picks one (so the implementations never import each other
 back).
 """

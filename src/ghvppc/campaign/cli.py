@@ -157,7 +157,7 @@ def _check_controllers(
 ) -> bool:
     """Build each controller on the base scenario, so that a bad name fails before any run.
 
-    Returns whether every controller runs compiled (``--executor auto`` then uses prange).
+    Returns whether every controller runs compiled (``--executor auto`` then uses threads).
     """
     from ghvppc.simulate.engine import python_part
 
@@ -277,9 +277,10 @@ def campaign_command(
         str,
         typer.Option(
             "--executor",
-            metavar="auto|prange|processes",
-            help="Local executor: numba prange threads in this process, a process pool, or "
-            "auto (prange unless a controller is Python code; the fastest, docs/campaign.md).",
+            metavar="auto|threads|prange|processes",
+            help="Local executor: worker threads in this process, numba prange threads, a "
+            "process pool, or auto (threads unless a controller is Python code; the fastest, "
+            "docs/campaign.md).",
         ),
     ] = "auto",
     resume: Annotated[

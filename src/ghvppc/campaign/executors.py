@@ -10,8 +10,9 @@ records it.
 
 * :class:`SerialExecutor` -- the calling process (``--workers 1``).
 * :class:`ProcessExecutor` -- a ``concurrent.futures`` process pool (all
-  cores; the default for Python controllers, else the numba-threads executor of
-  :mod:`ghvppc.campaign.prange`).  Workers are forked from a ``forkserver`` that
+  cores; the default for Python controllers, else the worker threads of
+  :mod:`ghvppc.campaign.threads`; :mod:`ghvppc.campaign.prange` is the numba
+  ``prange`` one).  Workers are forked from a ``forkserver`` that
   has imported and warmed the compiled kernels once, so starting ``K`` workers
   costs little.  A pool broken by a dead worker is replaced transparently.
 * :class:`DaskExecutor` -- a running ``dask.distributed`` scheduler
@@ -283,7 +284,7 @@ class DaskExecutor(Executor):
 
 
 #: local executor kinds of ``make_executor`` (the first is the default)
-LOCAL_KINDS: tuple[str, ...] = ("auto", "prange", "processes")
+LOCAL_KINDS: tuple[str, ...] = ("auto", "threads", "prange", "processes")
 
 
 def make_executor(
@@ -294,13 +295,14 @@ def make_executor(
 ) -> Executor:
     """The executor for the CLI options ``--workers K``, ``--dask ADDRESS|local``, ``--executor``.
 
-    ``kind`` selects the local executor: ``prange`` (numba threads in this
-    process), ``processes`` (process pool) or ``auto`` (the default): ``prange``
+    ``kind`` selects the local executor: ``threads`` (worker threads in this
+    process, each simulating whole runs), ``prange`` (numba ``prange`` over chunks
+    of runs), ``processes`` (process pool) or ``auto`` (the default): ``threads``
     when every controller runs compiled (``compiled``), else ``processes`` (a
-    Python controller needs a process per worker).  ``prange`` is the fastest
-    (``docs/campaign.md``: no worker start-up, no transfer of rows and series
-    between processes, the Python work pipelined with the kernels).  One worker
-    runs in-process.
+    Python controller holds the GIL: it needs a process per worker).  ``threads``
+    is the fastest (``docs/campaign.md``: no worker start-up, no transfer of rows
+    and series between processes, no barrier between runs, no parallel kernel to
+    load or compile).  One worker runs in-process.
     """
     if dask:
         return DaskExecutor(dask, n_workers=workers)
@@ -310,7 +312,11 @@ def make_executor(
     if n == 1:
         return SerialExecutor()
     if kind == "auto":
-        kind = "prange" if compiled else "processes"
+        kind = "threads" if compiled else "processes"
+    if kind == "threads":
+        from ghvppc.campaign.threads import ThreadExecutor
+
+        return ThreadExecutor(n)
     if kind == "prange":
         from ghvppc.campaign.prange import PrangeExecutor
 

@@ -18,7 +18,6 @@ per-run allocation or copy).  Measured figures: ``docs/campaign.md``.
 from __future__ import annotations
 
 import sys
-import time
 from collections import deque
 from collections.abc import Iterable, Iterator
 from typing import Any
@@ -28,7 +27,7 @@ import numpy as np
 from ghvppc._jit import prange
 from ghvppc.campaign.base import Executor, Outcome, cpu_count
 from ghvppc.campaign.worker import (
-    BatchOutput,
+    BatchAssembly,
     BatchTask,
     _base_row,
     error_row,
@@ -249,35 +248,6 @@ def _run_packed(chunk: Packed, threads: int) -> None:
     chunk.run()
 
 
-class _Open:
-    """A batch being assembled: its rows and series, and how many simulations are pending."""
-
-    def __init__(self, task: BatchTask) -> None:
-        self.task = task
-        self.t_start = time.perf_counter()
-        n_r, n_c = len(task.runs), len(task.controllers)
-        self.rows: list[dict[str, Any] | None] = [None] * (n_r * n_c)
-        self.series = None
-        if task.series is not None and task.time is not None:
-            shape = (n_r, n_c, task.time.size)
-            self.series = {v: np.full(shape, np.nan, np.float32) for v in task.series.variables}
-        self.pending = n_r * n_c
-
-    def put(self, slot: int, row: dict[str, Any], s: Any) -> None:
-        n_c = len(self.task.controllers)
-        self.rows[slot] = row
-        if s is not None and self.series is not None:
-            for v, arr in s.items():
-                self.series[v][slot // n_c, slot % n_c, :] = arr
-        self.pending -= 1
-
-    def output(self) -> BatchOutput:
-        t = self.task
-        rows = [r for r in self.rows if r is not None]
-        return BatchOutput(t.batch, t.runs, rows, self.series, t.time,
-                           time.perf_counter() - self.t_start)  # fmt: skip
-
-
 class PrangeExecutor(Executor):
     """All cores of this process as numba threads (``prange`` over runs).
 
@@ -340,7 +310,7 @@ class PrangeExecutor(Executor):
         """
         parts: dict[Any, list[Any]] = {}  # one open chunk per controller loop
         for task in tasks:
-            ob = _Open(task)
+            ob = BatchAssembly(task)
             n_c = len(task.controllers)
             try:
                 for i, (run, draw) in enumerate(zip(task.runs, task.draws, strict=True)):

@@ -14,6 +14,7 @@ import math
 import threading
 import time
 from collections.abc import Mapping
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -24,6 +25,7 @@ __all__ = [
     "ALPHA_RANGE_TOLERANCE_DEG",
     "DEFAULT_SERIES_VARIABLES",
     "SERIES_VARIABLES",
+    "BatchAssembly",
     "BatchOutput",
     "BatchTask",
     "SeriesSpec",
@@ -331,11 +333,19 @@ _LOCAL = threading.local()
 
 
 def loop_buffers(capacity: int) -> Any:
-    """This thread's reusable loop buffers, grown to ``capacity`` samples if needed."""
-    from ghvppc.simulate.engine import LoopBuffers
+    """This thread's reusable loop buffers, grown to ``capacity`` samples if needed.
+
+    The memory is checked before a (re)allocation (:func:`~ghvppc.simulate.engine.
+    check_memory`: a one-line :class:`~ghvppc.simulate.engine.MemoryLimitError`, which
+    a campaign records as the run's error).
+    """
+    from ghvppc.simulate.engine import LOOP_SAMPLE_BYTES, LoopBuffers, check_memory
 
     buf = getattr(_LOCAL, "buffers", None)
     if buf is None or buf.capacity < capacity:
+        _LOCAL.buffers = buf = None  # the old set is freed before the new one is counted
+        check_memory(capacity * LOOP_SAMPLE_BYTES, f"loop buffers for {capacity} samples",
+                     "raise dt or output_decimation, or shorten duration")  # fmt: skip
         buf = LoopBuffers.allocate(capacity)
         _LOCAL.buffers = buf
     return buf
@@ -362,15 +372,59 @@ def run_one(
     draw: Mapping[str, float],
     sspec: SeriesSpec | None = None,
     t_grid: NDArray[np.float64] | None = None,
+    build_lock: Any = None,
 ) -> tuple[dict[str, Any], dict[str, NDArray[np.float32]] | None]:
-    """One (run, controller): its row and (optionally) its decimated series."""
+    """One (run, controller): its row and (optionally) its decimated series.
+
+    ``build_lock``: held while the spec is built (threads sharing ``case``: a case
+    caches its base specs; the simulation and the post-processing run outside it).
+    """
     base = _base_row(run, controller, draw)
     try:
-        spec = case.build(controller, draw, run)
+        with build_lock or nullcontext():
+            spec = case.build(controller, draw, run)
         result = simulate_view(spec)
     except Exception as exc:
         return error_row(base, exc), None
     return result_row(case, base, spec, result, sspec, t_grid)
+
+
+class BatchAssembly:
+    """A batch being assembled run by run, in any order: rows and series by slot.
+
+    Slot ``i * n_controllers + j`` is run ``task.runs[i]`` of controller ``j`` (the
+    order of :func:`run_batch`), so the output does not depend on which run finished
+    first.
+    """
+
+    def __init__(self, task: BatchTask) -> None:
+        self.task = task
+        self.t_start = time.perf_counter()
+        n_r, n_c = len(task.runs), len(task.controllers)
+        self.rows: list[dict[str, Any] | None] = [None] * (n_r * n_c)
+        self.series: dict[str, NDArray[np.float32]] | None = None
+        if task.series is not None and task.time is not None:
+            shape = (n_r, n_c, task.time.size)
+            self.series = {v: np.full(shape, np.nan, np.float32) for v in task.series.variables}
+        self.pending = n_r * n_c
+
+    def put(
+        self, slot: int, row: dict[str, Any], s: Mapping[str, NDArray[np.float32]] | None
+    ) -> None:
+        """Store the row (and series) of one run."""
+        n_c = len(self.task.controllers)
+        self.rows[slot] = row
+        if s is not None and self.series is not None:
+            for v, arr in s.items():
+                self.series[v][slot // n_c, slot % n_c, :] = arr
+        self.pending -= 1
+
+    def output(self) -> BatchOutput:
+        """The batch's output (rows in slot order)."""
+        t = self.task
+        rows = [r for r in self.rows if r is not None]
+        return BatchOutput(t.batch, t.runs, rows, self.series, t.time,
+                           time.perf_counter() - self.t_start)  # fmt: skip
 
 
 def run_batch(task: BatchTask) -> BatchOutput:
