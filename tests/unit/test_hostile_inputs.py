@@ -296,7 +296,7 @@ def test_immutable_out_fails_before_any_work(work, capsys, command):
         ["--workers", "100000"], ["--seed", "-1"], ["--seed", "x"], ["--batch-size", "0"],
         ["--series-every", "-1"], ["--series-every", "nan"], ["--dispersions", "nope"],
         ["--dispersions", "no/such.toml"], ["-c", ""], ["-c", "nppcc"], ["-c", "pid,x"],
-        ["--executor", "threads"], ["--sweep-value", "1e300"], ["--sweep-value", "nan"],
+        ["--executor", "gpu"], ["--sweep-value", "1e300"], ["--sweep-value", "nan"],
         ["--sweep-value", "inf"], ["--dask", "tcp://127.0.0.1:1", "--workers", "2"],
         ["--set", "plant.vehicle.mass=nan"], ["--set", "seed=true"],
     ],
