@@ -32,6 +32,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ghvppc._jit import njit
+from ghvppc._libm import libm_exp, libm_pow
 
 __all__ = [
     "A0_MPS",
@@ -156,11 +157,13 @@ def _pressure_ratio(t_base: float, t: float, lapse: float, dh: float, expo: floa
     """Closed-form hydrostatic pressure ratio ``p/p_b`` inside one layer.
 
     ``(T_b/T)^(g0/(R L))`` for a gradient layer, ``exp(-g0 dH/(R T_b))`` for an
-    isothermal one; ``expo`` is the precomputed exponent of :func:`_exponent`.
+    isothermal one; ``expo`` is the precomputed exponent of :func:`_exponent`.  Called
+    at every RK stage: glibc's cores without their errno wrappers (:mod:`ghvppc._libm`,
+    the same numbers as ``**`` and ``math.exp``).
     """
     if lapse == 0.0:
-        return math.exp(-expo * dh)
-    return (t_base / t) ** expo
+        return libm_exp(-expo * dh)
+    return libm_pow(t_base / t, expo)
 
 
 _TB, _PB, _EXPO, _LB = _build_layer_tables()

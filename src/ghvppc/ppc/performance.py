@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ghvppc._jit import njit
+from ghvppc._libm import libm_exp
 from ghvppc.ppc.params import (
     BOUND_CAP,
     N_BP,
@@ -103,7 +104,7 @@ def exp_decay(x: float) -> tuple[float, float]:
         ``(E, 1 - E)``.
     """
     if x >= _LN2:
-        decay = math.exp(-x)
+        decay = libm_exp(-x)  # per sample: glibc's core (ghvppc._libm), same numbers
         return decay, 1.0 - decay
     em1 = math.expm1(-x)
     return 1.0 + em1, -em1
