@@ -46,7 +46,7 @@ def _arguments() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 @njit
-def _both_pow(x, y):  # type: ignore[no-untyped-def]
+def _both_pow(x, y):
     ours = np.empty_like(x)
     numba_s = np.empty_like(x)
     for i in range(x.size):
@@ -56,7 +56,7 @@ def _both_pow(x, y):  # type: ignore[no-untyped-def]
 
 
 @njit
-def _both_exp(x):  # type: ignore[no-untyped-def]
+def _both_exp(x):
     ours = np.empty_like(x)
     numba_s = np.empty_like(x)
     for i in range(x.size):
@@ -69,7 +69,7 @@ def _bits(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a).view(np.int64)
 
 
-def _python(fn, *args: float) -> float | None:  # type: ignore[no-untyped-def]
+def _python(fn, *args: float) -> float | None:
     try:
         return float(fn(*args))
     except (ValueError, OverflowError):
