@@ -32,8 +32,11 @@ Same numbers
 The wrappers return the core's result unchanged on every path ghvppc's kernels take
 (finite nonzero results; ``tests/unit/test_libm.py`` also checks NaN, infinities,
 signed zeros, subnormals, negative bases, overflow and underflow bit for bit against
-numba's ``**`` / ``math.exp``).  What the wrappers add is ``errno``: the cores never set
-it; nothing in ghvppc reads it (``math.pow`` called from Python raises as before).
+numba's ``**`` / ``math.exp``).  ``errno``: glibc 2.36's cores set it themselves
+(``ERANGE`` on overflow and underflow, ``EDOM`` for a negative base with a non-integer
+exponent), as the wrappers do; the test checks the two agree on those cases.  The
+declaration is ``readnone`` all the same, as numba's ``llvm.pow`` / ``llvm.exp`` are:
+nothing in ghvppc reads ``errno`` (``math.pow`` called from Python raises as before).
 
 Fallback
 --------
@@ -164,7 +167,7 @@ def _external(builder: Any, name: str, arity: int) -> Any:
     fn = module.globals.get(name)
     if fn is None:
         fn = ir.Function(module, ir.FunctionType(_F64, [_F64] * arity), name=name)
-        # the core reads and writes no memory (no errno), as numba's llvm.pow / llvm.exp
+        # as numba's llvm.pow / llvm.exp: no memory the kernel reads (errno aside)
         fn.attributes.add("nounwind")
         fn.attributes.add("readnone")
     return fn

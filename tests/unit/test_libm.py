@@ -134,6 +134,29 @@ def test_fallback_gives_the_same_numbers() -> None:
         assert core_exp(e[i]).hex() == numba_exp(e[i]).hex()
 
 
+def test_errno_as_numbas() -> None:
+    """errno after overflow, underflow, a pole and a domain error: the same as numba's
+    function sets (ERANGE, EDOM), and untouched on an ordinary argument."""
+    found = _libm.resolve()
+    two = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_double, ctypes.c_double, use_errno=True)
+    one = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_double, use_errno=True)
+    pairs = (
+        (two(found["ghvppc_pow"][0]), two(_numba_address("pow")),
+         [(10.0, 400.0), (10.0, -400.0), (0.0, -1.0), (-2.0, 0.5), (0.9, -3.3)]),
+        (one(found["ghvppc_exp"][0]), one(_numba_address("exp")), [(800.0,), (-800.0,), (-2.5,)]),
+    )  # fmt: skip
+    for ours, theirs, cases in pairs:
+        for args in cases:
+            got = []
+            for fn in (ours, theirs):
+                ctypes.set_errno(0)
+                value = fn(*args)
+                got.append((value.hex(), ctypes.get_errno()))
+            assert got[0] == got[1], args
+    ctypes.set_errno(0)
+    assert two(found["ghvppc_pow"][0])(0.9, -3.3) > 0.0 and ctypes.get_errno() == 0
+
+
 def test_what_is_found_is_what_is_bound() -> None:
     """Where the cores are found (glibc: the CI and the developers' machines) they are
     what the kernels call, at addresses other than numba's."""
