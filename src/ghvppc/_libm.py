@@ -189,7 +189,11 @@ def _exp(typingctx: Any, x: Any) -> Any:
     return types.float64(types.float64), codegen
 
 
-@overload(libm_pow, inline="always")
+#: (not ``inline="always"``: numba's IR-level inlining of an overload into the simulation
+#: loop dropped stores of the loop's failing-step record when the US76 ``pow`` was inlined
+#: into the loop body -- the sample point, session 7; the plain overload is a call that
+#: LLVM may inline)
+@overload(libm_pow)
 def _ov_pow(x: Any, y: Any) -> Any:
     if isinstance(x, types.Float) and isinstance(y, types.Float):
 
@@ -200,7 +204,7 @@ def _ov_pow(x: Any, y: Any) -> Any:
     return None
 
 
-@overload(libm_exp, inline="always")
+@overload(libm_exp)
 def _ov_exp(x: Any) -> Any:
     if isinstance(x, types.Float):
 
