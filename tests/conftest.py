@@ -24,7 +24,7 @@ from numba import njit
 import ghvppc
 from ghvppc.integrate.tableaus import get_tableau
 from ghvppc.simulate.loop import rk_step
-from ghvppc.vehicle.eom import N_WORK, actuator_sample
+from ghvppc.vehicle.eom import N_WORK, actuator_sample, sample_point
 from ghvppc.vehicle.layout import N_DCOL, N_STATE
 from ghvppc.vehicle.params import PlantParams
 from ghvppc.vehicle.trim import trim
@@ -119,6 +119,7 @@ def rk_run(x0, u, P, D, dt, n_steps, A, b, c, every, pin, sample):  # pragma: no
                 x[i] = x0[i]
         if sample:
             actuator_sample(x, u, P, dt)
+        sample_point(x, pc)  # the loop's step reads the point of x (as run_loop writes it)
         rk_step(k * dt, x, u, P, D, dt, A, b, c, K, xs, pc, xn)
         for i in range(n):
             x[i] = xn[i]

@@ -29,7 +29,7 @@ def test_plant_step_signature_is_the_loops_call():
         pass
 
     @njit
-    def step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):  # noqa: ARG001
+    def step(t, x, pt, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):  # noqa: ARG001
         pass
 
     adv = loop.advance.py_func

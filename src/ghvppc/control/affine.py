@@ -69,6 +69,16 @@ from ghvppc.vehicle.layout import (
     P_RE,
     P_S,
     P_XCG,
+    PT_A,
+    PT_COS_ALPHA,
+    PT_COS_BETA,
+    PT_COS_GAMMA,
+    PT_COS_MU,
+    PT_RHO,
+    PT_SIN_ALPHA,
+    PT_SIN_BETA,
+    PT_SIN_GAMMA,
+    PT_SIN_MU,
     S_ALPHA,
     S_BETA,
     S_DA,
@@ -167,7 +177,7 @@ def gs_solve(alpha, beta, y0, y1, y2):
 
 
 @njit(cache=True, inline="always")
-def affine_terms(x, MP):
+def affine_terms(x, MP, pt=None):
     """The affine model at the measured state as scalars (the controllers' hot path).
 
     Inlined into the caller and passing no array on, so nothing is reference-counted
@@ -179,6 +189,12 @@ def affine_terms(x, MP):
         Measured state (its deflections are the expansion point).
     MP : ndarray
         Nominal packed plant parameters.
+    pt : ndarray or None
+        The sample point of ``x`` (layout :data:`ghvppc.vehicle.layout.SAMPLE_POINT`:
+        ``sin``/``cos`` of alpha, beta, gamma, mu and the nominal US76 density and
+        speed of sound), as the simulation loop hands it to a point-taking controller
+        step; ``None`` (a literal: numba prunes the other branch) evaluates it here.
+        The same floats either way.
 
     Returns
     -------
@@ -188,11 +204,18 @@ def affine_terms(x, MP):
         ``g_f`` row-major, ``f_f``, ``f_s`` (see :func:`affine_model`; ``g_s`` follows
         from the four trigonometric values, :func:`gs_solve_trig`).
     """
+    if pt is None:
+        rho, a_snd = density_and_sound_speed(x[S_H])
+        sa = math.sin(x[S_ALPHA])
+        ca = math.cos(x[S_ALPHA])
+    else:
+        rho = pt[PT_RHO]
+        a_snd = pt[PT_A]
+        sa = pt[PT_SIN_ALPHA]
+        ca = pt[PT_COS_ALPHA]
     v = x[S_V]
     alpha = x[S_ALPHA]
     beta = x[S_BETA]
-    mu = x[S_MU]
-    gamma = x[S_GAMMA]
     h = x[S_H]
     p = x[S_P]
     q = x[S_Q]
@@ -202,11 +225,8 @@ def affine_terms(x, MP):
     dr = x[S_DR]
     b = MP[P_B]
     c = MP[P_C]
-    rho, a_snd = density_and_sound_speed(h)
     mach = v / a_snd
     qbar = 0.5 * rho * v * v
-    sa = math.sin(alpha)
-    ca = math.cos(alpha)
     v2 = 2.0 * v
     cll, cm_cg, cn_cg, cl_, cd, cy, j00, j01, j02, j10, j11, j12, j20, j21, j22 = (
         cg_moments_jacobian(
@@ -240,12 +260,20 @@ def affine_terms(x, MP):
     ff2 = pdot - (g20 * de + g21 * da + g22 * dr)
     # sin and cos of each angle side by side: LLVM fuses each pair into one sincos call
     # (the same values; gamma's and mu's were two calls each, apart)
-    sb = math.sin(beta)
-    cb = math.cos(beta)
-    sg = math.sin(gamma)
-    cg = math.cos(gamma)
-    smu = math.sin(mu)
-    cmu = math.cos(mu)
+    if pt is None:
+        sb = math.sin(beta)
+        cb = math.cos(beta)
+        sg = math.sin(x[S_GAMMA])
+        cg = math.cos(x[S_GAMMA])
+        smu = math.sin(x[S_MU])
+        cmu = math.cos(x[S_MU])
+    else:
+        sb = pt[PT_SIN_BETA]
+        cb = pt[PT_COS_BETA]
+        sg = pt[PT_SIN_GAMMA]
+        cg = pt[PT_COS_GAMMA]
+        smu = pt[PT_SIN_MU]
+        cmu = pt[PT_COS_MU]
     inv_cb = 1.0 / cb
     # nominal force and gravity drift of the wind angles: the plant's own functions
     inv_v = 1.0 / v

@@ -363,7 +363,7 @@ def ismc_reset(mode, t, x, cmd, CP, CS):
 
 
 @njit(cache=True, inline="always")
-def ismc_step(mode, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
+def ismc_step(mode, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag, pt=None):
     """One sample of the dual-loop ISMC (see the module docstring for the equations).
 
     Parameters
@@ -386,9 +386,13 @@ def ismc_step(mode, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
         Output deflection commands (rad), already clipped to the limit.
     diag : ndarray
         Diagnostics (:mod:`ghvppc.control.diagnostics`).
+    pt : ndarray or None
+        The sample point of ``x`` from the simulation loop (the controller protocol's
+        ``step_at_point``: :func:`ghvppc.control.affine.affine_terms` reads its
+        trigonometric and air data instead of evaluating them); ``None``: evaluated here.
     """
     (g00, g01, g02, g10, g11, g12, g20, g21, g22, ff0, ff1, ff2, fs0, fs1, fs2,
-     sa, ca, sb, cb, _mach, _qbar) = affine_terms(x, MP)  # fmt: skip
+     sa, ca, sb, cb, _mach, _qbar) = affine_terms(x, MP, pt)  # fmt: skip
     sw = int(CP[IP_SWITCH])
 
     # ---------------- outer loop: angles -> virtual rate command -----------------------

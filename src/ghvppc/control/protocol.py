@@ -74,7 +74,13 @@ class CompiledController(Protocol):
     errors), ``style`` (plot line properties: ``label``, ``color``, ``linestyle``,
     ``linewidth``), ``plant_defaults(model)`` (a classmethod: parameter overrides the
     class takes from the model plant, e.g. its actuator limits), ``search_space()``
-    (tunable parameters, :class:`ghvppc.control.search.SearchDim`).
+    (tunable parameters, :class:`ghvppc.control.search.SearchDim`),
+    ``step_at_point(t, x, pt, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag)`` (compiled: ``step``
+    with the loop's *sample point* ``pt`` of ``x``, layout
+    :data:`ghvppc.vehicle.layout.SAMPLE_POINT`: ``sin``/``cos`` of alpha, beta, gamma,
+    mu and the nominal US76 density and speed of sound, which the loop evaluates once
+    per step for the plant's first RK stage too; the loop calls it instead of ``step``,
+    which must give the same results; the built-in ISMC controllers have one).
     """
 
     name: str

@@ -217,6 +217,11 @@ def from_object(
     if compiled != _is_jitted(reset):
         raise ControllerError(f"controller {what}: reset and step must both be compiled or neither")
     if compiled:
+        at_point = getattr(obj, "step_at_point", None)
+        if at_point is not None and not _is_jitted(at_point):
+            raise ControllerError(
+                f"controller {what}: step_at_point must be compiled like step (or absent)"
+            )
         if not callable(getattr(obj, "pack", None)):
             raise ControllerError(f"controller {what}: a compiled controller needs pack() -> CP")
         size = getattr(obj, "state_size", None)

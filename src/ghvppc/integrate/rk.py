@@ -28,13 +28,18 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from ghvppc._jit import nrt_switch, rebound
+from ghvppc._jit import njit, nrt_switch, rebound
 
 _STEPS: dict[Any, Any] = {}
 
 
 def make_rk_step(
-    rhs: Any, *, cache: bool = False, refcount: bool = True, ieee_division: bool = False
+    rhs: Any,
+    *,
+    cache: bool = False,
+    refcount: bool = True,
+    ieee_division: bool = False,
+    point: Any = None,
 ) -> Callable[..., None]:
     """Compiled explicit Runge-Kutta step for the right-hand side ``rhs``.
 
@@ -65,6 +70,15 @@ def make_rk_step(
         NaN and inf propagate as before (this is not a fastmath flag); results of
         steps that divide by no zero are the same bits.  For a caller that checks
         the state for non-finite values after each step (the simulation loop).
+    point : numba dispatcher, optional
+        ``point(x, work)``: the part of the right-hand side that depends on the state
+        alone, written into ``work`` (a model's split of its own right-hand side:
+        ``rhs`` then reads it there instead of evaluating it).  When given, the step
+        calls ``point`` before each stage *but the first*: the first stage is evaluated
+        at ``x`` itself, and the caller has already written ``point(x, work)`` (it
+        evaluated it for its own use, e.g. a controller sampling the same state).  The
+        step then costs one ``point`` fewer than ``point`` + ``rhs`` at every stage,
+        with the same results if ``point(x, work)`` was written.  One call site of each.
 
     Returns
     -------
@@ -80,16 +94,24 @@ def make_rk_step(
         ``K``.  The same object is returned for the same ``rhs`` and options (one
         compilation per model and process).
     """
-    key = (rhs, bool(cache), bool(refcount), bool(ieee_division))
+    key = (rhs, bool(cache), bool(refcount), bool(ieee_division), point)
     step = _STEPS.get(key)
     if step is None:
-        step = _build(rhs, bool(cache), bool(refcount), bool(ieee_division))
+        step = _build(rhs, bool(cache), bool(refcount), bool(ieee_division), point)
         _STEPS[key] = step
     return step
 
 
-#: placeholder for the right-hand side; each step gets its own globals binding it
+#: placeholders for the right-hand side and its point part; each step gets its own
+#: globals binding them
 _rhs: Any = None
+_point: Any = None
+
+
+@njit(cache=True, inline="always")
+def _no_point(x, work):  # pragma: no cover - compiled
+    """The point part of a right-hand side that has none (nothing to write)."""
+    return None
 
 
 def _rk_step(t, x, u, p, data, dt, A, b, c, K, xs, work, xout):  # pragma: no cover - compiled
@@ -118,6 +140,9 @@ def _rk_step(t, x, u, p, data, dt, A, b, c, K, xs, work, xout):  # pragma: no co
         # one call site: the right-hand side is inlined, and a second site would compile
         # the whole derivative twice (+6 s CPU of a cold compile)
         at = x if first else xs
+        if i > 0:
+            # (stage 1's point at x is the caller's; a no-op for a plain right-hand side)
+            _point(at, work)
         _rhs(t + c[i] * dt, at, u, p, data, work, K[i])
     w = b[0]
     for k in range(n):
@@ -141,7 +166,7 @@ def _nrt_switch() -> bool:
 
 
 def _build(
-    rhs: Any, cache: bool, refcount: bool = True, ieee_division: bool = False
+    rhs: Any, cache: bool, refcount: bool = True, ieee_division: bool = False, point: Any = None
 ) -> Callable[..., None]:
     # The right-hand side is bound as a *global* of a copy of ``_rk_step``
     # (:func:`ghvppc._jit.rebound`: a closure would recompile in every process); the
@@ -152,6 +177,9 @@ def _build(
     qualname = (
         f"rk_step__{tag}" + ("" if refcount else "__nonrt") + ("__ieee" if ieee_division else "")
     )
+    if point is not None:
+        pp = getattr(point, "py_func", point)
+        qualname += "__point_" + f"{pp.__module__}.{pp.__qualname__}".replace(".", "_")
     doc = f"Explicit Runge-Kutta step for ``{py.__module__}.{py.__qualname__}``."
     options: dict[str, Any] = {"cache": cache}
     if ieee_division:
@@ -160,6 +188,11 @@ def _build(
         # ``_nrt`` is numba's (private) switch of the reference-counting runtime
         options["_nrt"] = False
     step: Callable[..., None] = rebound(
-        _rk_step, {"_rhs": rhs}, "rk_step", qualname, doc, **options
+        _rk_step,
+        {"_rhs": rhs, "_point": _no_point if point is None else point},
+        "rk_step",
+        qualname,
+        doc,
+        **options,
     )
     return step

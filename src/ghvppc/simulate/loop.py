@@ -3,11 +3,13 @@
 One step ``k`` (time ``t_k = t0 + k dt``):
 
 1. raw command at ``t_k``; prefiltered command and its derivative;
-2. controller sample on the measured state (zero-order hold);
+2. the sample point of the state (its trig and air data: :func:`ghvppc.vehicle.eom.sample_point`);
+   controller sample on the measured state (zero-order hold), given the point;
 3. actuator sample (amplitude and rate limits, or clipping of servo states);
 4. record ``(t, x, u)``, diagnostics, Mach number and validity flag (every ``decim``
    steps; the result evaluates the dynamic pressure when it is first read);
-5. one RK step of the whole coupled state; prefilter advance;
+5. one RK step of the whole coupled state (its first stage reads the sample point of
+   step 2: the actuator sample changes only the deflection states); prefilter advance;
 6. health checks: NaN/inf, divergence, aero-database validity.
 
 A numerical failure stops the loop with a named termination code (see
@@ -45,8 +47,27 @@ from ghvppc.simulate.health import H_MIN_H as H_MIN_H
 from ghvppc.simulate.health import H_MIN_V as H_MIN_V
 from ghvppc.simulate.health import N_HEALTH as N_HEALTH
 from ghvppc.simulate.health import default_health as default_health
-from ghvppc.vehicle.eom import N_WORK, air_data_at, derivative, mach_at, reset_work
-from ghvppc.vehicle.layout import N_STATE, P_ALPHA_SCALE, S_ALPHA, S_BETA, S_H, S_P, S_Q, S_R, S_V
+from ghvppc.vehicle.eom import (
+    N_WORK,
+    PW_POINT,
+    air_data_at,
+    derivative_at_point,
+    mach_at,
+    reset_work,
+    sample_point,
+)
+from ghvppc.vehicle.layout import (
+    N_POINT,
+    N_STATE,
+    P_ALPHA_SCALE,
+    S_ALPHA,
+    S_BETA,
+    S_H,
+    S_P,
+    S_Q,
+    S_R,
+    S_V,
+)
 
 #: the loop's own work array (one allocation per run; every part a borrowed view)
 LOOP_WORK = Layout(
@@ -68,15 +89,15 @@ LOOP_WORK = Layout(
 # <layout LOOP_WORK>
 LW_X_NEXT = 0  # 18 x x_next [SI]
 LW_X_STAGE = 18  # 18 x x_stage [SI]
-LW_PLANT = 36  # 359 x plant_work [1]
-LW_RAW = 395  # 3 x raw_command [rad]
-LW_CMD = 398  # 3 x command [rad]
-LW_CMD_NEXT = 401  # 3 x command_next [rad]
-LW_CMD_DOT = 404  # 3 x command_dot [rad/s]
-LW_U = 407  # 3 x u [rad]
-LW_DIAG = 410  # 36 x diag [1]
-LW_NAN_DIAG = 446  # 36 x nan_diag [1]
-N_LOOP_WORK = 482  # floats in loop work array
+LW_PLANT = 36  # 369 x plant_work [1]
+LW_RAW = 405  # 3 x raw_command [rad]
+LW_CMD = 408  # 3 x command [rad]
+LW_CMD_NEXT = 411  # 3 x command_next [rad]
+LW_CMD_DOT = 414  # 3 x command_dot [rad/s]
+LW_U = 417  # 3 x u [rad]
+LW_DIAG = 420  # 36 x diag [1]
+LW_NAN_DIAG = 456  # 36 x nan_diag [1]
+N_LOOP_WORK = 492  # floats in loop work array
 # </layout>
 LOOP_WORK.verify(globals())
 
@@ -87,7 +108,11 @@ LOOP_WORK.verify(globals())
 #: IEEE division: a division by zero gives inf/NaN, which the health check after the
 #: step turns into ``nonfinite_state``, instead of raising out of the loop, and no zero
 #: test precedes the ~25 divisions of a derivative: 0.45-0.5 ms of a 19 ms run)
-rk_step = make_rk_step(derivative, cache=True, refcount=False, ieee_division=True)
+#: The first stage reads the sample point of ``x`` that the loop wrote for the controller
+#: (:func:`ghvppc.vehicle.eom.sample_point`), the other stages write their own.
+rk_step = make_rk_step(
+    derivative_at_point, cache=True, refcount=False, ieee_division=True, point=sample_point
+)
 
 TERM_COMPLETED = 0
 TERM_NONFINITE_STATE = 1
@@ -245,7 +270,8 @@ def run_loop(
     """Run ``n_steps`` steps; fill the ``out_*`` arrays every ``decim`` steps.
 
     The template of every compiled loop: :func:`controller_loop` compiles a copy with
-    ``controller_reset``/``controller_step`` bound to one controller's kernels.
+    ``controller_reset``/``controller_step`` bound to one controller's kernels (the
+    step a point-taking one: :func:`point_step`).
     Returns ``(n_saved, termination_code, last_time)``.  ``out_*`` need room for
     ``n_steps // decim + 2`` samples.
     """
@@ -262,6 +288,7 @@ def run_loop(
     xs = w[LW_X_STAGE : LW_X_STAGE + N_STATE]
     pc = w[LW_PLANT : LW_PLANT + N_WORK]  # the plant's work array (a cache: first entry NaN)
     reset_work(pc)
+    pt = pc[PW_POINT : PW_POINT + N_POINT]  # the sample point (controller and first stage)
     raw = w[LW_RAW : LW_RAW + 3]
     yf = w[LW_CMD : LW_CMD + 3]
     yf_next = w[LW_CMD_NEXT : LW_CMD_NEXT + 3]
@@ -308,7 +335,10 @@ def run_loop(
         begin_step(t, cmd_times, cmd_values, tau_f, raw, yf, ydot)
         for k in range(diag.shape[0]):
             diag[k] = 0.0
-        controller_step(t, x, yf, ydot, dt, CP, CS, MP, u, diag)
+        # the state's trig and air data, once for the controller and the RK step's
+        # first stage (the actuator sample changes only the deflection states)
+        sample_point(x, pc)
+        controller_step(t, x, pt, yf, ydot, dt, CP, CS, MP, u, diag)
         code = apply_control(x, u, P, dt)
         if step % decim == 0 or step == n_steps or code != TERM_COMPLETED:
             mach = recorded_mach(x)
@@ -330,6 +360,40 @@ def run_loop(
             break
     keep_alive((x_own, K_own, w_own))
     return saved, code, t
+
+
+#: a plain controller step, bound per controller in each copy of
+#: :func:`step_ignoring_point`
+plain_step: Any = None
+
+
+def step_ignoring_point(t, x, pt, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):  # pragma: no cover
+    """A controller's plain ``step`` called as a point-taking one (``pt`` unused)."""
+    plain_step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag)
+
+
+#: point-taking adapters of plain controller steps (one per step, per process)
+_ADAPTERS: dict[Any, Any] = {}
+
+
+def point_step(controller: Any) -> Any:
+    """The controller's point-taking step: ``step_at_point`` if it has one.
+
+    Otherwise a compiled adapter of its plain ``step`` (:func:`step_ignoring_point`,
+    inlined into the loop: the same code as a direct call of ``step``).
+    """
+    own = getattr(controller, "step_at_point", None)
+    if own is not None:
+        return own
+    step = controller.step
+    adapter = _ADAPTERS.get(step)
+    if adapter is None:
+        adapter = specialise(
+            step_ignoring_point, "step_ignoring_point", {"plain_step": step},
+            _tag(controller.reset, step), cache=kernels_cacheable(step), inline="always",
+        )  # fmt: skip
+        _ADAPTERS[step] = adapter
+    return adapter
 
 
 #: compiled loops, one per controller kernel pair (and per process)
@@ -376,7 +440,10 @@ def controller_loop(controller: Any) -> Any:
     ``controller`` is anything with the compiled-controller attributes ``reset(t, x,
     cmd, dt, CP, CS, MP)`` and ``step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out,
     diag)`` (:class:`ghvppc.control.protocol.CompiledController`): a built-in or a
-    third-party controller, its class or an instance.  numba compiles (and inlines)
+    third-party controller, its class or an instance.  If it also has the optional
+    ``step_at_point(t, x, pt, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag)``, the loop
+    calls that one instead, with ``pt`` the sample point of ``x`` it evaluated for the
+    RK step's first stage (:func:`point_step`).  numba compiles (and inlines)
     exactly that controller's kernels into the loop, nothing else.  The built-ins'
     loops are disk-cached (:func:`kernels_cacheable`); a third-party controller's
     compiles once per process.  Returns the same object for the same kernels.
@@ -386,14 +453,15 @@ def controller_loop(controller: Any) -> Any:
     executor runs one loop per worker thread), which changes only numba's wrapper,
     not the compiled loop.
     """
-    reset, step = controller.reset, controller.step
+    reset, step = controller.reset, point_step(controller)
     key = (reset, step)
     loop = _LOOPS.get(key)
     if loop is None:
+        cacheable = kernels_cacheable(reset, controller.step, step)
         loop = specialise(
             run_loop, "run_loop",
             {"controller_reset": reset, "controller_step": step},
-            _tag(reset, step), cache=kernels_cacheable(reset, step), nogil=True,
+            _tag(reset, step), cache=cacheable, nogil=True,
         )  # fmt: skip
         _LOOPS[key] = loop
     return loop

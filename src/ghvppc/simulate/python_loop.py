@@ -28,7 +28,7 @@ from ghvppc.simulate.loop import (
     record,
     recorded_mach,
 )
-from ghvppc.vehicle.eom import new_work
+from ghvppc.vehicle.eom import new_work, sample_point
 
 __all__ = ["run_python_controller"]
 
@@ -133,6 +133,7 @@ def run_python_controller(
             saved += 1
         if code != TERM_COMPLETED or step == n_steps:
             break
+        sample_point(x, pc)  # the RK step's first stage reads it (run_loop: for the controller)
         code = int(
             advance(
                 t, x, u, P, D, dt, A, b, c, K, xs, pc, xn, yf, raw, tau_f, decay, yf_next, ydot, H

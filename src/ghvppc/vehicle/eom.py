@@ -63,6 +63,7 @@ from ghvppc.vehicle.layout import (
     K_SINE,
     K_STEP,
     N_PLANT,
+    N_POINT,
     N_UT,
     P_ALPHA_SCALE,
     P_B,
@@ -78,6 +79,16 @@ from ghvppc.vehicle.layout import (
     P_UNC,
     P_UNC_VARYING,
     P_XCG,
+    PT_A,
+    PT_COS_ALPHA,
+    PT_COS_BETA,
+    PT_COS_GAMMA,
+    PT_COS_MU,
+    PT_RHO,
+    PT_SIN_ALPHA,
+    PT_SIN_BETA,
+    PT_SIN_GAMMA,
+    PT_SIN_MU,
     S_ALPHA,
     S_BETA,
     S_CHI,
@@ -111,7 +122,8 @@ from ghvppc.vehicle.layout import (
     UT_C,
 )
 
-#: the plant derivative's work array: caches only (results never depend on its contents)
+#: the plant derivative's work array: caches and the sample point (results never depend
+#: on its contents on entry)
 PLANT_WORK = Layout(
     "plant work array",
     [
@@ -125,6 +137,13 @@ PLANT_WORK = Layout(
         entry("PW_T", "t", "s", "time the harmonics below were evaluated at (NaN: none)"),
         entry("PW_HS", "hs", "1", "sum_k sin(k t/2) at PW_T (harmonics)"),
         entry("PW_HC", "hc", "1", "sum_k cos(k t/2) at PW_T (harmonics)"),
+        entry(
+            "PW_POINT",
+            "point",
+            "1",
+            "the sample point of the state being differentiated (SAMPLE_POINT)",
+            size=N_POINT,
+        ),
     ],
     size_const="N_WORK",
 )
@@ -133,7 +152,8 @@ PW_AERO = 0  # 356 x aero [1]
 PW_T = 356  # t [s]
 PW_HS = 357  # hs [1]
 PW_HC = 358  # hc [1]
-N_WORK = 359  # floats in plant work array
+PW_POINT = 359  # 10 x point [1]
+N_WORK = 369  # floats in plant work array
 # </layout>
 PLANT_WORK.verify(globals())
 
@@ -401,19 +421,61 @@ def euler_rates(jx, jy, jz, p, q, r, l_roll, m_pitch, n_yaw):
 
 
 @njit(cache=True, inline="always")
-def aero_forces(
-    v, h, alpha, beta, p, q, r, de, da, dr, alpha_scale, b, c, s, xcg,
+def sample_point_at(h, alpha, beta, gamma, mu, w):
+    """Write the sample point (layout :data:`SAMPLE_POINT`) of the given angles and altitude.
+
+    ``w`` is a plant work array (:data:`PLANT_WORK`): the values go to its ``PW_POINT``
+    slice.  ``sin``/``cos`` of each angle side by side (LLVM fuses each pair into one
+    ``sincos`` call) and the nominal US76 density and speed of sound at ``h``
+    (:func:`ghvppc.atmosphere.us76.density_and_sound_speed_inline`).  None of them
+    depends on the model's parameters, so the plant (true parameters) and the
+    controllers' model (nominal parameters) use the same floats.
+    """
+    k = PW_POINT
+    w[k + PT_SIN_ALPHA] = math.sin(alpha)
+    w[k + PT_COS_ALPHA] = math.cos(alpha)
+    w[k + PT_SIN_BETA] = math.sin(beta)
+    w[k + PT_COS_BETA] = math.cos(beta)
+    w[k + PT_SIN_GAMMA] = math.sin(gamma)
+    w[k + PT_COS_GAMMA] = math.cos(gamma)
+    w[k + PT_SIN_MU] = math.sin(mu)
+    w[k + PT_COS_MU] = math.cos(mu)
+    rho, a = density_and_sound_speed_inline(h)
+    w[k + PT_RHO] = rho
+    w[k + PT_A] = a
+
+
+@njit(cache=True, inline="always")
+def sample_point(x, w):
+    """:func:`sample_point_at` of the state ``x`` (written to ``w[PW_POINT:]``)."""
+    sample_point_at(x[S_H], x[S_ALPHA], x[S_BETA], x[S_GAMMA], x[S_MU], w)
+
+
+@njit(cache=True, inline="always")
+def point_values(w):
+    """The sample point stored in the work array ``w``, as a tuple in layout order."""
+    k = PW_POINT
+    return (
+        w[k + PT_SIN_ALPHA], w[k + PT_COS_ALPHA], w[k + PT_SIN_BETA], w[k + PT_COS_BETA],
+        w[k + PT_SIN_GAMMA], w[k + PT_COS_GAMMA], w[k + PT_SIN_MU], w[k + PT_COS_MU],
+        w[k + PT_RHO], w[k + PT_A],
+    )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def aero_forces_at(
+    v, alpha, beta, p, q, r, de, da, dr, alpha_scale, b, c, s, xcg,
     f_qbar, f_cl, f_cd, f_cy, f_cll, f_cm, f_cn, w,
 ):  # fmt: skip
-    """Aerodynamic forces and moments about the c.g. from scalars only.
+    """:func:`aero_forces` at the sample point stored in ``w`` (``PW_POINT``).
 
-    The hot-path core of :func:`forces_moments`.  ``f_*`` are the multiplicative
-    uncertainty factors ``1 + Delta_i``.  Angles and deflections in rad.  ``w`` is
-    the work array holding the deflection-folded aero matrix
-    (:func:`ghvppc.aero.kernels.ensure_fold`, length :data:`N_WORK`).  Returns
-    ``(L, D, Y, Lroll, M, N, mach, qbar)``.
+    The density, speed of sound and ``sin``/``cos`` of alpha are read from the work
+    array (:func:`sample_point` of the same state wrote them); everything else as in
+    :func:`aero_forces`.  Returns ``(L, D, Y, Lroll, M, N, mach, qbar)``.
     """
-    rho, a = density_and_sound_speed_inline(h)
+    k = PW_POINT
+    rho = w[k + PT_RHO]
+    a = w[k + PT_A]
     mach = v / a
     qbar = 0.5 * rho * v * v
     qbar *= f_qbar
@@ -435,10 +497,31 @@ def aero_forces(
     cm *= f_cm
     cn *= f_cn
     cm_cg, cn_cg = cg_transfer(
-        cm, cn, cl_, cd, cy, math.sin(alpha), math.cos(alpha), xcg / c, xcg / b
+        cm, cn, cl_, cd, cy, w[k + PT_SIN_ALPHA], w[k + PT_COS_ALPHA], xcg / c, xcg / b
     )
     qs = qbar * s
     return qs * cl_, qs * cd, qs * cy, qs * b * cll, qs * c * cm_cg, qs * b * cn_cg, mach, qbar
+
+
+@njit(cache=True, inline="always")
+def aero_forces(
+    v, h, alpha, beta, p, q, r, de, da, dr, alpha_scale, b, c, s, xcg,
+    f_qbar, f_cl, f_cd, f_cy, f_cll, f_cm, f_cn, w,
+):  # fmt: skip
+    """Aerodynamic forces and moments about the c.g. from scalars only.
+
+    The hot-path core of :func:`forces_moments`.  ``f_*`` are the multiplicative
+    uncertainty factors ``1 + Delta_i``.  Angles and deflections in rad.  ``w`` is
+    the work array (length :data:`N_WORK`) holding the deflection-folded aero matrix
+    (:func:`ghvppc.aero.kernels.ensure_fold`); its sample point is overwritten with
+    that of ``(h, alpha, beta)`` (:func:`sample_point_at`, gamma and mu zero), then
+    :func:`aero_forces_at` reads it.  Returns ``(L, D, Y, Lroll, M, N, mach, qbar)``.
+    """
+    sample_point_at(h, alpha, beta, 0.0, 0.0, w)
+    return aero_forces_at(
+        v, alpha, beta, p, q, r, de, da, dr, alpha_scale, b, c, s, xcg,
+        f_qbar, f_cl, f_cd, f_cy, f_cll, f_cm, f_cn, w,
+    )  # fmt: skip
 
 
 @njit(cache=True, inline="always")
@@ -481,6 +564,8 @@ def forces_moments(t, x, P, pc):
 def derivative(t, x, u, P, D, pc, xdot):
     """Time derivative of the full state (plant and actuators), written to ``xdot``.
 
+    :func:`sample_point` of ``x`` into ``pc``, then :func:`derivative_at_point`.
+
     Parameters
     ----------
     t : float
@@ -498,10 +583,23 @@ def derivative(t, x, u, P, D, pc, xdot):
     pc : ndarray, shape (N_WORK,)
         Work array (layout :data:`PLANT_WORK`): caches of the aero matrix folded for
         the current deflections (:func:`ghvppc.aero.kernels.ensure_fold`) and of the
-        harmonics at the last time (:func:`harmonics_at`); results do not depend on
-        its contents.  :func:`new_work` makes one.
+        harmonics at the last time (:func:`harmonics_at`), and the sample point of
+        ``x`` (overwritten); results do not depend on its contents.  :func:`new_work`
+        makes one.
     xdot : ndarray, shape (18,)
         Output.
+    """
+    sample_point(x, pc)
+    derivative_at_point(t, x, u, P, D, pc, xdot)
+
+
+@njit(cache=True, inline="always")
+def derivative_at_point(t, x, u, P, D, pc, xdot):
+    """:func:`derivative` with the sample point of ``x`` already in ``pc`` (``PW_POINT``).
+
+    The caller wrote it with :func:`sample_point` of the same ``x`` (e.g. the simulation
+    loop, which evaluates it once per step for the controller too); the result is the
+    same bits as :func:`derivative`'s (which is this function after :func:`sample_point`).
     """
     # Each value is read where it is first needed: what the aero forces need first, the
     # rigid-body and servo inputs after the aero call (values read before the calls to
@@ -524,8 +622,8 @@ def derivative(t, x, u, P, D, pc, xdot):
     fq, fcl, fcd, fcy, fcll, fcm, fcn = _factors(hs, hc, P, varying)
     # (each call stays below 30 arguments: CPython passes longer calls as *args, which
     # numba cannot inline and which cost a tuple per call)
-    lift, drag, side, l_roll, m_pitch, n_yaw, _mach, _qbar = aero_forces(
-        v, h, alpha, beta, p, q, r, d0, d1, d2, P[P_ALPHA_SCALE], P[P_B], P[P_C], P[P_S],
+    lift, drag, side, l_roll, m_pitch, n_yaw, _mach, _qbar = aero_forces_at(
+        v, alpha, beta, p, q, r, d0, d1, d2, P[P_ALPHA_SCALE], P[P_B], P[P_C], P[P_S],
         P[P_XCG], fq, fcl, fcd, fcy, fcll, fcm, fcn, pc,
     )  # fmt: skip
     fdd, fdy, fdl, mdx, mdy, mdz = disturbances(t, D)
@@ -533,8 +631,8 @@ def derivative(t, x, u, P, D, pc, xdot):
     jx = P[P_JX] * uncertainty_f(hs, hc, P, U_JX, varying)
     jy = P[P_JY] * uncertainty_f(hs, hc, P, U_JY, varying)
     jz = P[P_JZ] * uncertainty_f(hs, hc, P, U_JZ, varying)
-    rb = rigid_body_rates(
-        v, x[S_GAMMA], x[S_CHI], h, x[S_X], alpha, beta, x[S_MU], p, q, r, m, jx, jy, jz,
+    rb = rigid_body_rates_trig(
+        v, x[S_CHI], h, x[S_X], point_values(pc), p, q, r, m, jx, jy, jz,
         lift, drag, side, l_roll + mdx, m_pitch + mdy, n_yaw + mdz, P[P_RE], P[P_GM],
         P[P_EARTH] == 0.0, fdd, fdy, fdl,
     )  # fmt: skip
@@ -549,8 +647,8 @@ def derivative(t, x, u, P, D, pc, xdot):
 
 
 @njit(cache=True, inline="always")
-def rigid_body_rates(
-    v, gamma, chi, h, xpos, alpha, beta, mu, p, q, r, m, jx, jy, jz,
+def rigid_body_rates_trig(
+    v, chi, h, xpos, trig, p, q, r, m, jx, jy, jz,
     lift, drag, side, l_roll, m_pitch, n_yaw, re, gm, flat, fdd, fdy, fdl,
 ):  # fmt: skip
     """The twelve rigid-body rates from the forces and moments (scalars only).
@@ -559,16 +657,11 @@ def rigid_body_rates(
     side force), ``l_roll, m_pitch, n_yaw`` the total body moments about the c.g.
     (aerodynamic plus disturbance), ``fdd, fdy, fdl`` the disturbance forces; mass and
     inertias already include eq. (28).  ``flat`` selects the flat-Earth position
-    equations.  Returns the rates in the order of ``xdot[0:12]``.
+    equations.  ``trig`` is the sample point (:func:`point_values`: ``sin``/``cos`` of
+    alpha, beta, gamma, mu, then density and speed of sound, unused here).  Returns the
+    rates in the order of ``xdot[0:12]``.
     """
-    sb = math.sin(beta)
-    cb = math.cos(beta)
-    sa = math.sin(alpha)
-    ca = math.cos(alpha)
-    smu = math.sin(mu)
-    cmu = math.cos(mu)
-    sg = math.sin(gamma)
-    cg = math.cos(gamma)
+    sa, ca, sb, cb, sg, cg, smu, cmu, _rho, _a = trig
     inv_v = 1.0 / v
     inv_m = 1.0 / m
     inv_mv = inv_m * inv_v
@@ -609,6 +702,22 @@ def rigid_body_rates(
     )  # fmt: skip
 
 
+@njit(cache=True, inline="always")
+def rigid_body_rates(
+    v, gamma, chi, h, xpos, alpha, beta, mu, p, q, r, m, jx, jy, jz,
+    lift, drag, side, l_roll, m_pitch, n_yaw, re, gm, flat, fdd, fdy, fdl,
+):  # fmt: skip
+    """:func:`rigid_body_rates_trig` from the angles (scalars only)."""
+    trig = (
+        math.sin(alpha), math.cos(alpha), math.sin(beta), math.cos(beta),
+        math.sin(gamma), math.cos(gamma), math.sin(mu), math.cos(mu), 0.0, 0.0,
+    )  # fmt: skip
+    return rigid_body_rates_trig(
+        v, chi, h, xpos, trig, p, q, r, m, jx, jy, jz,
+        lift, drag, side, l_roll, m_pitch, n_yaw, re, gm, flat, fdd, fdy, fdl,
+    )  # fmt: skip
+
+
 __all__ = [
     "N_WORK",
     "PLANT_WORK",
@@ -626,6 +735,12 @@ __all__ = [
     "reset_work",
     "wind_axis_terms",
     "derivative",
+    "derivative_at_point",
+    "aero_forces_at",
+    "point_values",
+    "rigid_body_rates_trig",
+    "sample_point",
+    "sample_point_at",
     "disturbances",
     "forces_moments",
     "harmonics",

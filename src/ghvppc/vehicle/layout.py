@@ -274,3 +274,38 @@ DISTURBANCE_CHANNELS: tuple[str, ...] = ("F_D", "F_Y", "F_L", "M_x", "M_y", "M_z
 #: kinds: rectangular pulse, step, sinusoid (active from t0 for duration), half-sine pulse
 K_PULSE, K_STEP, K_SINE, K_HALFSINE = 0, 1, 2, 3
 DISTURBANCE_KINDS: tuple[str, ...] = ("pulse", "step", "sine", "halfsine")
+
+#: the sample point: the parameter-free values of the plant derivative that depend on the
+#: state's angles and altitude alone (:func:`ghvppc.vehicle.eom.sample_point`); the
+#: simulation loop evaluates them once per step for the controller's model and the RK
+#: step's first stage
+SAMPLE_POINT = Layout(
+    "sample point",
+    [
+        entry("PT_SIN_ALPHA", "sin_alpha", "1", "sin(alpha)"),
+        entry("PT_COS_ALPHA", "cos_alpha", "1", "cos(alpha)"),
+        entry("PT_SIN_BETA", "sin_beta", "1", "sin(beta)"),
+        entry("PT_COS_BETA", "cos_beta", "1", "cos(beta)"),
+        entry("PT_SIN_GAMMA", "sin_gamma", "1", "sin(gamma)"),
+        entry("PT_COS_GAMMA", "cos_gamma", "1", "cos(gamma)"),
+        entry("PT_SIN_MU", "sin_mu", "1", "sin(mu)"),
+        entry("PT_COS_MU", "cos_mu", "1", "cos(mu)"),
+        entry("PT_RHO", "rho", "kg/m^3", "nominal US76 density at h"),
+        entry("PT_A", "a", "m/s", "nominal US76 speed of sound at h"),
+    ],
+    size_const="N_POINT",
+)
+# <layout SAMPLE_POINT>
+PT_SIN_ALPHA = 0  # sin_alpha [1]
+PT_COS_ALPHA = 1  # cos_alpha [1]
+PT_SIN_BETA = 2  # sin_beta [1]
+PT_COS_BETA = 3  # cos_beta [1]
+PT_SIN_GAMMA = 4  # sin_gamma [1]
+PT_COS_GAMMA = 5  # cos_gamma [1]
+PT_SIN_MU = 6  # sin_mu [1]
+PT_COS_MU = 7  # cos_mu [1]
+PT_RHO = 8  # rho [kg/m^3]
+PT_A = 9  # a [m/s]
+N_POINT = 10  # floats in sample point
+# </layout>
+SAMPLE_POINT.verify(globals())

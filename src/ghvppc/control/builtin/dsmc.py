@@ -37,6 +37,12 @@ def step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
     ismc_step(MODE_RAW, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag)
 
 
+@njit(**KERNEL_OPTIONS)
+def step_at_point(t, x, pt, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
+    """:func:`step` reading the loop's sample point ``pt`` of ``x`` (the same results)."""
+    ismc_step(MODE_RAW, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag, pt)
+
+
 class DSMC(ParametrisedController):
     """Dual-loop integral sliding-mode controller without a funnel."""
 
@@ -48,6 +54,7 @@ class DSMC(ParametrisedController):
     style = {"label": "DSMC", "color": "#1f77b4", "linestyle": "--", "linewidth": 1.4}
     reset = staticmethod(reset)
     step = staticmethod(step)
+    step_at_point = staticmethod(step_at_point)
 
     @classmethod
     def plant_defaults(cls, model: PlantParams) -> dict[str, Any]:

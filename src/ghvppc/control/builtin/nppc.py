@@ -40,6 +40,12 @@ def step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
     ismc_step(MODE_NOVEL, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag)
 
 
+@njit(**KERNEL_OPTIONS)
+def step_at_point(t, x, pt, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
+    """:func:`step` reading the loop's sample point ``pt`` of ``x`` (the same results)."""
+    ismc_step(MODE_NOVEL, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag, pt)
+
+
 class NPPC(ParametrisedController):
     """Novel PPC in the dual-loop ISMC (the paper's controller)."""
 
@@ -53,6 +59,7 @@ class NPPC(ParametrisedController):
     style = {"label": "NPPC", "color": "#d62728", "linestyle": "-", "linewidth": 1.6}
     reset = staticmethod(reset)
     step = staticmethod(step)
+    step_at_point = staticmethod(step_at_point)
 
     @classmethod
     def plant_defaults(cls, model: PlantParams) -> dict[str, Any]:

@@ -38,6 +38,12 @@ def step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
     ismc_step(MODE_CONVENTIONAL, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag)
 
 
+@njit(**KERNEL_OPTIONS)
+def step_at_point(t, x, pt, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
+    """:func:`step` reading the loop's sample point ``pt`` of ``x`` (the same results)."""
+    ismc_step(MODE_CONVENTIONAL, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag, pt)
+
+
 class PPC(ParametrisedController):
     """Conventional PPC in the same dual-loop ISMC (the paper's comparison)."""
 
@@ -49,6 +55,7 @@ class PPC(ParametrisedController):
     style = {"label": "conventional PPC", "color": "#9467bd", "linestyle": "-", "linewidth": 1.4}
     reset = staticmethod(reset)
     step = staticmethod(step)
+    step_at_point = staticmethod(step_at_point)
 
     @classmethod
     def plant_defaults(cls, model: PlantParams) -> dict[str, Any]:
