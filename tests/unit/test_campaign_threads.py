@@ -134,3 +134,30 @@ def test_default_local_executor_is_threads_unless_a_controller_is_python():
     assert isinstance(make_executor(2, compiled=False), ProcessExecutor)
     assert isinstance(make_executor(2, kind="prange"), PrangeExecutor)
     assert isinstance(make_executor(1), SerialExecutor)
+
+
+def test_short_switch_interval_restores_on_exit_error_and_generator_close() -> None:
+    """The GIL switch interval is lowered inside the block and restored however it ends."""
+    import sys
+
+    from ghvppc.campaign.base import short_switch_interval
+
+    before = sys.getswitchinterval()
+    with short_switch_interval(before / 4):
+        assert sys.getswitchinterval() == pytest.approx(before / 4)  # stored as microseconds
+    assert sys.getswitchinterval() == before
+    with short_switch_interval(before * 4):  # never raised above the current interval
+        assert sys.getswitchinterval() == before
+    with pytest.raises(RuntimeError), short_switch_interval(before / 4):
+        raise RuntimeError("boom")
+    assert sys.getswitchinterval() == before
+
+    def gen():
+        with short_switch_interval(before / 4):
+            yield sys.getswitchinterval()
+            yield sys.getswitchinterval()
+
+    g = gen()
+    assert next(g) == pytest.approx(before / 4)
+    g.close()  # an abandoned imap_unordered
+    assert sys.getswitchinterval() == before

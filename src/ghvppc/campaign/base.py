@@ -10,12 +10,14 @@ back).
 from __future__ import annotations
 
 import os
+import sys
 from abc import ABC, abstractmethod
 from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
 
 from ghvppc.campaign.worker import BatchOutput, BatchTask
 
-__all__ = ["Executor", "Outcome", "cpu_count"]
+__all__ = ["Executor", "Outcome", "cpu_count", "short_switch_interval"]
 
 Outcome = tuple[BatchTask, BatchOutput | BaseException]
 
@@ -26,6 +28,24 @@ def cpu_count() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except (AttributeError, OSError):  # pragma: no cover - non-Linux
         return max(1, os.cpu_count() or 1)
+
+
+@contextmanager
+def short_switch_interval(seconds: float) -> Iterator[None]:
+    """Lower the interpreter's GIL switch interval to at most ``seconds`` inside the block.
+
+    The in-process executors (threads, prange) run it while runs are in flight: a
+    thread returning from a GIL-free compiled loop otherwise waits up to Python's
+    default 5 ms for the GIL while another thread runs Python (docs/campaign.md,
+    Session 6).  The previous interval is restored on exit, also when a generator
+    holding the block is closed early.
+    """
+    previous = sys.getswitchinterval()
+    sys.setswitchinterval(min(previous, seconds))
+    try:
+        yield
+    finally:
+        sys.setswitchinterval(previous)
 
 
 class Executor(ABC):

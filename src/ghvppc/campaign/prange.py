@@ -17,7 +17,6 @@ per-run allocation or copy).  Measured figures: ``docs/campaign.md``.
 
 from __future__ import annotations
 
-import sys
 from collections import deque
 from collections.abc import Iterable, Iterator
 from typing import Any
@@ -25,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from ghvppc._jit import prange
-from ghvppc.campaign.base import Executor, Outcome, cpu_count
+from ghvppc.campaign.base import Executor, Outcome, cpu_count, short_switch_interval
 from ghvppc.campaign.worker import (
     BatchAssembly,
     BatchTask,
@@ -338,12 +337,8 @@ class PrangeExecutor(Executor):
     ) -> Iterator[Outcome]:
         """Run the batches through the pipeline; yield each as soon as it is complete."""
         self.start()
-        switch = sys.getswitchinterval()
-        sys.setswitchinterval(min(switch, self.SWITCH_INTERVAL))
-        try:
+        with short_switch_interval(self.SWITCH_INTERVAL):
             yield from self._pipeline(tasks)
-        finally:
-            sys.setswitchinterval(switch)
 
     def _pipeline(self, tasks: Iterable[BatchTask]) -> Iterator[Outcome]:
         done: list[Outcome] = []

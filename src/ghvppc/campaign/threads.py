@@ -20,13 +20,12 @@ only the loop :func:`ghvppc.simulate` uses).  Measured figures:
 from __future__ import annotations
 
 import queue
-import sys
 import threading
 from collections import deque
 from collections.abc import Iterable, Iterator
 from typing import Any
 
-from ghvppc.campaign.base import Executor, Outcome, cpu_count
+from ghvppc.campaign.base import Executor, Outcome, cpu_count, short_switch_interval
 from ghvppc.campaign.worker import BatchAssembly, BatchTask, run_one
 
 __all__ = ["ThreadExecutor"]
@@ -141,14 +140,12 @@ class ThreadExecutor(Executor):
     ) -> Iterator[Outcome]:
         """Open up to ``max_in_flight`` batches for the workers; yield each when complete."""
         self.start()
-        switch = sys.getswitchinterval()
-        sys.setswitchinterval(min(switch, self.SWITCH_INTERVAL))
-        try:
-            yield from self._feed(tasks, max_in_flight or 2 * self.n_workers)
-        finally:
-            with self._cv:  # an abandoned call (Ctrl-C, an error): drop what did not start
-                self._work.clear()
-            sys.setswitchinterval(switch)
+        with short_switch_interval(self.SWITCH_INTERVAL):
+            try:
+                yield from self._feed(tasks, max_in_flight or 2 * self.n_workers)
+            finally:
+                with self._cv:  # an abandoned call (Ctrl-C, an error): drop what did not start
+                    self._work.clear()
 
     def _feed(self, tasks: Iterable[BatchTask], limit: int) -> Iterator[Outcome]:
         results: queue.SimpleQueue[Outcome] = queue.SimpleQueue()
