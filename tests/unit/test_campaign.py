@@ -366,15 +366,18 @@ def test_rows_and_series_kept_in_memory_equal_the_files(tmp_path):
                                   check_exact=True)  # fmt: skip
     assert kept.loc[kept["run"] == 1, "termination"].eq("error").all()
     mem = store.memory_series(range(3), spec.controllers, grid)
-    assert mem is not None and set(mem.data_vars) == {"e_alpha", "e_mu"}
+    assert mem is not None and set(mem.data) == {"e_alpha", "e_mu"}
     with open_series(store.root, lazy=False) as ds:
-        assert [int(r) for r in mem["run"].values] == [int(r) for r in ds["run"].values]
-        assert list(mem["controller"].values) == list(ds["controller"].values)
-        np.testing.assert_array_equal(mem["time"].values, ds["time"].values)
-        for v in mem.data_vars:
-            assert mem[v].dtype == ds[v].dtype == np.float32
-            np.testing.assert_array_equal(mem[v].values, ds[v].values)  # NaN where NaN
+        assert [int(r) for r in mem.runs] == [int(r) for r in ds["run"].values]
+        assert list(mem.controllers) == list(ds["controller"].values)
+        np.testing.assert_array_equal(mem.time, ds["time"].values)
+        for v in mem.data:
+            assert mem.data[v].dtype == ds[v].dtype == np.float32
+            np.testing.assert_array_equal(mem.data[v], ds[v].values)  # NaN where NaN
         assert np.isnan(ds["e_alpha"].sel(run=2).values).any()
+        as_ds = mem.to_dataset()
+        for v in mem.data:
+            np.testing.assert_array_equal(as_ds[v].values, ds[v].values)
     assert store.memory_series(range(4), spec.controllers, grid) is None  # batch 3: not here
     assert files.memory_series(range(3), spec.controllers, grid) is None  # wrote nothing
     small = CampaignStore(store.root)
@@ -384,3 +387,73 @@ def test_rows_and_series_kept_in_memory_equal_the_files(tmp_path):
                      spec.controllers, spec.series, grid)  # fmt: skip
     small.write_batch(run_batch(task), spec.controllers, range(0, 2))
     assert small.memory_series(range(1), spec.controllers, grid) is None
+
+
+def _xarray_series_file(output, controllers, rr, ident):
+    """A batch's series file as it was written through xarray (before Session 8)."""
+    from ghvppc.campaign.storage import batch_dataset, series_digest
+
+    ds = batch_dataset(output, controllers)
+    ds = ds.assign_coords(run=ds["run"].astype(np.int32))
+    ds.attrs.update(ghvppc_campaign=ident, ghvppc_batch=str(int(output.batch)),
+                    ghvppc_runs=f"{rr.start}:{rr.stop}")  # fmt: skip
+    ds.attrs["ghvppc_checksum"] = series_digest(ds)
+    return bytes(ds.to_netcdf(None, engine="scipy", format="NETCDF3_64BIT"))
+
+
+@pytest.mark.parametrize("controllers, n_runs", [(("nppc",), 1), (("nppc", "pid"), 3),
+                                                 (("a", "dsmc", "é"), 4)])  # fmt: skip
+def test_series_file_is_the_bytes_xarray_wrote(controllers, n_runs):
+    """The series file, written with scipy directly, is byte for byte xarray's file.
+
+    Runs out of order (the file sorts them), controller names of several lengths and a
+    non-ASCII one, a NaN and a negative-NaN value, an all-NaN variable; so readers,
+    ``--resume`` validation and the checksum see the very file they saw before.
+    """
+    from ghvppc.campaign.storage import encode_batch
+    from ghvppc.campaign.worker import BatchOutput
+
+    rng = np.random.default_rng(n_runs)
+    runs = tuple(int(r) for r in rng.permutation(np.arange(20, 20 + n_runs)))
+    shape = (n_runs, len(controllers), 11)
+    series = {v: rng.standard_normal(shape).astype(np.float32)
+              for v in ("e_alpha", "e_mu", "delta_e", "rho_upper_beta")}  # fmt: skip
+    series["e_mu"][0, 0, 2] = np.float32(np.nan)
+    series["e_mu"][0, 0, 3] = -np.float32(np.nan)
+    series["delta_e"][:] = np.nan
+    rows = [{"run": r, "controller": c, "termination": "completed"} for r in runs
+            for c in controllers]  # fmt: skip
+    out = BatchOutput(7, runs, rows, series, np.arange(11) * 0.1)
+    rr = range(20, 20 + n_runs)
+    got, _ = encode_batch(out, controllers, rr, "ident")
+    assert got == _xarray_series_file(out, controllers, rr, "ident")
+
+
+def test_envelope_figure_from_memory_is_the_figure_from_the_files(tmp_path):
+    """The envelope figure of the kept series (plain arrays) equals that of the files."""
+    from ghvppc.campaign.draws import draw_run
+    from ghvppc.campaign.runner import build_manifest
+    from ghvppc.campaign.summary import plot_envelopes
+    from ghvppc.campaign.worker import BatchTask, run_batch, series_grid
+
+    case, d = _case(faults={2: "nan"})
+    spec = _spec(case, d, runs=4, batch_size=2)
+    grid = series_grid(*case.timing(), spec.series.every)
+    store = CampaignStore(tmp_path / "m")
+    store.root.mkdir()
+    manifest = build_manifest(spec, 2)
+    store.write_manifest(manifest)
+    store.bind(manifest)
+    store.keep_series(("e_alpha", "e_beta", "e_mu"), 2**20)
+    for b in (0, 1):
+        rr = range(2 * b, 2 * b + 2)
+        task = BatchTask(b, tuple(rr), tuple(draw_run(d, 11, i) for i in rr), case,
+                         spec.controllers, spec.series, grid)  # fmt: skip
+        store.write_batch(run_batch(task), spec.controllers, rr)
+    arrays = store.memory_series(range(2), spec.controllers, grid)
+    assert arrays is not None and np.isnan(arrays.data["e_alpha"]).any()  # run 2: NaN
+    a = plot_envelopes(arrays, tmp_path / "a.png")
+    with open_series(store.root, lazy=False) as ds:
+        b = plot_envelopes(ds, tmp_path / "b.png")
+    assert a is not None and b is not None
+    assert a.read_bytes() == b.read_bytes()

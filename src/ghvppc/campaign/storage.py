@@ -31,12 +31,14 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import io
 import json
 import logging
 import math
 import os
 import time
 from collections.abc import Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -62,6 +64,7 @@ __all__ = [
     "LEADING_COLUMNS",
     "CampaignError",
     "CampaignStore",
+    "SeriesArrays",
     "first_difference",
     "normalise_table",
     "open_series",
@@ -152,12 +155,20 @@ def table_digest(table: pd.DataFrame) -> str:
 
 def series_digest(ds: xr.Dataset) -> str:
     """SHA-256 of a batch's series: run, controller and time coordinates, every variable."""
+    return _series_checksum(ds["run"].values, [str(c) for c in ds["controller"].values],
+                            ds["time"].values,
+                            {str(v): ds[v].values for v in ds.data_vars})  # fmt: skip
+
+
+def _series_checksum(runs: Any, controllers: Sequence[str], time: Any,
+                     data: Mapping[str, Any]) -> str:  # fmt: skip
+    """:func:`series_digest` of the arrays of a batch's series (no Dataset needed)."""
     h = hashlib.sha256()
-    h.update(np.ascontiguousarray(np.asarray(ds["run"].values, dtype=np.int64)).tobytes())
-    h.update(json.dumps([str(c) for c in ds["controller"].values]).encode())
-    h.update(np.ascontiguousarray(np.asarray(ds["time"].values, dtype=np.float64)).tobytes())
-    for name in sorted(str(v) for v in ds.data_vars):
-        a = np.asarray(ds[name].values, dtype=np.float32)
+    h.update(np.ascontiguousarray(np.asarray(runs, dtype=np.int64)).tobytes())
+    h.update(json.dumps([str(c) for c in controllers]).encode())
+    h.update(np.ascontiguousarray(np.asarray(time, dtype=np.float64)).tobytes())
+    for name in sorted(data):
+        a = np.asarray(data[name], dtype=np.float32)
         a = np.where(np.isnan(a), np.float32(np.nan), a)  # one NaN bit pattern
         h.update(name.encode() + str(a.shape).encode())
         h.update(np.ascontiguousarray(a).tobytes())
@@ -311,6 +322,39 @@ def _batch_index(path: Path) -> int | None:
 
 
 # ----------------------------------------------------------------------------- store
+@dataclass(frozen=True)
+class SeriesArrays:
+    """A campaign's series in memory as plain arrays (what :func:`open_series` reads).
+
+    Attributes
+    ----------
+    runs : ndarray
+        Run indices, int64, ``(n_run,)``.
+    controllers : tuple of str
+        Controllers, in the campaign's order.
+    time : ndarray
+        The series time grid, s, ``(n_time,)``.
+    data : dict of ndarray
+        ``{variable: (n_run, n_controller, n_time) float32}`` (NaN where absent).
+    """
+
+    runs: np.ndarray
+    controllers: tuple[str, ...]
+    time: np.ndarray
+    data: dict[str, np.ndarray]
+
+    def to_dataset(self) -> xr.Dataset:
+        """The same values as an xarray Dataset (dims run, controller, time)."""
+        import xarray as xr
+
+        return xr.Dataset(
+            {v: (("run", "controller", "time"), a) for v, a in self.data.items()},
+            coords={"run": ("run", self.runs),
+                    "controller": ("controller", np.array(self.controllers, dtype=object)),
+                    "time": ("time", self.time)},
+        )  # fmt: skip
+
+
 class CampaignStore:
     """The files of one campaign folder.
 
@@ -587,28 +631,23 @@ class CampaignStore:
         self._series[output.batch] = (np.asarray(output.runs, dtype=np.int64)[order], kept)
 
     def memory_series(self, batches: Iterable[int], controllers: Sequence[str],
-                      time: np.ndarray) -> xr.Dataset | None:  # fmt: skip
-        """The kept series of ``batches`` (in order) as one Dataset, or ``None``.
+                      time: np.ndarray) -> SeriesArrays | None:  # fmt: skip
+        """The kept series of ``batches`` (in order), or ``None``.
 
         ``None`` unless every batch was written by this object with its series kept
         (a resumed campaign's earlier batches are in files only).  The values are
-        those of the files (:func:`open_series`): float32, runs in batch order.
+        those of the files (:func:`open_series`): float32, runs in batch order.  Plain
+        arrays (:class:`SeriesArrays`), no xarray Dataset: building one imports
+        ``dask.array`` when Dask is installed (~0.9 s CPU at the end of a campaign).
         """
-        import xarray as xr
-
         bs = list(batches)
         if not bs or any(b not in self._series for b in bs):
             return None
         runs = np.concatenate([self._series[b][0] for b in bs])
         names = list(self._series[bs[0]][1])
-        data = {v: (("run", "controller", "time"),
-                    np.concatenate([self._series[b][1][v] for b in bs], axis=0))
-                for v in names}  # fmt: skip
-        return xr.Dataset(data, coords={
-            "run": ("run", runs),
-            "controller": ("controller", np.array(list(controllers), dtype=object)),
-            "time": ("time", np.asarray(time, dtype=np.float64)),
-        })  # fmt: skip
+        data = {v: np.concatenate([self._series[b][1][v] for b in bs], axis=0) for v in names}
+        return SeriesArrays(runs, tuple(str(c) for c in controllers),
+                            np.asarray(time, dtype=np.float64), data)  # fmt: skip
 
     def write_batch(self, output: BatchOutput, controllers: Sequence[str],
                     runs: range | None = None) -> None:  # fmt: skip
@@ -681,14 +720,7 @@ def _encode(output: BatchOutput, controllers: Sequence[str], rr: range,
 
     series = None
     if output.series is not None and output.time is not None:
-        ds = batch_dataset(output, controllers)
-        # netCDF3 (scipy): ~15x faster to write than netCDF4/HDF5 for these small
-        # files (HDF5 metadata dominates) and just as lazily readable; no int64
-        ds = ds.assign_coords(run=ds["run"].astype(np.int32))
-        ds.attrs.update(ghvppc_campaign=ident, ghvppc_batch=str(int(output.batch)),
-                        ghvppc_runs=f"{rr.start}:{rr.stop}",
-                        ghvppc_checksum=series_digest(ds))  # fmt: skip
-        series = bytes(ds.to_netcdf(None, engine="scipy", format="NETCDF3_64BIT"))
+        series = _series_file(output, controllers, rr, ident)
     table = normalise_table(pd.DataFrame(output.rows), controllers)
     info = {"campaign": ident, "batch": int(output.batch), "runs": [rr.start, rr.stop],
             "rows": len(table), "checksum": table_digest(table)}  # fmt: skip
@@ -702,11 +734,9 @@ def warm_write_path() -> None:
     """Encode and write (to memory) a one-run batch: the imports and lazy set-up of a write.
 
     The first :meth:`CampaignStore.write_batch` otherwise spends ~1 s importing and
-    initialising pandas, pyarrow's Parquet writer and xarray's netCDF backend;
+    initialising pandas, pyarrow's Parquet writer and scipy's netCDF writer;
     :func:`ghvppc.campaign.runner.preload` runs this in a background thread.
     """
-    import io
-
     import pyarrow.parquet as pq
 
     from ghvppc.campaign.worker import BatchOutput
@@ -732,6 +762,71 @@ def _check_identity(info: Mapping[str, Any], identity: str | None, batch: int, r
     if info.get("rows") != rows:
         return f"{info.get('rows')} rows instead of {rows}"
     return None
+
+
+def _series_file(output: BatchOutput, controllers: Sequence[str], rr: range,
+                 ident: str) -> bytes:  # fmt: skip
+    """The series file of a batch: netCDF3 (64-bit offset) bytes, written with scipy directly.
+
+    netCDF3 (scipy): ~15x faster to write than netCDF4/HDF5 for these small files
+    (HDF5 metadata dominates) and just as lazily readable; no int64.  The bytes are
+    those ``xarray.Dataset.to_netcdf(engine="scipy", format="NETCDF3_64BIT")`` wrote
+    for :func:`batch_dataset` with ``run`` as int32 and the identity attributes (the
+    same dimensions, variables, attributes and order; tested byte for byte), without
+    xarray: building a Dataset imports ``dask.array`` and ``to_netcdf`` imports
+    ``distributed`` when they are installed (~1.3 s CPU of a campaign,
+    ``docs/campaign.md``, Session 8), and costs ~10 ms per batch besides.
+    """
+    from scipy.io import netcdf_file
+
+    from ghvppc.campaign.worker import SERIES_VARIABLES
+
+    assert output.series is not None and output.time is not None
+    order = np.argsort(np.asarray(output.runs), kind="stable")
+    runs = np.asarray(output.runs, dtype=np.int64)[order]
+    time = np.asarray(output.time, dtype=np.float64)
+    data = {v: np.asarray(arr, dtype=np.float32)[order] for v, arr in output.series.items()}
+    checksum = _series_checksum(runs, controllers, time, data)
+    names = [str(c).encode("utf-8") for c in controllers]
+    width = max((len(b) for b in names), default=0)
+    strdim = f"string{width}"
+    buf = _KeptBytes()
+    f = netcdf_file(buf, "w", version=2)  # version 2: the 64-bit offset format
+    # global attributes, dimensions and variables in xarray's order
+    f.batch = np.int32(output.batch)
+    f.ghvppc_campaign = ident
+    f.ghvppc_batch = str(int(output.batch))
+    f.ghvppc_runs = f"{rr.start}:{rr.stop}"
+    f.ghvppc_checksum = checksum
+    f.createDimension("run", runs.size)
+    f.createDimension("controller", len(names))
+    f.createDimension("time", time.size)
+    f.createDimension(strdim, width)
+    var = f.createVariable("time", "d", ("time",))
+    var.units, var.long_name, var._FillValue = "s", "time", np.float64(np.nan)
+    var[:] = time
+    var = f.createVariable("controller", "c", ("controller", strdim))
+    var._Encoding = "utf-8"
+    chars = np.array(names, dtype=f"S{max(width, 1)}").view("S1").reshape(len(names), -1)
+    var[:] = chars[:, :width]
+    for v, arr in data.items():
+        var = f.createVariable(v, "f", ("run", "controller", "time"))
+        var.units, var.long_name = SERIES_VARIABLES.get(v, "1"), _long_name(v)
+        var._FillValue = np.float32(np.nan)
+        var[:] = arr  # NaN bit patterns as they are (as xarray writes them)
+    var = f.createVariable("run", "i", ("run",))
+    var[:] = runs.astype(np.int32)
+    f.close()  # writes the file once
+    out = buf.getvalue()
+    io.BytesIO.close(buf)  # closed: netcdf_file's __del__ does not write it again
+    return out
+
+
+class _KeptBytes(io.BytesIO):
+    """A buffer :meth:`scipy.io.netcdf_file.close` writes into but cannot close."""
+
+    def close(self) -> None:
+        """Keep the bytes (closed with ``io.BytesIO.close`` once they are read)."""
 
 
 def batch_dataset(output: BatchOutput, controllers: Sequence[str]) -> xr.Dataset:

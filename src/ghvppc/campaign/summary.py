@@ -264,21 +264,39 @@ def envelope_percentiles(data: np.ndarray) -> np.ndarray:
 def plot_envelopes(
     ds: Any, path: str | Path, variables: Sequence[str] = ENVELOPE_VARIABLES
 ) -> Path | None:
-    """5/50/95 % envelopes over runs of each variable against time, per controller (deg)."""
+    """5/50/95 % envelopes over runs of each variable against time, per controller (deg).
+
+    ``ds``: an xarray Dataset (dims run, controller, time; :func:`~ghvppc.campaign.
+    storage.open_series`) or the same series as :class:`~ghvppc.campaign.storage.
+    SeriesArrays` (a campaign's series kept in memory).
+    """
     import matplotlib as mpl
     from matplotlib.figure import Figure  # pyplot-free: no backend switched, nothing registered
 
-    variables = [v for v in variables if v in ds.data_vars]
+    from ghvppc.campaign.storage import SeriesArrays
+
+    if isinstance(ds, SeriesArrays):
+        names, n_runs = list(ds.data), int(ds.runs.size)
+        controllers, t = list(ds.controllers), np.asarray(ds.time)
+
+        def values(var: str, j: int) -> np.ndarray:
+            return np.asarray(ds.data[var][:, j, :])
+    else:  # an xarray Dataset (open_series)
+        names, n_runs = [str(v) for v in ds.data_vars], int(ds.sizes["run"])
+        controllers, t = [str(c) for c in ds["controller"].values], np.asarray(ds["time"].values)
+
+        def values(var: str, j: int) -> np.ndarray:
+            return np.asarray(ds[var].isel(controller=j).values)
+
+    variables = [v for v in variables if v in names]
     if not variables:
         return None
-    controllers = [str(c) for c in ds["controller"].values]
-    t = np.asarray(ds["time"].values)
     fig = Figure(figsize=(8, 2.6 * len(variables)))
     axes = fig.subplots(len(variables), 1, sharex=True, squeeze=False)
     colours = mpl.rcParams["axes.prop_cycle"].by_key()["color"]
     for ax, var in zip(axes[:, 0], variables, strict=True):
         for j, ctrl in enumerate(controllers):
-            data = np.degrees(np.asarray(ds[var].isel(controller=j).values, dtype=np.float64))
+            data = np.degrees(np.asarray(values(var, j), dtype=np.float64))
             if not np.isfinite(data).any():
                 continue
             with np.errstate(all="ignore"), warnings.catch_warnings():
@@ -291,7 +309,7 @@ def plot_envelopes(
         ax.grid(True, alpha=0.3)
     axes[0, 0].legend(loc="upper right", fontsize=8)
     axes[-1, 0].set_xlabel("time [s]")
-    fig.suptitle(f"Tracking-error envelopes over {ds.sizes['run']} runs")
+    fig.suptitle(f"Tracking-error envelopes over {n_runs} runs")
     fig.tight_layout()
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -435,8 +453,9 @@ def write_summary(
 ) -> dict[str, Any]:
     """Write ``summary.md``, ``summary.json``, ``percentiles.csv`` and the plots.
 
-    ``series``: the campaign's series as a Dataset (dims run, controller, time)
-    holding at least :data:`ENVELOPE_VARIABLES`, when the caller has them in memory
+    ``series``: the campaign's series (a Dataset with dims run, controller, time, or
+    :class:`~ghvppc.campaign.storage.SeriesArrays`) holding at least
+    :data:`ENVELOPE_VARIABLES`, when the caller has them in memory
     (:meth:`~ghvppc.campaign.storage.CampaignStore.memory_series`); else the
     envelope figure reads the series files (:func:`~ghvppc.campaign.storage.open_series`).
     """
