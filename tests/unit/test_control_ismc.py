@@ -247,10 +247,19 @@ def _tanh_correctly_rounded(z: float) -> float:
         return float((e - 1) / (e + 1))
 
 
+def _tanh_exact(z: float) -> decimal.Decimal:
+    """``tanh(z)`` to 60 digits (the same evaluation as :func:`_tanh_correctly_rounded`)."""
+    with decimal.localcontext() as ctx:
+        ctx.prec = 60
+        e = (2 * decimal.Decimal(z)).exp()
+        return (e - 1) / (e + 1)
+
+
 def test_small_argument_tanh_is_correctly_rounded():
     # below 2^-27 the switching function returns z, which must be tanh(z) correctly
-    # rounded; above, it is libm's tanh unchanged.  Arguments: every power of two from
-    # 2^-60 to 2^-20 and its neighbouring floats, and 400 seeded values in between.
+    # rounded; above, it is the polynomial (test below) or libm's tanh.  Arguments:
+    # every power of two from 2^-60 to 2^-20 and its neighbouring floats, and 400
+    # seeded values in between.
     rng = np.random.default_rng(20261222)
     zs = []
     for e in range(-60, -19):
@@ -266,12 +275,68 @@ def test_small_argument_tanh_is_correctly_rounded():
                 assert got == v == _tanh_correctly_rounded(v), v
             else:
                 above += 1
-                assert got == math.tanh(v), v
+                assert got == I.tanh_small(v), v
     assert below > 500 and above > 100
     # signed zero, NaN and the saturated ends go through as tanh gives them
     assert math.copysign(1.0, I.switch_fn(I.SWITCH_TANH, -0.0, 1.0)) == -1.0
     assert math.isnan(I.switch_fn(I.SWITCH_TANH, math.nan, 1.0))
     assert I.switch_fn(I.SWITCH_TANH, -math.inf, 1.0) == -1.0
+    # from TANH_POLY_BELOW up: libm's tanh unchanged
+    for v in (I.TANH_POLY_BELOW, 0.3, 0.99, 1.5, 20.0, 400.0):
+        assert I.switch_fn(I.SWITCH_TANH, v, 1.0) == math.tanh(v)
+        assert I.switch_fn(I.SWITCH_TANH, -v, 1.0) == math.tanh(-v)
+
+
+def test_tanh_taylor_coefficients():
+    # the floats nearest to the exact Taylor coefficients of tanh z / z - 1 (in z^2)
+    from fractions import Fraction
+
+    a = [Fraction(1)]
+    for k in range(1, 11):
+        a.append(-sum(a[i] * a[k - 1 - i] for i in range(k)) / (2 * k + 1))
+    got = [getattr(I, f"TANH_C{k}") for k in range(1, 11)]
+    assert got == [float(c) for c in a[1:]]
+    assert a[1:4] == [Fraction(-1, 3), Fraction(2, 15), Fraction(-17, 315)]
+    # the first omitted term bounds the truncation (alternating, decreasing for w < 1/16)
+    a11 = -sum(a[i] * a[10 - i] for i in range(11)) / 23
+    assert abs(float(a11)) * I.TANH_POLY_BELOW**22 < 2.3e-18
+
+
+def test_polynomial_tanh_is_faithfully_rounded():
+    # from 2^-27 to 1/4 the switching function's tanh is the polynomial: within one ulp
+    # of the exact tanh (faithful rounding; the bound is derived in tanh_small's
+    # docstring: 0.5 ulp final rounding + < 0.1 ulp correction and coefficient
+    # roundings + 0.02 ulp truncation, the last two in ulps of z; tanh z > (47/48) z
+    # here, so an ulp of the result is at least half an ulp of z: < 0.74 ulp), odd
+    # exactly, and correctly rounded at least as often as libm's tanh.  Arguments:
+    # powers of two from 2^-27 to 2^-3, their neighbours, both ends of the range and
+    # 4,000 seeded values (log-uniform and uniform).
+    rng = np.random.default_rng(20261223)
+    zs = [I.TANH_LINEAR_BELOW, math.nextafter(I.TANH_POLY_BELOW, 0.0)]
+    for e in range(-27, -2):
+        p2 = 2.0**e
+        zs += [p2, math.nextafter(p2, 0.0), math.nextafter(p2, 1.0)]
+    zs += list(2.0 ** rng.uniform(-27.0, -2.0, 2000))
+    zs += list(rng.uniform(0.0, I.TANH_POLY_BELOW, 2000))
+    worst = 0.0
+    poly_cr = libm_cr = 0
+    n = 0
+    for z in zs:
+        if not (I.TANH_LINEAR_BELOW <= z < I.TANH_POLY_BELOW):
+            continue
+        n += 1
+        got = I.switch_fn(I.SWITCH_TANH, z, 1.0)
+        assert got == I.tanh_small(z)
+        assert I.switch_fn(I.SWITCH_TANH, -z, 1.0) == -got
+        exact = _tanh_exact(z)
+        ulp = math.ulp(float(exact))
+        err = abs(float((decimal.Decimal(got) - exact) / decimal.Decimal(ulp)))
+        worst = max(worst, err)
+        poly_cr += got == float(exact)
+        libm_cr += math.tanh(z) == float(exact)
+    assert n > 3900
+    assert worst < 1.0
+    assert poly_cr >= libm_cr
 
 
 def test_novel_channel_is_novel_step_plus_reference():

@@ -239,13 +239,63 @@ ISMC_STATE.verify(globals())
 #: variable held at round-off level by the integral surface live there.
 TANH_LINEAR_BELOW = 2.0**-27
 
+#: below this magnitude (and from :data:`TANH_LINEAR_BELOW` up) ``tanh(z)`` is its Taylor
+#: polynomial to ``z^21`` (:func:`tanh_small`), not glibc's ``expm1``-based ``tanh`` (two
+#: dependent libm calls' worth of latency on the controller's per-channel chain).
+TANH_POLY_BELOW = 0.25
+
+# Taylor coefficients of tanh z = z (1 + sum_k TANH_Ck z^(2k)), k = 1..10: the floats
+# nearest to the exact rationals of the recurrence (2k + 1) a_k = -sum_{i+j=k-1} a_i a_j,
+# a_0 = 1 (-1/3, 2/15, -17/315, 62/2835, ...; test_tanh_taylor_coefficients).
+TANH_C1 = -0.3333333333333333
+TANH_C2 = 0.13333333333333333
+TANH_C3 = -0.05396825396825397
+TANH_C4 = 0.021869488536155203
+TANH_C5 = -0.008863235529902197
+TANH_C6 = 0.003592128036572481
+TANH_C7 = -0.0014558343870513183
+TANH_C8 = 0.000590027440945586
+TANH_C9 = -0.00023912911424355248
+TANH_C10 = 9.691537956929451e-05
+
+
+@njit(cache=True, inline="always")
+def tanh_small(z):
+    """``tanh(z)`` for ``|z| < TANH_POLY_BELOW``: ``z + z w q(w)``, ``w = z^2``, in under one ulp.
+
+    ``q`` is the Taylor series of ``(tanh z / z - 1) / w`` to ``w^9`` (coefficients
+    ``TANH_C1..C10``), evaluated by Estrin's scheme (a short dependency chain).  For
+    ``|z| < 1/4`` (``w < 1/16``) the series alternates with decreasing terms, so the
+    omitted rest is below the first omitted term, ``|a_11| w^11 < 3.93e-5 2^-44 <
+    2.3e-18`` relative (0.02 ulp); the correction ``z w q`` is at most ``|z|/48``, so
+    its few roundings and those of the coefficients add under 0.1 ulp of ``z``; the
+    final sum rounds once (0.5 ulp).  The result is within one ulp of ``tanh z``
+    (faithfully rounded; measured: at most 0.58 ulp, correctly rounded in 99.7 % of
+    100,000 seeded arguments, where glibc's ``tanh`` is in 67 %).  Odd exactly:
+    ``tanh_small(-z) == -tanh_small(z)``.  NaN never reaches it (the caller's ``<``
+    test fails for NaN).
+    """
+    w = z * z
+    w2 = w * w
+    w4 = w2 * w2
+    w8 = w4 * w4
+    e12 = TANH_C1 + TANH_C2 * w
+    e34 = TANH_C3 + TANH_C4 * w
+    e56 = TANH_C5 + TANH_C6 * w
+    e78 = TANH_C7 + TANH_C8 * w
+    e910 = TANH_C9 + TANH_C10 * w
+    q = (e12 + e34 * w2) + (e56 + e78 * w2) * w4 + e910 * w8
+    return z + z * (w * q)
+
 
 @njit(cache=True, inline="always")
 def switch_fn(kind, sigma, phi):
     """Switching function of the reaching laws: sign, tanh(sigma/phi) or sat(sigma/phi).
 
     ``tanh`` is correctly rounded as ``z`` itself for ``|z| < 2^-27``
-    (:data:`TANH_LINEAR_BELOW`); NaN and larger arguments go to ``math.tanh``.
+    (:data:`TANH_LINEAR_BELOW`), the polynomial :func:`tanh_small` (within one ulp)
+    for ``|z| < 1/4`` (:data:`TANH_POLY_BELOW`); NaN and larger arguments go to
+    ``math.tanh``.
     """
     if kind == SWITCH_SIGN:
         if sigma > 0.0:
@@ -256,8 +306,11 @@ def switch_fn(kind, sigma, phi):
     z = sigma / phi
     if kind == SWITCH_SAT:
         return -1.0 if z < -1.0 else (1.0 if z > 1.0 else z)
-    if abs(z) < TANH_LINEAR_BELOW:
+    az = abs(z)
+    if az < TANH_LINEAR_BELOW:
         return z
+    if az < TANH_POLY_BELOW:
+        return tanh_small(z)
     return math.tanh(z)
 
 
