@@ -444,11 +444,10 @@ def ismc_step(mode, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag, pt=None):
         ``step_at_point``: :func:`ghvppc.control.affine.affine_terms` reads its
         trigonometric and air data instead of evaluating them); ``None``: evaluated here.
     """
-    (g00, g01, g02, g10, g11, g12, g20, g21, g22, ff0, ff1, ff2, fs0, fs1, fs2,
-     sa, ca, sb, cb, _mach, _qbar) = affine_terms(x, MP, pt)  # fmt: skip
     sw = int(CP[IP_SWITCH])
 
     # ---------------- outer loop: angles -> virtual rate command -----------------------
+    # y_i holds e_dot*_i until the affine model's f_s is known (below)
     y0 = 0.0
     y1 = 0.0
     y2 = 0.0
@@ -501,13 +500,12 @@ def ismc_step(mode, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag, pt=None):
         s = switch_fn(sw, sigma, CP[IP_PHI_O + i])
         edot = (-(tc - tc_ref) - c_o * ev - CP[IP_K1 + i] * s - CP[IP_K2 + i] * sigma) / td
         edot -= CP[IP_DSE + i] * s
-        yi = cmd_dot[i] - (fs0 if i == 0 else (fs1 if i == 1 else fs2)) + edot
         if i == 0:
-            y0 = yi
+            y0 = edot
         elif i == 1:
-            y1 = yi
+            y1 = edot
         else:
-            y2 = yi
+            y2 = edot
         diag[G_E + i] = e
         diag[G_RHO_L + i] = rho_l
         diag[G_RHO_U + i] = rho_u
@@ -516,6 +514,15 @@ def ismc_step(mode, t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag, pt=None):
         diag[G_RESET + i] = reset
         diag[G_OUTSIDE + i] = outside
         diag[G_SIGMA_O + i] = sigma
+    # the affine model after the channels (it needs none of their values, they none of
+    # its until here): the channels' latency-bound chain (T2, switching function, edot)
+    # then overlaps the start of the model's independent work instead of waiting behind
+    # it (the same operations: y_i = (Theta_dot_d - f_s) + e_dot*, as before)
+    (g00, g01, g02, g10, g11, g12, g20, g21, g22, ff0, ff1, ff2, fs0, fs1, fs2,
+     sa, ca, sb, cb, _mach, _qbar) = affine_terms(x, MP, pt)  # fmt: skip
+    y0 = cmd_dot[0] - fs0 + y0
+    y1 = cmd_dot[1] - fs1 + y1
+    y2 = cmd_dot[2] - fs2 + y2
     wq, wr, wp = gs_solve_trig(sa, ca, sb, cb, y0, y1, y2)
 
     # ---------------- omega_dot_d: first-order filter on omega_v ------------------------
