@@ -51,15 +51,23 @@ FLOOR_1000_S = 4.6
 BAR_1000_S = 10.0
 
 
-def _spec(scenario: str, controller: str, runs: int, batch_size: int | None = None) -> Any:
+def _spec(
+    scenario: str, controller: str, runs: int, batch_size: int | None = None, record: str = ""
+) -> Any:
+    """The campaign; ``record="full"``: its runs record every group (as before the summary
+    record: the same table)."""
     from ghvppc.campaign.cases import ScenarioCase
     from ghvppc.campaign.dispersions import load_dispersions
     from ghvppc.campaign.runner import CampaignSpec
     from ghvppc.campaign.worker import SeriesSpec
     from ghvppc.scenarios.loader import load_scenario
 
+    class FullRecordCase(ScenarioCase):
+        record = "full"
+
     disp = load_dispersions("paper-reentry")
-    case = ScenarioCase(load_scenario(scenario), disp)
+    kind = FullRecordCase if record == "full" else ScenarioCase
+    case = kind(load_scenario(scenario), disp)
     return CampaignSpec(case, (controller,), runs, 2024, disp, series=SeriesSpec(every=0.1),
                         batch_size=batch_size)  # fmt: skip
 
@@ -74,6 +82,7 @@ def stage_costs(spec: Any, n: int = 10, batch: int | None = None) -> dict[str, f
         BatchOutput,
         _base_row,
         _series_of,
+        case_record,
         evaluate_result,
         series_grid,
         simulate_view,
@@ -84,6 +93,7 @@ def stage_costs(spec: Any, n: int = 10, batch: int | None = None) -> dict[str, f
     case, ctrl = spec.case, spec.controllers[0]
     grid = series_grid(*case.timing(), spec.series.every)
     kernel = [0.0]
+    kernel_full = [0.0]
     real_loop = engine.compiled_loop
 
     def timed_loop(controller: Any) -> Any:
@@ -111,6 +121,7 @@ def stage_costs(spec: Any, n: int = 10, batch: int | None = None) -> dict[str, f
             if i == 1:  # the first run warms caches
                 acc.clear()
                 kernel[0] = 0.0
+                kernel_full[0] = 0.0
                 rows.clear()
                 series.clear()
             t = time.thread_time()
@@ -118,10 +129,18 @@ def stage_costs(spec: Any, n: int = 10, batch: int | None = None) -> dict[str, f
             t = tick("draw", t)
             s = case.build(ctrl, d, i)
             t = tick("spec build", t)
-            r = simulate_view(s)
+            k_before = kernel[0]
+            r = simulate_view(s, "full")  # the full record, for comparison (same row)
+            kernel_full[0] += kernel[0] - k_before
+            kernel[0] = k_before
+            t = time.thread_time()
+            ev_full = evaluate_result(case, r, s)
+            t = tick("(full record: flags + metrics)", t)
+            r = simulate_view(s, case_record(case))
             t = tick("simulate call", t)
             ev = evaluate_result(case, r, s)
             t = tick("flags + metrics", t)
+            assert ev == ev_full or str(ev) == str(ev_full)  # NaN != NaN
             ser = _series_of(r, s, spec.series.variables, grid)
             t = tick("series extraction", t)
             rows.append({**_base_row(i, ctrl, d), **ev})
@@ -138,6 +157,7 @@ def stage_costs(spec: Any, n: int = 10, batch: int | None = None) -> dict[str, f
         engine.compiled_loop = real_loop
     out = {k: v / n for k, v in acc.items()}
     out["kernel (run_loop)"] = kernel[0] / n
+    out["(full record: kernel)"] = kernel_full[0] / n
     out["simulate call"] -= out["kernel (run_loop)"]
     # the driver's writes: a batch of `batch` rows (the measured rows repeated)
     import numpy as np
@@ -209,7 +229,9 @@ def main() -> None:
     ap.add_argument("--controller", default="nppc")
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument(
-        "--skip", default="", help="skip some of: serial,pool1,pool,dask,prange,threads"
+        "--skip",
+        default="",
+        help="skip some of: serial,pool1,pool,dask,prange,threads,threads-full",
     )
     ap.add_argument("--repeat", type=int, default=1, help="interleaved rounds (best is kept)")
     args = ap.parse_args()
@@ -225,6 +247,7 @@ def main() -> None:
     )
     from ghvppc.campaign.prange import PrangeExecutor
     from ghvppc.campaign.threads import ThreadExecutor
+    from ghvppc.campaign.worker import case_record
 
     k = args.workers or cpu_count()
     print(f"machine: {cpu_count()} cores, load average {os.getloadavg()[0]:.2f} "
@@ -233,6 +256,8 @@ def main() -> None:
     st = stage_costs(spec, args.stage_runs)
     kern = st.pop("kernel (run_loop)")
     before = st.pop("(before: xarray metrics)")
+    kern_full = st.pop("(full record: kernel)")
+    metrics_full = st.pop("(full record: flags + metrics)")
     worker_keys = ["draw", "spec build", "simulate call", "flags + metrics",
                    "series extraction", "row assembly"]  # fmt: skip
     driver_keys = ["part + series write (driver)", "final runs.parquet (driver)"]
@@ -245,6 +270,9 @@ def main() -> None:
     print(f"  {'overhead outside the kernel':32s} {over * 1e3:8.3f} ms   {over / kern:6.1%}")
     print(f"  (metrics through xarray, as before: {before * 1e3:.2f} ms; compiled: "
           f"{st['flags + metrics'] * 1e3:.2f} ms incl. flags)")  # fmt: skip
+    print(f"  (the runs record {case_record(spec.case)!r}; the same runs with the full record, "
+          f"interleaved: kernel {kern_full * 1e3:.3f} ms, flags + metrics "
+          f"{metrics_full * 1e3:.3f} ms)")  # fmt: skip
     ideal = 1000 * kern / k
     print(f"  kernel-only wall for 1,000 runs on {k} cores: {ideal:.2f} s "
           f"({ideal / FLOOR_1000_S:.2f}x the 4.6 s floor)")  # fmt: skip
@@ -255,6 +283,7 @@ def main() -> None:
         ("pool", f"process pool, {k} workers", lambda: ProcessExecutor(k)),
         ("prange", f"numba prange, {k} threads", lambda: PrangeExecutor(k)),
         ("threads", f"worker threads, {k}", lambda: ThreadExecutor(k)),
+        ("threads-full", f"worker threads, {k}, full record", lambda: ThreadExecutor(k)),
         ("dask", f"dask LocalCluster, {k} workers", lambda: DaskExecutor("local", n_workers=k)),
     ]
     skip = {s.strip() for s in args.skip.split(",") if s.strip()}
@@ -264,6 +293,8 @@ def main() -> None:
     run_specs_parallel([spec.case.build(args.controller, draw_run(spec.dispersions, 1, 0), 0)])
     small_n = max(1, args.runs // 4)
     small = _spec(args.scenario, args.controller, small_n)
+    full_specs = (_spec(args.scenario, args.controller, args.runs, record="full"),
+                  _spec(args.scenario, args.controller, small_n, record="full"))  # fmt: skip
     best: dict[str, tuple[float, float]] = {}
     ref: dict[int, Any] = {}
     print(f"\nexecutors: {args.runs} and {small_n} runs, series every 0.1 s, no summary/plots, "
@@ -273,7 +304,7 @@ def main() -> None:
             if key in skip:
                 continue
             walls, cpus = [], []
-            for sp in (spec, small):
+            for sp in full_specs if key.endswith("-full") else (spec, small):
                 wall, cpu, table = _campaign(sp, make())
                 walls.append(wall)
                 cpus.append(cpu)
@@ -294,7 +325,8 @@ def main() -> None:
         per_run = (w_big - w_small) / (args.runs - small_n)
         start = w_big - per_run * args.runs
         w1000 = start + 1000 * per_run
-        mark = "  <- default" if label.startswith(_label_prefix(default)) else ""
+        default_like = label.startswith(_label_prefix(default)) and "full record" not in label
+        mark = "  <- default" if default_like else ""
         print(f"  {label:30s} {w_big:7.2f} s / {w_small:6.2f} s: start-up {start:5.2f} s, "
               f"{per_run * 1e3:6.2f} ms/run ({per_run * k / kern:4.2f}x kernel/{k}), "
               f"1,000 runs ~{w1000:5.1f} s{mark}")  # fmt: skip

@@ -76,8 +76,9 @@ def test_compiled_metrics_equal_compute_metrics(scenario, controller, overrides)
     info = json.loads(spec.attrs["scenario_info"])
     ref = reference_metrics(result, info)  # through to_xarray, as ScenarioResult.metrics()
     _same(ref, case.metrics(result, spec))
-    # the same through reused buffers (views, no Mach arrays)
+    # the same through reused buffers (views, no Mach arrays), and from the summary record
     _same(ref, case.metrics(simulate_view(spec), spec))
+    _same(ref, case.metrics(simulate_view(spec, "summary"), spec))
 
 
 def test_compiled_metrics_of_failed_and_generic_runs():
@@ -141,9 +142,13 @@ def test_true_plant_draw_builds_the_full_path_spec_and_row():
             base = _base_row(i, ctrl, draw)
             row_f, ser_f = result_row(case, base, fast, simulate_view(fast), sspec, grid)
             row_r, ser_r = result_row(case, base, full, run(full), sspec, grid)
+            row_s, ser_s = result_row(case, base, fast, simulate_view(fast, "summary"), sspec,
+                                      grid)  # fmt: skip
             _same(row_r, row_f)
+            _same(row_r, row_s)
             for v in ser_r:
                 np.testing.assert_array_equal(ser_r[v], ser_f[v])
+                np.testing.assert_array_equal(ser_r[v], ser_s[v])
 
 
 def test_rejected_true_plant_draw_keeps_the_scenarios_message():
@@ -202,8 +207,8 @@ def test_fused_pass_equals_the_general_blocks():
         F, B = fm._scratch(n)
         t_ref = float(t[n // 2] * (trial % 4 > 1))
         band = 0.005 + 0.015 * (trial % 5 == 0)
-        args = (t, x, cmd, diag, flags, bool(trial % 2), t_ref, band, fm.SS_FRACTION, 0.01,
-                rng.uniform(0.1, 5.0))  # fmt: skip
+        args = (t, x, cmd, diag, fm._diag_columns(diag), flags, bool(trial % 2), t_ref, band,
+                fm.SS_FRACTION, 0.01, rng.uniform(0.1, 5.0))  # fmt: skip
         general = fm._all(*args, F, B, 0)
         for mode in (1, 2):  # the fused rows, the single pass
             fused = fm._all(*args, F, B, mode)

@@ -11,7 +11,7 @@ from ghvppc.control.fixed import pack_fixed
 from ghvppc.control.protocol import FixedGainController
 from ghvppc.integrate.tableaus import RK4
 from ghvppc.simulate.evaluation import StepScenario
-from ghvppc.simulate.loop import controller_loop, default_health
+from ghvppc.simulate.loop import N_SUMMARY_DIAG, controller_loop, default_health
 from ghvppc.simulate.python_loop import run_python_controller
 from ghvppc.vehicle.params import DisturbanceEvent
 
@@ -29,6 +29,7 @@ def _buffers(m):
     return [
         np.zeros(m), np.zeros((m, 18)), np.zeros((m, 3)), np.zeros((m, 3)),
         np.zeros((m, 3)), np.zeros((m, N_DIAG)), np.zeros(m, dtype=np.int64), np.zeros(m),
+        np.zeros((0, N_SUMMARY_DIAG)),
     ]  # fmt: skip
 
 

@@ -346,12 +346,23 @@ def test_loop_outputs_declaration_drives_buffers_and_memory_estimate() -> None:
 
     from ghvppc.simulate import engine, loop
 
-    names = [name for name, _, _ in engine.LOOP_OUTPUTS]
+    names = [name for name, _, _, _ in engine.LOOP_OUTPUTS]
     assert [f.name for f in dataclasses.fields(engine.LoopBuffers)] == names
     params = list(inspect.signature(loop.run_loop).parameters)
     assert params[-len(names) :] == [f"out_{n}" for n in names]
-    buf = engine.LoopBuffers.allocate(7)
-    assert [a.shape for a in buf.arrays()] == [(7, *s) for _, s, _ in engine.LOOP_OUTPUTS]
-    assert sum(a.nbytes for a in buf.arrays()) == 7 * engine.LOOP_SAMPLE_BYTES
-    stacked = engine.LoopBuffers.allocate(5, runs=3)
-    assert sum(a.nbytes for a in stacked.arrays()) == 15 * engine.LOOP_SAMPLE_BYTES
+    for record in engine.RECORDS:
+        kept = [record in r for _, _, _, r in engine.LOOP_OUTPUTS]
+        buf = engine.LoopBuffers.allocate(7, record=record)
+        assert buf.record == record and buf.capacity == 7
+        assert [a.shape for a in buf.arrays()] == [
+            (7 if k else 0, *s) for (_, s, _, _), k in zip(engine.LOOP_OUTPUTS, kept, strict=True)
+        ]
+        per_sample = engine.record_sample_bytes(record)
+        assert sum(a.nbytes for a in buf.arrays()) == 7 * per_sample
+        stacked = engine.LoopBuffers.allocate(5, runs=3, record=record)
+        assert sum(a.nbytes for a in stacked.arrays()) == 15 * per_sample
+        assert stacked.run(1).record == record
+    assert engine.record_sample_bytes("full") == engine.LOOP_SAMPLE_BYTES == 528
+    assert engine.record_sample_bytes("summary") == 288
+    with pytest.raises(ValueError, match="record must be one of"):
+        engine.LoopBuffers.allocate(7, record="none")

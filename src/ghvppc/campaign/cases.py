@@ -19,7 +19,7 @@ import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal, Protocol
+from typing import Any, ClassVar, Literal, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,7 +42,15 @@ _TRUE_PLANT_KEYS = ("plant.uncertainty.", "plant.disturbances.")
 
 
 class Case(Protocol):
-    """Interface of a campaign case."""
+    """Interface of a campaign case.
+
+    Optional: ``record = "summary"`` (a class attribute) when ``metrics`` reads only
+    what the loop's summary record keeps (``t``, ``x``, ``cmd``, ``flags``, ``mach``
+    and the :data:`~ghvppc.simulate.loop.SUMMARY_DIAG` columns of ``diag``; not
+    ``u`` or ``cmd_dot``): the runs then record 288 instead of 528 bytes a sample
+    (:func:`ghvppc.campaign.worker.case_record`).  Without it a case gets the full
+    record.
+    """
 
     label: str
     controllers_default: tuple[str, ...]
@@ -98,6 +106,8 @@ class ScenarioCase:
     dispersions: DispersionSet
     sweep_value: float | None = None
     label: str = ""
+    #: the metrics are the compiled ones (:meth:`metrics`): the summary record suffices
+    record: ClassVar[str] = "summary"
     controllers_default: tuple[str, ...] = ()
     _base: dict[str, Any] = field(default_factory=dict, repr=False)
     _specs: dict[str, RunSpec] = field(default_factory=dict, repr=False)
@@ -280,6 +290,8 @@ class FixedGainCase:
     sleep: float = 0.0
     label: str = "fixed-gain"
     controllers_default: tuple[str, ...] = ()
+    #: the metrics are the compiled ones (:meth:`metrics`): the summary record suffices
+    record: ClassVar[str] = "summary"
     _base: dict[str, Any] = field(default_factory=dict, repr=False)
     _cache: dict[str, Any] = field(default_factory=dict, repr=False)
 

@@ -39,7 +39,6 @@ import numpy as np
 
 from ghvppc._jit import njit
 from ghvppc.atmosphere.us76 import atmosphere_scalar
-from ghvppc.control.diagnostics import G_OUTSIDE, G_RESET, G_RHO_L, G_RHO_U
 from ghvppc.metrics import (
     AMPLITUDE_LIMIT_FRACTION,
     CHANNELS,
@@ -54,6 +53,7 @@ from ghvppc.metrics import (
     step_metrics,
 )
 from ghvppc.metrics.core import _attr_float, _num, _tracked
+from ghvppc.simulate.loop import diag_offsets
 from ghvppc.vehicle.layout import S_ALPHA, S_DE, S_H, S_V
 
 __all__ = ["ever_outside", "in_database_range", "np_sum", "run_metrics"]
@@ -547,7 +547,8 @@ def _combine(vals, n):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _one_pass(t, x, cmd, diag, flags, ppc, t_ref, band, ss_fraction, amp_thr, rate_thr, F, out):
+def _one_pass(t, x, cmd, diag, dcol, flags, ppc, t_ref, band, ss_fraction, amp_thr, rate_thr, F,
+              out):  # fmt: skip
     """:func:`_fast` straight from the recorded arrays: one pass, no full-length rows.
 
     Returns ``False`` (``out`` then unspecified) when the run is not regular (a
@@ -559,11 +560,13 @@ def _one_pass(t, x, cmd, diag, flags, ppc, t_ref, band, ss_fraction, amp_thr, ra
     ``((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))``, then the rest added in
     order; fewer than eight: added in order from 0.0), the leaves combined by the
     same tree (:func:`_combine`).  The tail and the durations (compacted, usually
-    short) are stored and summed as in :func:`_fast`.
+    short) are stored and summed as in :func:`_fast`.  ``dcol``: the columns
+    ``(rho_lower, rho_upper, pcr_reset)`` of ``diag`` (:func:`_diag_columns`).
     """
     n = t.shape[0]
     if n < 2:
         return False
+    c_lo, c_up, c_rs = dcol[0], dcol[1], dcol[2]
     for i in range(n):
         if not math.isfinite(t[i]) or (i > 0 and not t[i] > t[i - 1]):
             return False
@@ -624,14 +627,14 @@ def _one_pass(t, x, cmd, diag, flags, ppc, t_ref, band, ss_fraction, amp_thr, ra
             h = t[i + 1] - t[i]
             for k in range(3):
                 if ppc:
-                    lo_b, up_b = diag[i, G_RHO_L + k], diag[i, G_RHO_U + k]
+                    lo_b, up_b = diag[i, c_lo + k], diag[i, c_up + k]
                     if not (math.isfinite(lo_b) and math.isfinite(up_b)):
                         return False
                     o = (e0[k] <= lo_b) or (e0[k] >= up_b)
                     if o and not prev_out[k]:
                         n_out[k] += 1
                     prev_out[k] = o
-                    rs = diag[i, G_RESET + k]
+                    rs = diag[i, c_rs + k]
                     if math.isfinite(rs) and rs > 0.5:
                         resets[k] += 1
                     if o:
@@ -702,13 +705,13 @@ def _one_pass(t, x, cmd, diag, flags, ppc, t_ref, band, ss_fraction, amp_thr, ra
         nt += 1
     if ppc:
         for k in range(3):
-            lo_b, up_b = diag[n - 1, G_RHO_L + k], diag[n - 1, G_RHO_U + k]
+            lo_b, up_b = diag[n - 1, c_lo + k], diag[n - 1, c_up + k]
             if not (math.isfinite(lo_b) and math.isfinite(up_b)):
                 return False
             o = (e0[k] <= lo_b) or (e0[k] >= up_b)
             if o and not prev_out[k]:
                 n_out[k] += 1
-            rs = diag[n - 1, G_RESET + k]
+            rs = diag[n - 1, c_rs + k]
             if math.isfinite(rs) and rs > 0.5:
                 resets[k] += 1
     span_s = 0.0 + _combine(sums[_ST_DT], m)
@@ -750,7 +753,7 @@ def _one_pass(t, x, cmd, diag, flags, ppc, t_ref, band, ss_fraction, amp_thr, ra
 
 
 @njit(cache=True, nogil=True)
-def _all(t, x, cmd, diag, flags, ppc, t_ref, band, ss_fraction, amp_thr, rate_thr, F, B,
+def _all(t, x, cmd, diag, dcol, flags, ppc, t_ref, band, ss_fraction, amp_thr, rate_thr, F, B,
          fast=2):  # fmt: skip
     """Every compiled metric of one run; the arrays are read row by row once; no allocation.
 
@@ -762,13 +765,16 @@ def _all(t, x, cmd, diag, flags, ppc, t_ref, band, ss_fraction, amp_thr, rate_th
     default), the single pass :func:`_one_pass` over the recorded arrays, with
     ``fast=1`` the columns gathered into rows and then the fused pass :func:`_fast`;
     any other run (or ``fast=0``) the blocks :func:`_channel`, :func:`_surface` and
-    the aero loop.  The three give the same numbers (tested).
+    the aero loop.  The three give the same numbers (tested).  ``dcol``: the columns
+    ``(rho_lower, rho_upper, pcr_reset)`` of ``diag`` (:func:`_diag_columns`: the full
+    record's diagnostics or a summary record's).
     """
     n = t.shape[0]
     out = np.empty(N_OUT)
-    if fast == 2 and _one_pass(t, x, cmd, diag, flags, ppc, t_ref, band, ss_fraction, amp_thr,
-                               rate_thr, F, out):  # fmt: skip
+    if fast == 2 and _one_pass(t, x, cmd, diag, dcol, flags, ppc, t_ref, band, ss_fraction,
+                               amp_thr, rate_thr, F, out):  # fmt: skip
         return out
+    c_lo, c_up, c_rs = dcol[0], dcol[1], dcol[2]
     win = B[_WIN]
     n_win = 0
     n_bad = 0
@@ -785,10 +791,10 @@ def _all(t, x, cmd, diag, flags, ppc, t_ref, band, ss_fraction, amp_thr, rate_th
             regular = regular and math.isfinite(dk)
         if ppc:
             for k in range(3):
-                lo, up = diag[i, G_RHO_L + k], diag[i, G_RHO_U + k]
+                lo, up = diag[i, c_lo + k], diag[i, c_up + k]
                 F[_LO + k, i] = lo
                 F[_UP + k, i] = up
-                F[_RS + k, i] = diag[i, G_RESET + k]
+                F[_RS + k, i] = diag[i, c_rs + k]
                 regular = regular and math.isfinite(lo) and math.isfinite(up)
         regular = regular and fin and (i == 0 or t[i] > t[i - 1])
         if win[i]:
@@ -822,6 +828,15 @@ def _all(t, x, cmd, diag, flags, ppc, t_ref, band, ss_fraction, amp_thr, rate_th
     out[_AERO0 + A_N] = n_win
     out[_AERO0 + A_NONFINITE] = n_bad
     return out
+
+
+def _diag_columns(diag: Any) -> Any:
+    """The columns ``(rho_lower, rho_upper, pcr_reset)`` of a recorded diagnostics array.
+
+    A full record's (``N_DIAG`` columns) or a summary record's
+    (:func:`ghvppc.simulate.loop.diag_offsets`).
+    """
+    return np.array(diag_offsets(diag.shape[1])[:3], dtype=np.int64)
 
 
 _SCRATCH = threading.local()
@@ -899,8 +914,9 @@ def run_metrics(
     amp_thr = AMPLITUDE_LIMIT_FRACTION * limit
     rate_thr = RATE_LIMIT_FRACTION * rlim
     F, B = _scratch(t_all.shape[0])
-    v = _all(t_all, x, cmd, np.asarray(result.diag, dtype=np.float64), np.asarray(result.flags),
-             ppc, float(t_ref), TRACK_BAND, SS_FRACTION, amp_thr, rate_thr, F, B)  # fmt: skip
+    diag = np.asarray(result.diag, dtype=np.float64)
+    v = _all(t_all, x, cmd, diag, _diag_columns(diag), np.asarray(result.flags), ppc,
+             float(t_ref), TRACK_BAND, SS_FRACTION, amp_thr, rate_thr, F, B)  # fmt: skip
     tw = t_all[win]
     out["t_start"] = _num(float(tw[0])) if tw.size else None
     out["t_end"] = _num(float(tw[-1])) if tw.size else None
@@ -994,15 +1010,19 @@ def in_database_range(
 
 
 @njit(cache=True, nogil=True)
-def _outside(diag):  # pragma: no cover - compiled
+def _outside(diag, c_out):  # pragma: no cover - compiled
     for i in range(diag.shape[0]):
         for k in range(3):
-            if diag[i, G_OUTSIDE + k] > 0.5:  # NaN is not (nan_to_num(NaN) = 0)
+            if diag[i, c_out + k] > 0.5:  # NaN is not (nan_to_num(NaN) = 0)
                 return True
     return False
 
 
 def ever_outside(diag: Any) -> bool:
-    """``np.any(np.nan_to_num(diag[:, G_OUTSIDE:G_OUTSIDE + 3], nan=0.0) > 0.5)``, compiled."""
+    """``np.any(np.nan_to_num(diag[:, G_OUTSIDE:G_OUTSIDE + 3], nan=0.0) > 0.5)``, compiled.
+
+    ``diag``: a full record's diagnostics or a summary record's (its ``outside``
+    columns, :func:`ghvppc.simulate.loop.diag_offsets`).
+    """
     d = np.asarray(diag, dtype=np.float64)
-    return bool(d.shape[0] > 0 and _outside(d))
+    return bool(d.shape[0] > 0 and _outside(d, diag_offsets(d.shape[1])[3]))

@@ -29,6 +29,7 @@ from ghvppc.campaign.worker import (
     BatchAssembly,
     BatchTask,
     _base_row,
+    case_record,
     error_row,
     result_row,
 )
@@ -44,7 +45,7 @@ run_loop: Any = None
 
 def _run_many(
     x0s, t0s, dts, nsteps, Ps, Ds, A, b, c, cts, cvs, taus, CPs, CSs, MPs, Hs, decims,
-    out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag, out_mach,
+    out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag, out_mach, out_summary_diag,
     saved, codes, t_ends,
 ):  # fmt: skip
     """Template: ``run_loop`` (one controller's) over the stacked runs, in parallel."""
@@ -53,7 +54,7 @@ def _run_many(
             x0s[i], t0s[i], dts[i], nsteps[i], Ps[i], Ds[i], A, b, c, cts[i], cvs[i], taus[i],
             CPs[i], CSs[i], MPs[i], Hs[i], decims[i],
             out_t[i], out_x[i], out_cmd[i], out_cmd_dot[i], out_u[i], out_diag[i], out_flag[i],
-            out_mach[i],
+            out_mach[i], out_summary_diag[i],
         )  # fmt: skip
         saved[i] = s
         codes[i] = code
@@ -98,21 +99,21 @@ class StackedBuffers:
 
     The executor keeps ``sets`` of them (queued or simulating, one being read);
     the memory of all is checked against the available memory before the first is
-    allocated.
+    allocated.  ``record``: the loop's record (:data:`ghvppc.simulate.engine.RECORDS`).
     """
 
-    def __init__(self, k: int, m: int, sets: int = 2) -> None:
-        from ghvppc.simulate.engine import LOOP_SAMPLE_BYTES, LoopBuffers, check_memory
+    def __init__(self, k: int, m: int, sets: int = 2, record: str = "full") -> None:
+        from ghvppc.simulate.engine import LoopBuffers, check_memory, record_sample_bytes
 
-        check_memory(sets * k * m * LOOP_SAMPLE_BYTES,
+        check_memory(sets * k * m * record_sample_bytes(record),
                      f"prange buffers for {sets} x {k} runs of {m} samples",
                      "use --executor processes or fewer --jobs")  # fmt: skip
-        self.k, self.m = int(k), int(m)
-        self.out = LoopBuffers.allocate(m, runs=k)
+        self.k, self.m, self.record = int(k), int(m), record
+        self.out = LoopBuffers.allocate(m, runs=k, record=record)
 
-    def fits(self, k: int, m: int) -> bool:
-        """Whether ``k`` runs of ``m`` samples fit."""
-        return k <= self.k and m <= self.m
+    def fits(self, k: int, m: int, record: str = "full") -> bool:
+        """Whether ``k`` runs of ``m`` samples of ``record`` fit."""
+        return k <= self.k and m <= self.m and record == self.record
 
 
 def _group_key(spec: Any) -> Any:
@@ -136,7 +137,11 @@ def _check_specs(specs: list[Any]) -> None:
 
 
 class Packed:
-    """The stacked inputs of one chunk of specs, the loop to run them and where results go."""
+    """The stacked inputs of one chunk of specs, the loop to run them and where results go.
+
+    The runs record what ``buf`` records (:attr:`StackedBuffers.record`; without
+    ``buf``: the full record, results equal to :func:`~ghvppc.simulate.engine.run`'s).
+    """
 
     def __init__(self, specs: list[Any], buf: StackedBuffers | None = None) -> None:
         from ghvppc.integrate.tableaus import get_tableau
@@ -147,8 +152,9 @@ class Packed:
         tab = get_tableau(specs[0].integrator)
         k = len(specs)
         m = int(max(samples_needed(s) for s in specs))
-        if buf is None or not buf.fits(k, m):
-            buf = StackedBuffers(k, m)
+        record = buf.record if buf is not None else "full"  # the record of the buffers given
+        if buf is None or not buf.fits(k, m, record):
+            buf = StackedBuffers(k, m, record=record)
         self.specs, self.buf = specs, buf
         x0s = np.stack([np.ascontiguousarray(s.x0, dtype=np.float64) for s in specs])
         t0s = np.array([s.t0 for s in specs], dtype=np.float64)
@@ -346,9 +352,13 @@ class PrangeExecutor(Executor):
         flip = 0
         for part in self._chunks(tasks, done):
             m = max(samples_needed(p[3]) for p in part)
+            # the summary record when every run's case reads no more (worker.case_record)
+            summary = all(case_record(p[0].task.case) == "summary" for p in part)
+            record = "summary" if summary else "full"
             buf = self._bufs[flip]
-            if buf is None or not buf.fits(len(part), m):
-                buf = StackedBuffers(max(self.chunk, len(part)), m, sets=len(self._bufs))
+            if buf is None or not buf.fits(len(part), m, record):
+                buf = StackedBuffers(max(self.chunk, len(part)), m, sets=len(self._bufs),
+                                     record=record)  # fmt: skip
                 self._bufs[flip] = buf
             flip = (flip + 1) % len(self._bufs)
             try:  # packed here, so the simulation thread needs the GIL only to start the call

@@ -191,7 +191,7 @@ def _series_of(
     result: Any, spec: Any, variables: tuple[str, ...], t_grid: NDArray[np.float64]
 ) -> dict[str, NDArray[np.float32]]:
     """The result sampled at the integration steps of ``t_grid`` (NaN where absent)."""
-    from ghvppc.control.diagnostics import G_RHO_L, G_RHO_U
+    from ghvppc.simulate.loop import diag_offsets
     from ghvppc.vehicle.layout import S_ALPHA
 
     n = t_grid.size
@@ -217,7 +217,8 @@ def _series_of(
                     out[name] = v
                     continue
                 ch = ("alpha", "beta", "mu").index(name.rsplit("_", 1)[1])
-                off = G_RHO_L if name.startswith("rho_lower") else G_RHO_U
+                rho_l, rho_u, _, _ = diag_offsets(result.diag.shape[1])
+                off = rho_l if name.startswith("rho_lower") else rho_u
                 col = result.diag[rows, off + ch]
             else:
                 col = result.x[rows, _STATE_INDEX[name]]
@@ -332,35 +333,54 @@ def result_row(
 _LOCAL = threading.local()
 
 
-def loop_buffers(capacity: int) -> Any:
-    """This thread's reusable loop buffers, grown to ``capacity`` samples if needed.
+def loop_buffers(capacity: int, record: str = "full") -> Any:
+    """This thread's reusable loop buffers of ``record``, grown to ``capacity`` samples if needed.
 
     The memory is checked before a (re)allocation (:func:`~ghvppc.simulate.engine.
     check_memory`: a one-line :class:`~ghvppc.simulate.engine.MemoryLimitError`, which
     a campaign records as the run's error).
     """
-    from ghvppc.simulate.engine import LOOP_SAMPLE_BYTES, LoopBuffers, check_memory
+    from ghvppc.simulate.engine import LoopBuffers, check_memory, record_sample_bytes
 
-    buf = getattr(_LOCAL, "buffers", None)
+    sets = getattr(_LOCAL, "buffers", None)
+    if sets is None:
+        _LOCAL.buffers = sets = {}
+    buf = sets.get(record)
     if buf is None or buf.capacity < capacity:
-        _LOCAL.buffers = buf = None  # the old set is freed before the new one is counted
-        check_memory(capacity * LOOP_SAMPLE_BYTES, f"loop buffers for {capacity} samples",
+        sets[record] = buf = None  # the old set is freed before the new one is counted
+        check_memory(capacity * record_sample_bytes(record),
+                     f"loop buffers for {capacity} samples",
                      "raise dt or output_decimation, or shorten duration")  # fmt: skip
-        buf = LoopBuffers.allocate(capacity)
-        _LOCAL.buffers = buf
+        buf = LoopBuffers.allocate(capacity, record=record)
+        sets[record] = buf
     return buf
 
 
-def simulate_view(spec: Any) -> Any:
+def case_record(case: Any) -> str:
+    """The loop record a campaign run of ``case`` needs (``case.record``; default ``"full"``).
+
+    The built-in cases (:class:`~ghvppc.campaign.cases.ScenarioCase`,
+    :class:`~ghvppc.campaign.cases.FixedGainCase`) compute the compiled metrics,
+    which read only what the summary record keeps (:data:`ghvppc.simulate.engine.
+    LOOP_OUTPUTS`), as do the flags and series here; another case's ``metrics`` may
+    read anything of the result, so it gets the full record unless it says otherwise.
+    """
+    return str(getattr(case, "record", "full"))
+
+
+def simulate_view(spec: Any, record: str = "full") -> Any:
     """Run ``spec`` into this thread's buffers; the result *views* them (valid until the next run).
 
     No per-run allocation or copy of the trajectory (Mach and dynamic pressure
     are views of what the loop recorded, read by the range check): the result is
     consumed (metrics, flags, series) before the buffers are used again.
+    ``record="summary"``: the loop records only what the campaign's flags, metrics
+    and series read (:func:`~ghvppc.simulate.engine.result_from`: ``cmd_dot`` and
+    ``u`` empty, ``diag`` the summary columns), 288 instead of 528 bytes a sample.
     """
     from ghvppc.simulate.engine import result_from, run_into, samples_needed
 
-    buf = loop_buffers(samples_needed(spec))
+    buf = loop_buffers(samples_needed(spec), record)
     saved, code, t_end = run_into(spec, buf)
     return result_from(spec, buf, saved, code, t_end, views=True, air_data=True)
 
@@ -383,7 +403,7 @@ def run_one(
     try:
         with build_lock or nullcontext():
             spec = case.build(controller, draw, run)
-        result = simulate_view(spec)
+        result = simulate_view(spec, case_record(case))
     except Exception as exc:
         return error_row(base, exc), None
     return result_row(case, base, spec, result, sspec, t_grid)

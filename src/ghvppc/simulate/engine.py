@@ -23,6 +23,7 @@ from ghvppc.control.registry import LoadedController
 from ghvppc.integrate.tableaus import get_tableau
 from ghvppc.results.result import Deferred, SimulationResult, step_time
 from ghvppc.simulate.loop import (
+    N_SUMMARY_DIAG,
     TERMINATION_REASONS,
     controller_loop,
     default_health,
@@ -31,21 +32,35 @@ from ghvppc.simulate.loop import (
 from ghvppc.vehicle.layout import N_STATE
 from ghvppc.vehicle.params import PlantParams
 
+#: the loop's records: ``"full"`` (every group: :func:`run`, a result's public arrays)
+#: and ``"summary"`` (the groups a campaign's flags, metrics and series read)
+RECORDS: tuple[str, ...] = ("full", "summary")
 #: the compiled loop's output arrays, in its argument order: ``(name, shape of one
-#: sample, dtype)``; the one declaration :class:`LoopBuffers` allocates from and the
-#: memory estimates read
-LOOP_OUTPUTS: tuple[tuple[str, tuple[int, ...], type], ...] = (
-    ("t", (), np.float64),
-    ("x", (N_STATE,), np.float64),
-    ("cmd", (3,), np.float64),
-    ("cmd_dot", (3,), np.float64),
-    ("u", (3,), np.float64),
-    ("diag", (N_DIAG,), np.float64),
-    ("flag", (), np.int64),
-    ("mach", (), np.float64),
+#: sample, dtype, records that keep it)``; the one declaration :class:`LoopBuffers`
+#: allocates from and the memory estimates read.  A group a record does not keep is
+#: passed with no rows (:func:`ghvppc.simulate.loop.record` skips it)
+LOOP_OUTPUTS: tuple[tuple[str, tuple[int, ...], type, tuple[str, ...]], ...] = (
+    ("t", (), np.float64, RECORDS),
+    ("x", (N_STATE,), np.float64, RECORDS),
+    ("cmd", (3,), np.float64, RECORDS),
+    ("cmd_dot", (3,), np.float64, ("full",)),
+    ("u", (3,), np.float64, ("full",)),
+    ("diag", (N_DIAG,), np.float64, ("full",)),
+    ("flag", (), np.int64, RECORDS),
+    ("mach", (), np.float64, RECORDS),
+    ("summary_diag", (N_SUMMARY_DIAG,), np.float64, ("summary",)),
 )
-#: bytes of one sample in the loop's output buffers (:data:`LOOP_OUTPUTS`)
-LOOP_SAMPLE_BYTES = sum(np.dtype(d).itemsize * math.prod(s) for _, s, d in LOOP_OUTPUTS)
+
+
+def record_sample_bytes(record: str = "full") -> int:
+    """Bytes of one sample in the loop's output buffers of ``record`` (:data:`LOOP_OUTPUTS`)."""
+    if record not in RECORDS:
+        raise ValueError(f"record must be one of {RECORDS}, got {record!r}")
+    return sum(np.dtype(d).itemsize * math.prod(s) for _, s, d, r in LOOP_OUTPUTS if record in r)
+
+
+#: bytes of one sample in the loop's output buffers of the full record (528)
+LOOP_SAMPLE_BYTES = record_sample_bytes("full")
 #: bytes kept per stored sample: the loop's buffers, the result's trimmed copies of
 #: them and its dynamic pressure (evaluated when first read)
 SAMPLE_BYTES = 2 * LOOP_SAMPLE_BYTES + 8
@@ -289,7 +304,8 @@ class LoopBuffers:
 
     :func:`run` allocates them per run; a campaign worker keeps one set and
     reuses it run after run (:func:`run_into`), which saves the allocation and
-    the first-touch page faults of ~10 MB per 100 s run.
+    the first-touch page faults of ~10 MB per 100 s run.  The groups a record does
+    not keep have no rows (:data:`LOOP_OUTPUTS`) and are not recorded.
     """
 
     t: NDArray[np.float64]
@@ -300,25 +316,38 @@ class LoopBuffers:
     diag: NDArray[np.float64]
     flag: NDArray[np.int64]
     mach: NDArray[np.float64]
+    summary_diag: NDArray[np.float64]
 
     @classmethod
-    def allocate(cls, capacity: int, runs: int | None = None) -> LoopBuffers:
+    def allocate(cls, capacity: int, runs: int | None = None, record: str = "full") -> LoopBuffers:
         """Uninitialised buffers for ``capacity`` samples (the loop writes every row it keeps).
 
         ``runs``: a stack of that many runs (a leading axis, as the prange executor
-        passes them to its parallel loop); :meth:`run` is one run's view.
+        passes them to its parallel loop); :meth:`run` is one run's view.  ``record``:
+        ``"full"`` or ``"summary"`` (:data:`RECORDS`); the groups it does not keep get
+        no rows.
         """
-        rows = (int(capacity),) if runs is None else (int(runs), int(capacity))
-        return cls(*(np.empty((*rows, *shape), dtype=d) for _, shape, d in LOOP_OUTPUTS))
+        record_sample_bytes(record)  # checks the name
+        lead = () if runs is None else (int(runs),)
+        arrays = (
+            np.empty((*lead, int(capacity) if record in keep else 0, *shape), dtype=d)
+            for _, shape, d, keep in LOOP_OUTPUTS
+        )
+        return cls(*arrays)
 
     @property
     def capacity(self) -> int:
         """Samples the buffers hold (per run)."""
         return int(self.t.shape[-1])
 
+    @property
+    def record(self) -> str:
+        """``"summary"`` when the summary record's own group has rows, else ``"full"``."""
+        return "summary" if self.summary_diag.shape[-2] > 0 else "full"
+
     def arrays(self) -> tuple[NDArray[Any], ...]:
-        """``(t, x, cmd, cmd_dot, u, diag, flag, mach)``: the loop's output arguments, in order."""
-        return tuple(getattr(self, name) for name, _, _ in LOOP_OUTPUTS)
+        """The loop's output arguments, in order (:data:`LOOP_OUTPUTS`)."""
+        return tuple(getattr(self, entry[0]) for entry in LOOP_OUTPUTS)
 
     def run(self, i: int) -> LoopBuffers:
         """Run ``i`` of stacked buffers (views)."""
@@ -343,6 +372,9 @@ def run_into(spec: RunSpec, out: LoopBuffers) -> tuple[int, int, float]:
     need = samples_needed(spec)
     if out.capacity < need:
         raise ValueError(f"buffers hold {out.capacity} samples, the run needs {need}")
+    for a in out.arrays():  # a group the loop records must hold the run: no bounds checks
+        if 0 < a.shape[0] < need:
+            raise ValueError(f"a loop buffer holds {a.shape[0]} samples, the run needs {need}")
     tab = get_tableau(spec.integrator)
     P = spec.plant.pack()
     D = spec.plant.disturbance_table()
@@ -394,6 +426,12 @@ def result_from(
     (:func:`~ghvppc.simulate.loop.recorded_qbar`, the values the loop recorded before:
     a nominal US76 with its ``pow`` per sample, ~0.5 ms for a 100 s run, which a
     caller that never reads it -- a campaign -- does not pay).
+
+    Buffers of the summary record (``out.record == "summary"``) give a result for
+    consumers that read only what that record keeps (the campaign's flags, metrics
+    and series): ``cmd_dot`` and ``u`` empty, ``diag`` the
+    :data:`~ghvppc.simulate.loop.SUMMARY_DIAG` columns
+    (:func:`~ghvppc.simulate.loop.diag_offsets` finds them).
     """
     k_end = int(round((float(t_end) - spec.t0) / spec.dt))
     if views is None:
@@ -414,7 +452,7 @@ def result_from(
         cmd=keep(out.cmd, saved),
         cmd_dot=keep(out.cmd_dot, saved),
         u=keep(out.u, saved),
-        diag=keep(out.diag, saved),
+        diag=keep(out.summary_diag if out.record == "summary" else out.diag, saved),
         flags=keep(out.flag, saved),
         mach=mach,
         qbar=qbar,

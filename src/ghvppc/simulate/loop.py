@@ -7,7 +7,8 @@ One step ``k`` (time ``t_k = t0 + k dt``):
    controller sample on the measured state (zero-order hold), given the point;
 3. actuator sample (amplitude and rate limits, or clipping of servo states);
 4. record ``(t, x, u)``, diagnostics, Mach number and validity flag (every ``decim``
-   steps; the result evaluates the dynamic pressure when it is first read);
+   steps; the result evaluates the dynamic pressure when it is first read; a
+   *summary record* keeps only the groups its caller reads: :func:`record`);
 5. one RK step of the whole coupled state (its first stage reads the sample point of
    step 2: the actuator sample changes only the deflection states); prefilter advance;
 6. health checks: NaN/inf, divergence, aero-database validity.
@@ -18,6 +19,7 @@ A numerical failure stops the loop with a named termination code (see
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import math
 from typing import Any
@@ -29,7 +31,14 @@ from ghvppc._jit import njit, rebound
 from ghvppc._jitcache import covers
 from ghvppc._layout import Layout, entry
 from ghvppc.actuators.servo import actuator_sample
-from ghvppc.control.diagnostics import N_DIAG
+from ghvppc.control.diagnostics import (
+    DIAGNOSTICS,
+    G_OUTSIDE,
+    G_RESET,
+    G_RHO_L,
+    G_RHO_U,
+    N_DIAG,
+)
 from ghvppc.control.prefilter import prefilter_decay, prefilter_step
 from ghvppc.integrate.rk import make_rk_step
 from ghvppc.scenarios.commands import command_at
@@ -100,6 +109,31 @@ LW_NAN_DIAG = 456  # 36 x nan_diag [1]
 N_LOOP_WORK = 492  # floats in loop work array
 # </layout>
 LOOP_WORK.verify(globals())
+
+#: the controller diagnostics a *summary record* keeps (:func:`record`): the PPC bounds,
+#: reset and outside flags, the only diagnostics the campaign's flags, metrics and series
+#: read; the entries are those of the diagnostics layout, in its order
+SUMMARY_DIAG = Layout(
+    "diagnostics of a summary record",
+    [
+        dataclasses.replace(DIAGNOSTICS.entry(name), const=const)
+        for const, name in (
+            ("SD_RHO_L", "rho_lower"),
+            ("SD_RHO_U", "rho_upper"),
+            ("SD_RESET", "pcr_reset"),
+            ("SD_OUTSIDE", "outside"),
+        )
+    ],
+    size_const="N_SUMMARY_DIAG",
+)
+# <layout SUMMARY_DIAG>
+SD_RHO_L = 0  # 3 x rho_lower [rad]
+SD_RHO_U = 3  # 3 x rho_upper [rad]
+SD_RESET = 6  # 3 x pcr_reset [1]
+SD_OUTSIDE = 9  # 3 x outside [1]
+N_SUMMARY_DIAG = 12  # floats in diagnostics of a summary record
+# </layout>
+SUMMARY_DIAG.verify(globals())
 
 #: the integrator step for the vehicle's right-hand side (plant and actuator states
 #: together); the one place where the plant's derivative is handed to the integrator
@@ -222,22 +256,54 @@ def apply_control(x, u, P, dt):
     return TERM_COMPLETED
 
 
+def diag_offsets(width: int) -> tuple[int, int, int, int]:
+    """Columns ``(rho_lower, rho_upper, pcr_reset, outside)`` of a recorded diagnostics array.
+
+    ``width`` is its number of columns: ``N_DIAG`` (the full record, layout
+    :data:`ghvppc.control.diagnostics.DIAGNOSTICS`) or ``N_SUMMARY_DIAG`` (a summary
+    record, :data:`SUMMARY_DIAG`).
+    """
+    if width == N_DIAG:
+        return G_RHO_L, G_RHO_U, G_RESET, G_OUTSIDE
+    if width == N_SUMMARY_DIAG:
+        return SD_RHO_L, SD_RHO_U, SD_RESET, SD_OUTSIDE
+    raise ValueError(f"recorded diagnostics have {N_DIAG} or {N_SUMMARY_DIAG} columns, not {width}")
+
+
 @njit(cache=True, inline="always")
 def record(
     i, t, x, yf, ydot, u, diag, flag, mach,
-    out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag, out_mach,
+    out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag, out_mach, out_summary_diag,
 ):  # fmt: skip
-    """Store one sample at row ``i``."""
+    """Store one sample at row ``i``.
+
+    ``t, x, cmd, flag, mach`` always; each of ``out_cmd_dot``, ``out_u``, ``out_diag``
+    and ``out_summary_diag`` (the :data:`SUMMARY_DIAG` columns of ``diag``) only when it has
+    rows: the full record gives ``out_summary_diag`` no rows, a *summary record* gives
+    ``out_cmd_dot``, ``out_u`` and ``out_diag`` none (288 instead of 528 bytes per
+    sample: the memory traffic of a campaign run, whose metrics read no more).
+    """
     out_t[i] = t
     out_mach[i] = mach
     for k in range(x.shape[0]):
         out_x[i, k] = x[k]
     for k in range(3):
         out_cmd[i, k] = yf[k]
-        out_cmd_dot[i, k] = ydot[k]
-        out_u[i, k] = u[k]
-    for k in range(diag.shape[0]):
-        out_diag[i, k] = diag[k]
+    if out_cmd_dot.shape[0] > 0:
+        for k in range(3):
+            out_cmd_dot[i, k] = ydot[k]
+    if out_u.shape[0] > 0:
+        for k in range(3):
+            out_u[i, k] = u[k]
+    if out_diag.shape[0] > 0:
+        for k in range(diag.shape[0]):
+            out_diag[i, k] = diag[k]
+    if out_summary_diag.shape[0] > 0:
+        for k in range(3):
+            out_summary_diag[i, SD_RHO_L + k] = diag[G_RHO_L + k]
+            out_summary_diag[i, SD_RHO_U + k] = diag[G_RHO_U + k]
+            out_summary_diag[i, SD_RESET + k] = diag[G_RESET + k]
+            out_summary_diag[i, SD_OUTSIDE + k] = diag[G_OUTSIDE + k]
     out_flag[i] = flag
 
 
@@ -265,7 +331,7 @@ controller_step: Any = None
 def run_loop(
     x0, t0, dt, n_steps, P, D, A, b, c, cmd_times, cmd_values, tau_f,
     CP, CS, MP, H, decim,
-    out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag, out_mach,
+    out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag, out_mach, out_summary_diag,
 ):  # fmt: skip
     """Run ``n_steps`` steps; fill the ``out_*`` arrays every ``decim`` steps.
 
@@ -273,7 +339,10 @@ def run_loop(
     ``controller_reset``/``controller_step`` bound to one controller's kernels (the
     step a point-taking one: :func:`point_step`).
     Returns ``(n_saved, termination_code, last_time)``.  ``out_*`` need room for
-    ``n_steps // decim + 2`` samples.
+    ``n_steps // decim + 2`` samples, or no rows at all for a group :func:`record`
+    may skip (``out_cmd_dot``, ``out_u``, ``out_diag``, ``out_summary_diag``: that group is
+    not recorded; the full and the summary record pass the same types, so both run
+    the one compiled loop).
     """
     n = x0.shape[0]
     # every array the steps touch is a borrowed view (no reference counting: see
@@ -321,6 +390,7 @@ def run_loop(
     out_diag = borrow(out_diag)
     out_flag = borrow(out_flag)
     out_mach = borrow(out_mach)
+    out_summary_diag = borrow(out_summary_diag)
     # dt and tau_f are fixed: the prefilter's exp(-dt / tau_f) once per run
     decay = prefilter_decay(tau_f, dt)
     command_at(t0, cmd_times, cmd_values, raw)
@@ -344,7 +414,7 @@ def run_loop(
             mach = recorded_mach(x)
             record(saved, t, x, yf, ydot, u, diag, _validity(mach, x, P, H), mach,
                    out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag,
-                   out_mach)  # fmt: skip
+                   out_mach, out_summary_diag)  # fmt: skip
             saved += 1
         if code != TERM_COMPLETED or step == n_steps:
             break
@@ -355,7 +425,7 @@ def run_loop(
             t = t + dt
             record(saved, t, x, yf, ydot, u, nan_diag, 0, recorded_mach(x),
                    out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag,
-                   out_mach)  # fmt: skip
+                   out_mach, out_summary_diag)  # fmt: skip
             saved += 1
             break
     keep_alive((x_own, K_own, w_own))

@@ -74,6 +74,7 @@ def run_python_controller(
     out_diag: FloatArray,
     out_flag: NDArray[np.int64],
     out_mach: FloatArray,
+    out_summary_diag: FloatArray,
 ) -> tuple[int, int, float]:
     """Run ``n_steps`` steps with a Python ``controller``; same outputs as ``run_loop``.
 
@@ -89,7 +90,10 @@ def run_python_controller(
         state and commands.
     out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag, out_mach : ndarray
         Output buffers with room for ``n_steps // decim + 2`` samples, filled every
-        ``decim`` steps (and at the end / at a failure).
+        ``decim`` steps (and at the end / at a failure); as for ``run_loop``, a group
+        without rows is not recorded (:func:`ghvppc.simulate.loop.record`).
+    out_summary_diag : ndarray
+        The summary record's diagnostics (no rows in the full record).
 
     Returns
     -------
@@ -113,7 +117,8 @@ def run_python_controller(
     u = np.zeros(3)
     diag = np.zeros(N_DIAG)
     nan_diag = np.full(N_DIAG, np.nan)
-    outs = (out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag, out_mach)
+    outs = (out_t, out_x, out_cmd, out_cmd_dot, out_u, out_diag, out_flag, out_mach,
+            out_summary_diag)  # fmt: skip
     decay = prefilter_decay(tau_f, dt)
     command_at(t0, cmd_times, cmd_values, raw)
     yf[:] = raw
