@@ -254,3 +254,85 @@ def test_with_plant_is_replace_without_revalidation_and_copies_the_run_arrays():
         assert not np.shares_memory(getattr(new, f), getattr(base, f))
     with pytest.raises(TypeError, match="PlantParams"):
         base.with_plant({"mass": 1.0})  # type: ignore[arg-type]
+
+
+def _series_reference(result, spec, variables, t_grid):
+    """The series extraction before Session 8: every recorded time searched."""
+    from ghvppc.campaign.worker import _STATE_INDEX
+    from ghvppc.simulate.loop import diag_offsets
+    from ghvppc.vehicle.layout import S_ALPHA
+
+    n = t_grid.size
+    t = np.asarray(result.t, dtype=np.float64)
+    step_idx = np.rint((t - spec.t0) / spec.dt).astype(np.int64)
+    want = np.rint((t_grid - spec.t0) / spec.dt).astype(np.int64)
+    if step_idx.size:
+        pos = np.minimum(np.searchsorted(step_idx, want), step_idx.size - 1)
+        ok = step_idx[pos] == want
+    else:
+        pos = np.zeros(n, dtype=np.int64)
+        ok = np.zeros(n, dtype=bool)
+    out = {}
+    rows = pos[ok]
+    for name in variables:
+        v = np.full(n, np.nan, dtype=np.float32)
+        if step_idx.size:
+            if name.startswith("e_"):
+                ch = ("alpha", "beta", "mu").index(name[2:])
+                col = result.x[rows, S_ALPHA + ch] - result.cmd[rows, ch]
+            elif name.startswith("rho_"):
+                if not spec.is_ppc:
+                    out[name] = v
+                    continue
+                ch = ("alpha", "beta", "mu").index(name.rsplit("_", 1)[1])
+                rho_l, rho_u, _, _ = diag_offsets(result.diag.shape[1])
+                off = rho_l if name.startswith("rho_lower") else rho_u
+                col = result.diag[rows, off + ch]
+            else:
+                col = result.x[rows, _STATE_INDEX[name]]
+            v[ok] = col.astype(np.float32)
+        out[name] = v
+    return out
+
+
+def test_series_rows_guessed_equal_the_searched_rows():
+    """The series read at guessed, verified rows == every recorded time searched.
+
+    Completed and diverged (truncated) runs, PPC and not, the full and the summary
+    record, output decimation 1 and 3, grids that skip samples, and results whose times
+    the guess does not fit (shifted, a sample missing, a repeated final sample, empty):
+    the same arrays, NaN where NaN.
+    """
+    from dataclasses import replace
+
+    from ghvppc.campaign.worker import SERIES_VARIABLES, _series_of
+
+    names = tuple(SERIES_VARIABLES)
+    d = load_dispersions("paper-reentry")
+    draw = {"mass": 0.1, "Jx": 0.0, "Jy": 0.0, "Jz": 0.0}
+    checked = 0
+    for scenario, ctrl, ov, record in [
+        ("faithful-reentry", "nppc", {"duration": 3.0}, "full"),
+        ("faithful-reentry", "nppc", {"duration": 3.0}, "summary"),
+        ("faithful-reentry", "pid", {"duration": 3.0, "output_decimation": 3}, "full"),
+        ("faithful-reentry", "nppc", {"duration": 20.0, "health.max_alpha_deg": 1.0}, "full"),
+    ]:  # fmt: skip
+        spec = ScenarioCase(load_scenario(scenario, ov), d).build(ctrl, draw, 0)
+        r = run(spec) if record == "full" else simulate_view(spec, record)  # used at once
+        assert r.completed is ("health.max_alpha_deg" not in ov)
+        for every in (spec.dt * spec.decimation, 0.1, 0.35):
+            grid = series_grid(spec.t0, spec.dt, spec.n_steps, spec.decimation, every)
+            variants = [r, replace(r, t=r.t + 0.4 * spec.dt), replace(r, t=r.t[:0]),
+                        replace(r, t=np.delete(r.t, 7)),
+                        replace(r, t=np.append(r.t[:-1], r.t[-1] + spec.dt))]  # fmt: skip
+            for v in variants:
+                m = v.t.size
+                v = replace(v, x=r.x[:m], cmd=r.cmd[:m], diag=r.diag[:m])
+                got = _series_of(v, spec, names, grid)
+                ref = _series_reference(v, spec, names, grid)
+                assert list(got) == list(ref)
+                for k in ref:
+                    assert got[k].dtype == np.float32
+                    np.testing.assert_array_equal(got[k], ref[k])
+                checked += 1
+    assert checked == 60

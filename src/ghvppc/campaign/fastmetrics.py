@@ -856,6 +856,11 @@ _ERROR_SLOTS = (("iae", C_IAE), ("ise", C_ISE), ("itae", C_ITAE), ("rms", C_RMS)
                 ("time_off_band", C_OFF))  # fmt: skip
 _SURFACE_SLOTS = (("effort", S_EFFORT), ("total_variation", S_TV), ("max_abs", S_MAX),
                   ("frac_amp_limit", S_AMP), ("frac_rate_limit", S_RATE))  # fmt: skip
+#: the row keys of those slots per channel / surface (built once, not per run)
+_ERROR_NAMES = tuple(tuple((f"{ch}.{key}", slot) for key, slot in _ERROR_SLOTS)
+                     for ch in CHANNELS)  # fmt: skip
+_SURFACE_NAMES = tuple(tuple((f"{s}.{key}", slot) for key, slot in _SURFACE_SLOTS)
+                       for s in SURFACES)  # fmt: skip
 
 
 def run_metrics(
@@ -898,7 +903,11 @@ def run_metrics(
     x = np.asarray(result.x, dtype=np.float64)
     cmd = np.asarray(result.cmd, dtype=np.float64)
     win = np.isfinite(t_all)
-    t_run0 = float(t_all[win][0]) if np.any(win) else 0.0
+    # the first and last finite times (t_all[win][0] and [-1], without the copies)
+    finite = np.arange(t_all.shape[0]) if win.all() else np.flatnonzero(win)
+    t_first = float(t_all[finite[0]]) if finite.size else None
+    t_last = float(t_all[finite[-1]]) if finite.size else None
+    t_run0 = t_first if t_first is not None else 0.0
     t_ref = spec.time if spec is not None else t_run0
     out: dict[str, Any] = {
         "termination": str(result.termination),
@@ -917,15 +926,16 @@ def run_metrics(
     diag = np.asarray(result.diag, dtype=np.float64)
     v = _all(t_all, x, cmd, diag, _diag_columns(diag), np.asarray(result.flags), ppc,
              float(t_ref), TRACK_BAND, SS_FRACTION, amp_thr, rate_thr, F, B)  # fmt: skip
-    tw = t_all[win]
-    out["t_start"] = _num(float(tw[0])) if tw.size else None
-    out["t_end"] = _num(float(tw[-1])) if tw.size else None
-    out["n_samples"] = int(v[_AERO0 + A_N])
-    out["n_nonfinite"] = int(v[_AERO0 + A_NONFINITE])
+    vals = v.tolist()  # Python floats (the same values as float(v[i])), read below
+    out["t_start"] = _num(t_first) if t_first is not None else None
+    out["t_end"] = _num(t_last) if t_last is not None else None
+    out["n_samples"] = int(vals[_AERO0 + A_N])
+    out["n_nonfinite"] = int(vals[_AERO0 + A_NONFINITE])
     for k, ch in enumerate(CHANNELS):
-        c = v[k * N_CHANNEL : (k + 1) * N_CHANNEL]
-        for key, slot in _ERROR_SLOTS:
-            out[f"{ch}.{key}"] = _num(float(c[slot])) if c[C_N] > 0 else None
+        c = vals[k * N_CHANNEL : (k + 1) * N_CHANNEL]
+        defined = c[C_N] > 0
+        for name, slot in _ERROR_NAMES[k]:
+            out[name] = _num(c[slot]) if defined else None
         if spec is not None and spec.channel == ch:
             e = x[:, S_ALPHA + k] - cmd[:, k]
             y, yc = x[:, S_ALPHA + k], cmd[:, k]
@@ -938,20 +948,21 @@ def run_metrics(
             for key, val in em.items():
                 out[f"{ch}.{key}"] = _num(val)
         if ppc:
-            out[f"{ch}.time_outside"] = float(c[C_OUT_T])
+            out[f"{ch}.time_outside"] = c[C_OUT_T]
             out[f"{ch}.n_outside"] = int(c[C_OUT_N])
             out[f"{ch}.pcr_resets"] = int(c[C_RESETS])
 
     ok, why = _tracked(out, out["termination"] == "completed")
     out["tracked"], out["tracked_reason"] = int(ok), why
 
-    for k, s in enumerate(SURFACES):
-        sv = v[_SURF0 + k * N_SURFACE : _SURF0 + (k + 1) * N_SURFACE]
-        for key, slot in _SURFACE_SLOTS:
-            out[f"{s}.{key}"] = _num(float(sv[slot])) if sv[S_N] > 0 else None
-    out["aero.time_mach_out"] = float(v[_AERO0 + A_MACH])
-    out["aero.time_alpha_out"] = float(v[_AERO0 + A_ALPHA])
-    out["aero.time_any_out"] = float(v[_AERO0 + A_ANY])
+    for k in range(len(SURFACES)):
+        sv = vals[_SURF0 + k * N_SURFACE : _SURF0 + (k + 1) * N_SURFACE]
+        defined = sv[S_N] > 0
+        for name, slot in _SURFACE_NAMES[k]:
+            out[name] = _num(sv[slot]) if defined else None
+    out["aero.time_mach_out"] = vals[_AERO0 + A_MACH]
+    out["aero.time_alpha_out"] = vals[_AERO0 + A_ALPHA]
+    out["aero.time_any_out"] = vals[_AERO0 + A_ANY]
     return out
 
 

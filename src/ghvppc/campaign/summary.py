@@ -160,6 +160,12 @@ def termination_counts(table: pd.DataFrame) -> dict[str, dict[str, int]]:
 
 def summarise(table: pd.DataFrame, controllers: Sequence[str] | None = None) -> dict[str, Any]:
     """Rates, percentiles and termination counts as plain data."""
+    return _summarise(table, controllers)[0]
+
+
+def _summarise(table: pd.DataFrame, controllers: Sequence[str] | None
+               ) -> tuple[dict[str, Any], pd.DataFrame]:  # fmt: skip
+    """:func:`summarise` and the :func:`metric_percentiles` table it holds."""
     rates = rate_table(table, controllers)
     pct = metric_percentiles(table, controllers)
     n_runs = int(table["run"].nunique()) if len(table) else 0
@@ -169,7 +175,7 @@ def summarise(table: pd.DataFrame, controllers: Sequence[str] | None = None) -> 
         "rates": json.loads(rates.to_json(orient="records")),
         "percentiles": json.loads(pct.to_json(orient="records")),
         "terminations": termination_counts(table),
-    }
+    }, pct
 
 
 def _fmt(v: float) -> str:
@@ -461,8 +467,7 @@ def write_summary(
     """
     root = Path(root)
     controllers = list(manifest.get("controllers") or [])
-    summ = summarise(table, controllers)
-    pct = metric_percentiles(table, controllers)
+    summ, pct = _summarise(table, controllers)  # the percentiles once, for both files
     write_text_atomic(root / "percentiles.csv", pct.to_csv(index=False))
     made: list[str] = []
     if plots and len(table):

@@ -187,6 +187,49 @@ def series_grid(
     return np.asarray(t0 + np.arange(0, n_steps + 1, k * decimation) * dt, dtype=np.float64)
 
 
+def _grid_rows(t: NDArray[np.float64], t0: float, dt: float, decimation: int,
+               want: NDArray[np.int64]) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:  # fmt: skip
+    """The recorded rows at the integration steps ``want`` and which of them exist.
+
+    ``(rows, ok)``: ``ok[j]`` whether step ``want[j]`` was recorded, ``rows`` the rows
+    of those that were (``rows.size == ok.sum()``).  The recorded times increase, so a
+    step is recorded at most once.  The loop records step ``i * decimation`` in row
+    ``i`` (then possibly a last, failing step): the rows are guessed from that and the
+    guess verified on the guessed rows alone; only a result the guess does not fit is
+    searched (every recorded time converted to its step, a search per wanted step).
+    Both give the same rows.
+    """
+    n = t.shape[0]
+    if n == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(want.size, dtype=bool)
+    d = max(int(decimation), 1)
+    guess = want // d
+    ok = guess < n
+    rows = guess[ok]
+    if (
+        np.all(want % d == 0)
+        and np.array_equal(np.rint((t[rows] - t0) / dt).astype(np.int64), want[ok])
+        and (ok.all() or np.all(want[~ok] > np.rint((t[-1] - t0) / dt)))
+    ):  # each guessed row holds its step; the steps not guessed are past the last row
+        return rows, ok
+    step_idx = np.rint((t - t0) / dt).astype(np.int64)
+    pos = np.minimum(np.searchsorted(step_idx, want), n - 1)
+    ok = step_idx[pos] == want
+    return pos[ok], ok
+
+
+def _as_slice(rows: NDArray[np.int64]) -> NDArray[np.int64] | slice:
+    """``rows`` as the equivalent slice when they are evenly spaced and increasing."""
+    m = rows.size
+    if m == 0:
+        return rows
+    step = int(rows[1] - rows[0]) if m > 1 else 1
+    first = int(rows[0])
+    if step < 1 or not np.array_equal(rows, np.arange(first, first + m * step, step)):
+        return rows
+    return slice(first, first + (m - 1) * step + 1, step)
+
+
 def _series_of(
     result: Any, spec: Any, variables: tuple[str, ...], t_grid: NDArray[np.float64]
 ) -> dict[str, NDArray[np.float32]]:
@@ -196,34 +239,31 @@ def _series_of(
 
     n = t_grid.size
     t = np.asarray(result.t, dtype=np.float64)
-    step_idx = np.rint((t - spec.t0) / spec.dt).astype(np.int64)
     want = np.rint((t_grid - spec.t0) / spec.dt).astype(np.int64)
-    if step_idx.size:
-        pos = np.minimum(np.searchsorted(step_idx, want), step_idx.size - 1)
-        ok = step_idx[pos] == want
-    else:
-        pos = np.zeros(n, dtype=np.int64)
-        ok = np.zeros(n, dtype=bool)
+    rows, ok = _grid_rows(t, spec.t0, spec.dt, spec.decimation, want)
+    full = rows.size == n  # every grid step recorded (a completed run): no NaN to fill
+    idx = _as_slice(rows)  # evenly spaced rows (the usual grid): views, no gather
     out: dict[str, NDArray[np.float32]] = {}
-    rows = pos[ok]  # the recorded rows on the grid: read only those (values as before)
     for name in variables:
-        v = np.full(n, np.nan, dtype=np.float32)
-        if step_idx.size:
-            if name.startswith("e_"):
-                ch = ("alpha", "beta", "mu").index(name[2:])
-                col = result.x[rows, S_ALPHA + ch] - result.cmd[rows, ch]
-            elif name.startswith("rho_"):
-                if not spec.is_ppc:
-                    out[name] = v
-                    continue
-                ch = ("alpha", "beta", "mu").index(name.rsplit("_", 1)[1])
-                rho_l, rho_u, _, _ = diag_offsets(result.diag.shape[1])
-                off = rho_l if name.startswith("rho_lower") else rho_u
-                col = result.diag[rows, off + ch]
-            else:
-                col = result.x[rows, _STATE_INDEX[name]]
+        if name.startswith("rho_") and not spec.is_ppc:
+            out[name] = np.full(n, np.nan, dtype=np.float32)
+            continue
+        if name.startswith("e_"):
+            ch = ("alpha", "beta", "mu").index(name[2:])
+            col = result.x[idx, S_ALPHA + ch] - result.cmd[idx, ch]
+        elif name.startswith("rho_"):
+            ch = ("alpha", "beta", "mu").index(name.rsplit("_", 1)[1])
+            rho_l, rho_u, _, _ = diag_offsets(result.diag.shape[1])
+            off = rho_l if name.startswith("rho_lower") else rho_u
+            col = result.diag[idx, off + ch]
+        else:
+            col = result.x[idx, _STATE_INDEX[name]]
+        if full:
+            out[name] = col.astype(np.float32)
+        else:
+            v = np.full(n, np.nan, dtype=np.float32)
             v[ok] = col.astype(np.float32)
-        out[name] = v
+            out[name] = v
     return out
 
 
