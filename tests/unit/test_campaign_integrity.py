@@ -204,10 +204,39 @@ def test_draws_are_lazy_and_huge_run_counts_are_refused_up_front(tmp_path, monke
     assert not (tmp_path / "huge").exists()
 
 
-def test_draws_are_built_only_as_batches_are_dispatched(tmp_path, monkeypatch):
-    """A campaign of 50,000 runs, interrupted after two batches, drew only what it dispatched."""
+class _NeverReady:
+    """A preload thread that never finishes (its callbacks never run): batches stay held."""
+
+    def join(self, timeout=None):
+        raise AssertionError("joined a preload that never finishes")
+
+
+class _Done:
+    """A preload thread that already finished (run synchronously by the fake preload)."""
+
+    def join(self, timeout=None):
+        return None
+
+
+def _sync_preload(*work):
+    for w in work:
+        w()
+    return _Done()
+
+
+@pytest.mark.parametrize("warm", ["ready", "never"])
+def test_draws_are_built_only_as_batches_are_dispatched(tmp_path, monkeypatch, warm):
+    """A campaign of 50,000 runs, interrupted after two batches, drew only what it dispatched.
+
+    The two finished batches are kept whether the write path's warm-up finished before
+    them (written at once) or not (held, then written on the interrupt): the preload is
+    replaced by one that finishes before the runs or never, so neither case depends on
+    timing.
+    """
     import ghvppc.campaign.runner as runner
 
+    monkeypatch.setattr(runner, "preload", _sync_preload if warm == "ready"
+                        else lambda *work: _NeverReady())  # fmt: skip
     calls = [0]
     real = runner.draw_run
 

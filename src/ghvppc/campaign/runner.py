@@ -500,8 +500,10 @@ def _run(
         if todo:
             execute_tasks(executor, make_tasks(), on_output)
         record()
-    except Exception:
-        record()  # what finished is kept (an interrupt, KeyboardInterrupt, stops at once)
+    except BaseException:
+        # what finished is kept, also on KeyboardInterrupt: batches held for the warm-up
+        # are written now (each write is atomic; a second interrupt stops the writing)
+        record()
         raise
     finally:
         if progress is not None:
