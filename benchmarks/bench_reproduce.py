@@ -44,7 +44,7 @@ from pathlib import Path
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # idle BLAS threads spin otherwise
 
 BAR_S = 10.0
-CLI = "import sys; from ghvppc.cli.main import main; sys.exit(main())"
+CLI = "import sys; from ghvppc.cli.main import entry; sys.exit(entry())"  # the console script
 
 
 def load() -> str:

@@ -102,3 +102,35 @@ def test_console_script_subprocess(tmp_path: Path) -> None:
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "dt" in proc.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_console_script_entry_exits_with_complete_results(tmp_path: Path) -> None:
+    """The installed ``ghvppc`` script is ``entry``: main's exit code, every file whole.
+
+    ``entry`` freezes the heap before the interpreter's teardown (no collections at
+    exit); the run's files must be complete anyway (they were closed and renamed into
+    place before ``main`` returned): the metrics parse and the time series opens.
+    In-process ``main`` leaves the collector as it found it.
+    """
+    import gc
+    import tomllib
+
+    import xarray as xr
+
+    meta = tomllib.loads((Path(__file__).resolve().parents[2] / "pyproject.toml").read_text())
+    assert meta["project"]["scripts"]["ghvppc"] == "ghvppc.cli.main:entry"
+    out = tmp_path / "o"
+    proc = subprocess.run(
+        [sys.executable, "-m", "ghvppc.cli.main", "run", "paper-pitch-step", "-c", "pid",
+         "--set", "duration=0.2", "--no-figures", "--out", str(out)],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    base = out / "paper-pitch-step"
+    doc = json.loads((base / "pid" / "metrics.json").read_text())
+    assert doc["metrics"]["termination"] == "completed"
+    with xr.open_dataset(base / "pid" / "timeseries.nc") as ds:
+        assert float(ds["time"][-1]) == pytest.approx(0.2)  # the whole run, to t_f
+    assert gc.isenabled()
+    assert main(["run", "paper-pitch-step", "--set", "dt=-1", "--out", str(tmp_path / "x")]) == 2
+    assert gc.isenabled() and not (tmp_path / "x").exists()

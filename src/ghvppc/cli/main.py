@@ -17,6 +17,7 @@ bar on a terminal and as plain timestamped lines otherwise
 
 from __future__ import annotations
 
+import gc
 import json
 import logging
 import sys
@@ -490,5 +491,26 @@ def main(argv: list[str] | None = None) -> int:
     return int(getattr(rc, "exit_code", 0) or 0)
 
 
+def entry() -> int:
+    """The ``ghvppc`` console script: :func:`main`, then a short interpreter exit.
+
+    After the command, every file it wrote is closed (written atomically) and the
+    streams are flushed; what is left is the interpreter's teardown, whose garbage
+    collections over the objects of numpy, pandas, matplotlib and numba took
+    0.26-0.34 s of every command (a 40-run campaign: 0.34 s from the command's return
+    to the process's exit, 0.09 s with the heap frozen; docs/speed.md).  The heap is
+    frozen (:func:`gc.freeze`) and the collector disabled, so the teardown frees what
+    reference counting frees and skips the collections; no object with a pending
+    write is left to a collection.  Only the console script does this: :func:`main`,
+    called by a user's process (or the tests), changes no interpreter setting.
+    """
+    rc = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    gc.disable()
+    gc.freeze()
+    return rc
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    sys.exit(entry())
