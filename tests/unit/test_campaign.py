@@ -44,6 +44,19 @@ def _spec(case, d, runs=8, seed=11, **kw):
     return CampaignSpec(case, tuple(case.controllers_default), runs, seed, d, **kw)
 
 
+def _bound_store(root, spec, kept):
+    """A store bound to a manifest of ``spec`` (2 workers) keeping series ``kept``, and it."""
+    from ghvppc.campaign.runner import build_manifest
+
+    store = CampaignStore(root)
+    store.root.mkdir()
+    manifest = build_manifest(spec, 2)
+    store.write_manifest(manifest)
+    store.bind(manifest)
+    store.keep_series(kept, 2**20)
+    return store, manifest
+
+
 def _run(tmp_path, name, spec, executor=None, **kw):
     kw.setdefault("plots", False)
     return run_campaign(spec, tmp_path / name, executor or SerialExecutor(), **kw)
@@ -208,7 +221,12 @@ def test_killed_campaign_resumes_to_the_same_results(tmp_path, sig):
     rc = _start_and_signal(tmp_path, folder, sig)
     assert rc == (-signal.SIGKILL if sig == signal.SIGKILL else 130)
     done = CampaignStore(folder).done_batches()
-    assert done == {0, 1}
+    if sig == signal.SIGKILL:
+        assert done == {0, 1}
+    else:
+        # the interrupt also writes the batches finished but held for the write path's
+        # warm-up (how many depends on when the warm-up finished): in order from 0
+        assert {0, 1} <= done and done == set(range(len(done)))
     for f in (folder / "parts").glob("part-*.parquet"):
         pd.read_parquet(f)  # every part on disk is complete
     res = _run(tmp_path, "killed", spec, resume=True)
@@ -342,18 +360,12 @@ def test_rows_and_series_kept_in_memory_equal_the_files(tmp_path):
     series) are included, batches written out of order.
     """
     from ghvppc.campaign.draws import draw_run
-    from ghvppc.campaign.runner import build_manifest
     from ghvppc.campaign.worker import BatchTask, run_batch, series_grid
 
     case, d = _case(faults={1: "raise", 2: "nan"})
     spec = _spec(case, d, runs=6, batch_size=2)
     grid = series_grid(*case.timing(), spec.series.every)
-    store = CampaignStore(tmp_path / "m")
-    store.root.mkdir()
-    manifest = build_manifest(spec, 2)
-    store.write_manifest(manifest)
-    store.bind(manifest)
-    store.keep_series(("e_alpha", "e_mu"), 2**20)
+    store, manifest = _bound_store(tmp_path / "m", spec, ("e_alpha", "e_mu"))
     for b in (2, 0, 1):
         runs = tuple(range(2 * b, 2 * b + 2))
         task = BatchTask(b, runs[::-1], tuple(draw_run(d, 11, i) for i in runs[::-1]), case,
@@ -432,19 +444,13 @@ def test_series_file_is_the_bytes_xarray_wrote(controllers, n_runs):
 def test_envelope_figure_from_memory_is_the_figure_from_the_files(tmp_path):
     """The envelope figure of the kept series (plain arrays) equals that of the files."""
     from ghvppc.campaign.draws import draw_run
-    from ghvppc.campaign.runner import build_manifest
     from ghvppc.campaign.summary import plot_envelopes
     from ghvppc.campaign.worker import BatchTask, run_batch, series_grid
 
     case, d = _case(faults={2: "nan"})
     spec = _spec(case, d, runs=4, batch_size=2)
     grid = series_grid(*case.timing(), spec.series.every)
-    store = CampaignStore(tmp_path / "m")
-    store.root.mkdir()
-    manifest = build_manifest(spec, 2)
-    store.write_manifest(manifest)
-    store.bind(manifest)
-    store.keep_series(("e_alpha", "e_beta", "e_mu"), 2**20)
+    store, _ = _bound_store(tmp_path / "m", spec, ("e_alpha", "e_beta", "e_mu"))
     for b in (0, 1):
         rr = range(2 * b, 2 * b + 2)
         task = BatchTask(b, tuple(rr), tuple(draw_run(d, 11, i) for i in rr), case,
