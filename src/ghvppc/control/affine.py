@@ -42,13 +42,12 @@ alpha/beta/rate-dependent moments and the trim moment of the current deflections
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numpy.typing import NDArray
 
 from ghvppc._jit import njit
 from ghvppc._layout import Layout, entry
+from ghvppc._trig import sin_cos
 from ghvppc.atmosphere.us76 import density_and_sound_speed
 from ghvppc.vehicle.eom import (
     attitude_drift,
@@ -140,9 +139,9 @@ def gs_matrix(alpha, beta, gs):
     gs : ndarray, shape (3, 3)
         Output.
     """
-    g01, g02, g11, g12, g21, g22 = attitude_gs(
-        math.sin(alpha), math.cos(alpha), math.sin(beta), 1.0 / math.cos(beta)
-    )
+    sa, ca = sin_cos(alpha)
+    sb, cb = sin_cos(beta)
+    g01, g02, g11, g12, g21, g22 = attitude_gs(sa, ca, sb, 1.0 / cb)
     gs[0, 0] = 1.0
     gs[0, 1] = g01
     gs[0, 2] = g02
@@ -171,9 +170,9 @@ def gs_solve(alpha, beta, y0, y1, y2):
     ``r = -cos(alpha) y1 + sin(alpha) cos(beta) y2``,
     ``p = sin(alpha) y1 + cos(alpha) cos(beta) y2``, ``q = y0 + sin(beta) y2``.
     """
-    return gs_solve_trig(
-        math.sin(alpha), math.cos(alpha), math.sin(beta), math.cos(beta), y0, y1, y2
-    )
+    sa, ca = sin_cos(alpha)
+    sb, cb = sin_cos(beta)
+    return gs_solve_trig(sa, ca, sb, cb, y0, y1, y2)
 
 
 @njit(cache=True, inline="always")
@@ -206,8 +205,7 @@ def affine_terms(x, MP, pt=None):
     """
     if pt is None:
         rho, a_snd = density_and_sound_speed(x[S_H])
-        sa = math.sin(x[S_ALPHA])
-        ca = math.cos(x[S_ALPHA])
+        sa, ca = sin_cos(x[S_ALPHA])
     else:
         rho = pt[PT_RHO]
         a_snd = pt[PT_A]
@@ -258,15 +256,11 @@ def affine_terms(x, MP, pt=None):
     ff0 = qdot - (g00 * de + g01 * da + g02 * dr)
     ff1 = rdot - (g10 * de + g11 * da + g12 * dr)
     ff2 = pdot - (g20 * de + g21 * da + g22 * dr)
-    # sin and cos of each angle side by side: LLVM fuses each pair into one sincos call
-    # (the same values; gamma's and mu's were two calls each, apart)
+    # sin and cos of each angle as the sample point has them (ghvppc._trig.sin_cos)
     if pt is None:
-        sb = math.sin(beta)
-        cb = math.cos(beta)
-        sg = math.sin(x[S_GAMMA])
-        cg = math.cos(x[S_GAMMA])
-        smu = math.sin(x[S_MU])
-        cmu = math.cos(x[S_MU])
+        sb, cb = sin_cos(beta)
+        sg, cg = sin_cos(x[S_GAMMA])
+        smu, cmu = sin_cos(x[S_MU])
     else:
         sb = pt[PT_SIN_BETA]
         cb = pt[PT_COS_BETA]

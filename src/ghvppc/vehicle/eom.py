@@ -27,6 +27,7 @@ import numpy as np
 
 from ghvppc._jit import njit
 from ghvppc._layout import Layout, entry
+from ghvppc._trig import sin_cos
 from ghvppc.actuators.layout import (
     N_ACT_STATE,
     P_ACT_LIMIT,
@@ -425,21 +426,18 @@ def sample_point_at(h, alpha, beta, gamma, mu, w):
     """Write the sample point (layout :data:`SAMPLE_POINT`) of the given angles and altitude.
 
     ``w`` is a plant work array (:data:`PLANT_WORK`): the values go to its ``PW_POINT``
-    slice.  ``sin``/``cos`` of each angle side by side (LLVM fuses each pair into one
-    ``sincos`` call) and the nominal US76 density and speed of sound at ``h``
+    slice.  ``sin``/``cos`` of each angle (:func:`ghvppc._trig.sin_cos`: inline
+    polynomials for ``|angle| <= pi/4``, glibc's ``sincos`` beyond) and the nominal
+    US76 density and speed of sound at ``h``
     (:func:`ghvppc.atmosphere.us76.density_and_sound_speed_inline`).  None of them
     depends on the model's parameters, so the plant (true parameters) and the
     controllers' model (nominal parameters) use the same floats.
     """
     k = PW_POINT
-    w[k + PT_SIN_ALPHA] = math.sin(alpha)
-    w[k + PT_COS_ALPHA] = math.cos(alpha)
-    w[k + PT_SIN_BETA] = math.sin(beta)
-    w[k + PT_COS_BETA] = math.cos(beta)
-    w[k + PT_SIN_GAMMA] = math.sin(gamma)
-    w[k + PT_COS_GAMMA] = math.cos(gamma)
-    w[k + PT_SIN_MU] = math.sin(mu)
-    w[k + PT_COS_MU] = math.cos(mu)
+    w[k + PT_SIN_ALPHA], w[k + PT_COS_ALPHA] = sin_cos(alpha)
+    w[k + PT_SIN_BETA], w[k + PT_COS_BETA] = sin_cos(beta)
+    w[k + PT_SIN_GAMMA], w[k + PT_COS_GAMMA] = sin_cos(gamma)
+    w[k + PT_SIN_MU], w[k + PT_COS_MU] = sin_cos(mu)
     rho, a = density_and_sound_speed_inline(h)
     w[k + PT_RHO] = rho
     w[k + PT_A] = a
@@ -674,18 +672,19 @@ def rigid_body_rates_trig(
     v_dot = -d_w * inv_m - g * sg
     gam_dot = (l_w * cmu - c_w * smu) * inv_mv - g * cg * inv_v
     chi_dot = chi_force
+    s_chi, c_chi = sin_cos(chi)
     if flat:
         h_dot = v * sg
-        x_dot = v * cg * math.cos(chi)
-        y_dot = v * cg * math.sin(chi)
+        x_dot = v * cg * c_chi
+        y_dot = v * cg * s_chi
     else:
         # spherical non-rotating Earth: x = R_E * latitude, y = R_E * longitude
         lat = xpos / re
         gam_dot += v * cg / rad
-        chi_dot += v * cg * math.sin(chi) * math.tan(lat) / rad
+        chi_dot += v * cg * s_chi * math.tan(lat) / rad
         h_dot = v * sg
-        x_dot = re * v * cg * math.cos(chi) / rad
-        y_dot = re * v * cg * math.sin(chi) / (rad * math.cos(lat))
+        x_dot = re * v * cg * c_chi / rad
+        y_dot = re * v * cg * s_chi / (rad * math.cos(lat))
 
     # wind-axis attitude kinematics: Theta_dot = g_s [q, r, p] + f_s (docs/model.md)
     g01, g02, g11, g12, g21, g22 = attitude_gs(sa, ca, sb, inv_cb)
@@ -708,10 +707,11 @@ def rigid_body_rates(
     lift, drag, side, l_roll, m_pitch, n_yaw, re, gm, flat, fdd, fdy, fdl,
 ):  # fmt: skip
     """:func:`rigid_body_rates_trig` from the angles (scalars only)."""
-    trig = (
-        math.sin(alpha), math.cos(alpha), math.sin(beta), math.cos(beta),
-        math.sin(gamma), math.cos(gamma), math.sin(mu), math.cos(mu), 0.0, 0.0,
-    )  # fmt: skip
+    sa, ca = sin_cos(alpha)
+    sb, cb = sin_cos(beta)
+    sg, cg = sin_cos(gamma)
+    smu, cmu = sin_cos(mu)
+    trig = (sa, ca, sb, cb, sg, cg, smu, cmu, 0.0, 0.0)
     return rigid_body_rates_trig(
         v, chi, h, xpos, trig, p, q, r, m, jx, jy, jz,
         lift, drag, side, l_roll, m_pitch, n_yaw, re, gm, flat, fdd, fdy, fdl,

@@ -5,9 +5,8 @@ Used by the trim solver and by the controllers' affine model (``g_f`` of eq. 18)
 
 from __future__ import annotations
 
-import math
-
 from ghvppc._jit import njit
+from ghvppc._trig import sin_cos
 from ghvppc.aero._kernel_generated import moments_jac_tuple, pieces_grad
 from ghvppc.aero.kernels import (
     CD_DA,
@@ -75,8 +74,7 @@ def cg_moment_coefficients(
     pieces_grad(mach, alpha * alpha_scale, de * RAD2DEG, da * RAD2DEG, dr * RAD2DEG,
                 val, d_alpha, d_delta)  # fmt: skip
     cl_, cd, cy, cll, cm, cn = assemble_totals(val, beta, phat, qhat, rhat)
-    sa = math.sin(alpha)
-    ca = math.cos(alpha)
+    sa, ca = sin_cos(alpha)
     kx_c = xcg / c
     kx_b = xcg / b
     jt = _cg_jacobian(d_delta, 0, sa, ca, kx_c, kx_b)
