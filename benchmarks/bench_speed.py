@@ -94,6 +94,9 @@ def main() -> None:
     ap.add_argument("--compile", action="store_true", help="also the cold first-run figure")
     ap.add_argument("--campaign", type=int, default=0, metavar="N",
                     help="also the N-run campaign vs N floor runs under prange")  # fmt: skip
+    ap.add_argument("--controllers", default="ppc,dsmc,pid,lqr", metavar="A,B",
+                    help="the other controllers timed on faithful-reentry in the same rounds "
+                    "(comma list; '' for none)")  # fmt: skip
     args = ap.parse_args()
 
     import floor_kernel as fk
@@ -116,15 +119,25 @@ def main() -> None:
     def nppc_run() -> None:
         ghvppc.simulate("faithful-reentry", "nppc")
 
+    others = [c for c in args.controllers.split(",") if c]
+
+    def other_run(name: str):
+        return lambda: ghvppc.simulate("faithful-reentry", name)
+
     floor_run()
     run(spec)
     nppc_run()
+    for c in others:
+        other_run(c)()
     col = 1 if args.clock == "cpu" else 0
     w_floor, w_plant, w_nppc = [], [], []
+    w_other: dict[str, list[tuple[float, float]]] = {c: [] for c in others}
     for _ in range(args.repeat):
         w_floor.append(_timed(floor_run))
         w_plant.append(_timed(lambda: run(spec)))
         w_nppc.append(_timed(nppc_run))
+        for c in others:
+            w_other[c].append(_timed(other_run(c)))
     t_floor = [t[col] for t in w_floor]
     floor_s = min(t_floor)
     plant_s = min(t[col] for t in w_plant)
@@ -143,6 +156,10 @@ def main() -> None:
           "(same work as the floor)")  # fmt: skip
     print(f"NPPC faithful-reentry: {nppc_s * 1e3:7.2f} ms = {nppc_s / floor_s:4.2f} x floor "
           f"= {nppc_s / plant_s:4.2f} x plant-only (goal <= 2 x floor)")  # fmt: skip
+    for c in others:
+        c_s = min(t[col] for t in w_other[c])
+        print(f"{c.upper():4s} faithful-reentry: {c_s * 1e3:7.2f} ms = {c_s / floor_s:4.2f} x floor "
+              f"= {c_s / plant_s:4.2f} x plant-only")  # fmt: skip
     share = 4 * spec.n_steps * d_s / plant_wall
     print(f"plant derivative     : {d_s * 1e9:7.0f} ns = {d_s / fd_s:4.2f} x the floor's "
           f"{fd_s * 1e9:.0f} ns (wall); 4 x {spec.n_steps} calls = {share:.0%} of the plant "

@@ -19,7 +19,6 @@ from ghvppc.control.builtin.fixed import FixedGain
 from ghvppc.control.builtin.nppc import NPPC
 from ghvppc.control.diagnostics import N_DIAG
 from ghvppc.control.errors import ControllerError
-from ghvppc.control.ismc import N_ISMC_STATE
 from ghvppc.control.registry import from_object
 from ghvppc.integrate.rk import make_rk_step
 from ghvppc.integrate.tableaus import get_tableau
@@ -144,17 +143,24 @@ def test_generic_step_with_a_point_is_the_plain_step(tableau):
     assert na.tobytes() != nb.tobytes()
 
 
-def test_nppc_step_at_point_is_its_step():
-    """NPPC's point-taking kernel gives the plain kernel's commands, diagnostics, state."""
+@pytest.mark.parametrize("name", ["nppc", "ppc", "dsmc", "pid"])
+def test_step_at_point_is_its_step(name):
+    """A built-in's point-taking kernel gives its plain kernel's commands, diagnostics, state."""
+    import importlib
+
+    from ghvppc.control.registry import BUILTIN
+
+    module, cls = BUILTIN[name].split(":")
+    ctl = getattr(importlib.import_module(module), cls)
     plant, states = _states()
     MP = PlantParams(aero_variant="faithful").pack()
-    CP = NPPC().pack()
+    CP = ctl().pack()
     cmd = np.array([states[0][S_ALPHA] + 0.01, 0.0, 0.0])
     cmd_dot = np.array([0.001, 0.0, 0.0])
-    csa = np.zeros(N_ISMC_STATE)
-    csb = np.zeros(N_ISMC_STATE)
-    NPPC.reset(0.0, states[0], cmd, 0.005, CP, csa, MP)
-    NPPC.reset(0.0, states[0], cmd, 0.005, CP, csb, MP)
+    csa = np.zeros(ctl.state_size)
+    csb = np.zeros(ctl.state_size)
+    ctl.reset(0.0, states[0], cmd, 0.005, CP, csa, MP)
+    ctl.reset(0.0, states[0], cmd, 0.005, CP, csb, MP)
     w = new_work()
     for k, x in enumerate(states):
         ua, ub = np.zeros(3), np.zeros(3)
@@ -162,8 +168,8 @@ def test_nppc_step_at_point_is_its_step():
         sample_point(x, w)
         pt = w[PW_POINT : PW_POINT + N_POINT]
         t = 0.005 * k
-        NPPC.step_at_point(t, x, pt, cmd, cmd_dot, 0.005, CP, csa, MP, ua, da)
-        NPPC.step(t, x, cmd, cmd_dot, 0.005, CP, csb, MP, ub, db)
+        ctl.step_at_point(t, x, pt, cmd, cmd_dot, 0.005, CP, csa, MP, ua, da)
+        ctl.step(t, x, cmd, cmd_dot, 0.005, CP, csb, MP, ub, db)
         assert ua.tobytes() == ub.tobytes()
         assert da.tobytes() == db.tobytes()
         assert csa.tobytes() == csb.tobytes()

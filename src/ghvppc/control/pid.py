@@ -39,13 +39,14 @@ from ghvppc.control.affine import (
     AS_SIN_ALPHA,
     AS_SIN_BETA,
     N_AFFINE_SCRATCH,
-    affine_model,
+    affine_terms,
     gs_solve_trig,
 )
 from ghvppc.control.diagnostics import G_E, G_OMEGA_V, G_SIGMA_I, G_SIGMA_O
 from ghvppc.control.ismc import channel_errors
 from ghvppc.control.limits import limit_commands, limit_entries
-from ghvppc.control.linalg3 import solve3_regularised
+from ghvppc.control.linalg3 import solve3_regularised_s
+from ghvppc.vehicle.eom import attitude_gs
 from ghvppc.vehicle.layout import S_DE, S_P, S_Q, S_R
 
 _CH = ("alpha", "beta", "mu")
@@ -150,9 +151,41 @@ def pid_reset(t, x, cmd, CP, CS, MP):
         CS[QS_EF + j] = channel_errors(x, cmd, j)
 
 
-@njit(cache=True)
-def pid_step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
+@njit(cache=True, inline="always")
+def _store_model(CS, g00, g01, g02, g10, g11, g12, g20, g21, g22, ff0, ff1, ff2,
+                 fs0, fs1, fs2, sa, ca, sb, cb):  # fmt: skip
+    """The affine model into the state's scratch entries (``g_s, g_f, f_s, f_f``, trig).
+
+    What ``affine_model`` wrote there (the same floats: ``g_s`` from
+    :func:`ghvppc.vehicle.eom.attitude_gs` of the same four values).
+    """
+    gf = (g00, g01, g02, g10, g11, g12, g20, g21, g22)
+    for k in range(9):
+        CS[QS_GF + k] = gf[k]
+    g_01, g_02, g_11, g_12, g_21, g_22 = attitude_gs(sa, ca, sb, 1.0 / cb)
+    gs = (1.0, g_01, g_02, 0.0, g_11, g_12, 0.0, g_21, g_22)
+    for k in range(9):
+        CS[QS_GS + k] = gs[k]
+    CS[QS_FS] = fs0
+    CS[QS_FS + 1] = fs1
+    CS[QS_FS + 2] = fs2
+    CS[QS_FF] = ff0
+    CS[QS_FF + 1] = ff1
+    CS[QS_FF + 2] = ff2
+    CS[QS_SCRATCH + AS_SIN_ALPHA] = sa
+    CS[QS_SCRATCH + AS_COS_ALPHA] = ca
+    CS[QS_SCRATCH + AS_SIN_BETA] = sb
+    CS[QS_SCRATCH + AS_COS_BETA] = cb
+
+
+@njit(cache=True, inline="always")
+def pid_step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag, pt=None):
     """One sample of the cascaded PID (equations in the module docstring).
+
+    The affine model as scalars (:func:`ghvppc.control.affine.affine_terms`, the
+    sliding-mode controllers' path; the same values as ``affine_model``), written to the
+    state's scratch entries as before; inlined into the controller's compiled step, so
+    no array is passed on per sample.
 
     Parameters
     ----------
@@ -173,13 +206,14 @@ def pid_step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
     diag : ndarray
         Diagnostics: ``e``, ``sigma_outer`` (angle-loop output ``Theta_dot_c``),
         ``omega_v`` (rate command), ``sigma_inner`` (rate error), ``saturated``.
+    pt : ndarray or None
+        The loop's sample point of ``x`` (``step_at_point``), or ``None``: evaluated
+        here (the same values).
     """
-    gs = CS[QS_GS : QS_GS + 9].reshape((3, 3))
-    gf = CS[QS_GF : QS_GF + 9].reshape((3, 3))
-    affine_model(
-        x, MP, CS[QS_SCRATCH : QS_SCRATCH + N_AFFINE_SCRATCH], gs,
-        CS[QS_FS : QS_FS + 3], gf, CS[QS_FF : QS_FF + 3],
-    )  # fmt: skip
+    (g00, g01, g02, g10, g11, g12, g20, g21, g22, ff0, ff1, ff2, fs0, fs1, fs2,
+     sa, ca, sb, cb, _mach, _qbar) = affine_terms(x, MP, pt)  # fmt: skip
+    _store_model(CS, g00, g01, g02, g10, g11, g12, g20, g21, g22, ff0, ff1, ff2,
+                 fs0, fs1, fs2, sa, ca, sb, cb)  # fmt: skip
     tau_d = CP[QP_TAU_D]
     decay = math.exp(-dt / tau_d)
     y0 = 0.0
@@ -203,17 +237,16 @@ def pid_step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
             y2 = yi
         diag[G_E + i] = e
         diag[G_SIGMA_O + i] = yi
-    wq, wr, wp = gs_solve_trig(
-        CS[QS_SCRATCH + AS_SIN_ALPHA], CS[QS_SCRATCH + AS_COS_ALPHA],
-        CS[QS_SCRATCH + AS_SIN_BETA], CS[QS_SCRATCH + AS_COS_BETA], y0, y1, y2,
-    )  # fmt: skip
+    wq, wr, wp = gs_solve_trig(sa, ca, sb, cb, y0, y1, y2)
     ew0 = x[S_Q] - wq
     ew1 = x[S_R] - wr
     ew2 = x[S_P] - wp
     a0 = -CP[QP_KP_W] * ew0 - CP[QP_KI_W] * CS[QS_INT_W]
     a1 = -CP[QP_KP_W + 1] * ew1 - CP[QP_KI_W + 1] * CS[QS_INT_W + 1]
     a2 = -CP[QP_KP_W + 2] * ew2 - CP[QP_KI_W + 2] * CS[QS_INT_W + 2]
-    d0, d1, d2, _used = solve3_regularised(gf, a0, a1, a2, CP[QP_RCOND], CP[QP_DLS])
+    d0, d1, d2, _used = solve3_regularised_s(
+        g00, g01, g02, g10, g11, g12, g20, g21, g22, a0, a1, a2, CP[QP_RCOND], CP[QP_DLS]
+    )
     sat = limit_commands(
         CS[QS_U0] + d0, CS[QS_U0 + 1] + d1, CS[QS_U0 + 2] + d2,
         x, CP[QP_LIMIT], CP[QP_RATE], dt, MP, u_out, diag,

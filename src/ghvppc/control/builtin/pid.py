@@ -9,6 +9,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 from ghvppc._jit import njit
+from ghvppc.control.ismc import KERNEL_OPTIONS
 from ghvppc.control.params import PIDParams
 from ghvppc.control.pid import N_PID_STATE, pid_reset, pid_step
 from ghvppc.control.protocol import ParametrisedController
@@ -25,10 +26,16 @@ def reset(t, x, cmd, dt, CP, CS, MP):
     pid_reset(t, x, cmd, CP, CS, MP)
 
 
-@njit(cache=True, inline="always")
+@njit(**KERNEL_OPTIONS)
 def step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
     """One sample of the cascaded PID."""
     pid_step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag)
+
+
+@njit(**KERNEL_OPTIONS)
+def step_at_point(t, x, pt, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag):
+    """:func:`step` reading the loop's sample point ``pt`` of ``x`` (the same results)."""
+    pid_step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag, pt)
 
 
 class PID(ParametrisedController):
@@ -42,6 +49,7 @@ class PID(ParametrisedController):
     style = {"label": "PID", "color": "#2ca02c", "linestyle": "-.", "linewidth": 1.4}
     reset = staticmethod(reset)
     step = staticmethod(step)
+    step_at_point = staticmethod(step_at_point)
 
     @classmethod
     def plant_defaults(cls, model: PlantParams) -> dict[str, Any]:
