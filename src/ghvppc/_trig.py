@@ -1,4 +1,4 @@
-"""``sin`` and ``cos`` of one angle together, inline (fdlibm's kernels and reduction).
+"""``sin`` and ``cos`` of one angle together, inline, for ``|x| <= pi/4``.
 
 Why
 ---
@@ -7,10 +7,7 @@ heading chi: five ``sincos`` calls per derivative, four derivatives per RK4 step
 about 15 % of a 100 s NPPC run (perf, docs/speed.md).  glibc's ``sincos`` is a call
 with argument reduction and table lookups (12.8 ns per pair in a loop here); the
 angles of flight are mostly small, and on ``[-pi/4, pi/4]`` two short polynomials
-need no reduction and inline (4.3 ns per pair, same loop).  Eq. (28)'s harmonics take
-``sin``/``cos`` of ``t/2`` (up to 50 rad in a 100 s run), where glibc reduces the
-argument first (26 ns per pair here); fdlibm's medium-range reduction and the same
-kernels take 14 ns.
+need no reduction and inline (4.3 ns per pair, same loop).
 
 What
 ----
@@ -18,19 +15,14 @@ What
 Microsystems, 1993; as in FreeBSD's ``msun/src/k_sin.c``, ``k_cos.c`` and musl, whose
 notice reads: "Developed at SunPro, a Sun Microsystems, Inc. business.  Permission to
 use, copy, modify, and distribute this software is freely granted, provided that this
-notice is preserved.") with a zero tail (``y = 0``) for ``|x| <= pi/4``: their minimax
-coefficients, their order of operations, no FMA contraction (numba compiles without
-``contract``, as fdlibm assumes).  For ``pi/4 < |x| < 2^20 pi/2``, fdlibm's
-``__ieee754_rem_pio2`` medium case: ``n = rint(2x/pi)``, ``x - n pi/2`` with pi/2 in three
-33-bit parts (a second and third round where the first cancels, tested on the magnitude
-of the remainder instead of fdlibm's exponent bits: a round more in a few borderline cases,
-never one less), the remainder as head and tail into the kernels, the quadrant ``n mod 4``
-choosing signs and roles.  The kernels' polynomial errors are below ``2^-58`` relative on
+notice is preserved.") with a zero tail (``y = 0``): their minimax coefficients, their
+order of operations, no FMA contraction (numba compiles without ``contract``, as
+fdlibm assumes).  The kernels' polynomial errors are below ``2^-58`` relative on
 ``|x| <= pi/4``; measured against 40-digit values (``tests/unit/test_trig.py``) the
 results are within 0.66 ulp (``sin``) and 0.72 ulp (``cos``), correctly rounded in
 about 97.5 % of arguments (glibc's in about 99.9 %): a round-off-level change where
-they replace glibc's (docs/speed.md's round-off ledger).  Beyond ``2^20 pi/2``, and for
-NaN and infinities, the result is ``(math.sin(x), math.cos(x))``, glibc's.
+they replace glibc's (docs/speed.md's round-off ledger).  Outside ``[-pi/4, pi/4]``,
+and for NaN and infinities, the result is ``(math.sin(x), math.cos(x))``, glibc's.
 ``|x| < 2^-27`` gives ``(x, 1.0)``, the correctly rounded values (signed zero kept), as
 fdlibm's callers do.
 
@@ -45,12 +37,10 @@ import math
 
 from ghvppc._jit import njit
 
-__all__ = ["MEDIUM_BELOW", "QUARTER_PI", "sin_cos"]
+__all__ = ["QUARTER_PI", "sin_cos"]
 
 #: the kernels' domain: ``|x| <= pi/4`` (the double nearest to pi/4)
 QUARTER_PI = 0.7853981633974483
-#: the medium-range reduction's domain: ``|x| < 2^20 pi/2`` (fdlibm's bound)
-MEDIUM_BELOW = 1647099.3291652855
 # fdlibm k_sin.c: sin(x) ~ x + S1 x^3 + ... + S6 x^13 on [-pi/4, pi/4]
 _S1 = -1.66666666666666324348e-01
 _S2 = 8.33333333332248946124e-03
@@ -65,42 +55,13 @@ _C3 = 2.48015872894767294178e-05
 _C4 = -2.75573143513906633035e-07
 _C5 = 2.08757232129817482790e-09
 _C6 = -1.13596475577881948265e-11
-# fdlibm e_rem_pio2.c: 2/pi and pi/2 in 33-bit parts with their tails
-_INVPIO2 = 6.36619772367581382433e-01
-_PIO2_1 = 1.57079632673412561417e00
-_PIO2_1T = 6.07710050650619224932e-11
-_PIO2_2 = 6.07710050630396597660e-11
-_PIO2_2T = 2.02226624879595063154e-21
-_PIO2_3 = 2.02226624871116645580e-21
-_PIO2_3T = 8.47842766036889956997e-32
 #: below this ``sin x`` rounds to ``x`` and ``cos x`` to 1 (fdlibm's threshold)
 _TINY = 2.0**-27
 
 
 @njit(cache=True, inline="always")
-def _kernel_sin(x, y):
-    """fdlibm's ``__kernel_sin(x, y, 1)``: ``sin(x + y)`` for ``|x + y| <= pi/4``, tail ``y``."""
-    z = x * x
-    w = z * z
-    r = _S2 + z * (_S3 + z * _S4) + z * w * (_S5 + z * _S6)
-    v = z * x
-    return x - ((z * (0.5 * y - v * r) - y) - v * _S1)
-
-
-@njit(cache=True, inline="always")
-def _kernel_cos(x, y):
-    """fdlibm's ``__kernel_cos(x, y)``: ``cos(x + y)`` for ``|x + y| <= pi/4``, tail ``y``."""
-    z = x * x
-    w = z * z
-    r = z * (_C1 + z * (_C2 + z * _C3)) + w * w * (_C4 + z * (_C5 + z * _C6))
-    hz = 0.5 * z
-    wc = 1.0 - hz
-    return wc + (((1.0 - wc) - hz) + (z * r - x * y))
-
-
-@njit(cache=True, inline="always")
 def sin_cos(x):
-    """``(sin x, cos x)``: fdlibm's kernels and medium-range reduction, glibc's beyond.
+    """``(sin x, cos x)``: fdlibm's kernels for ``|x| <= pi/4``, glibc's elsewhere.
 
     Parameters
     ----------
@@ -124,33 +85,4 @@ def sin_cos(x):
         hz = 0.5 * z
         wc = 1.0 - hz
         return s, wc + (((1.0 - wc) - hz) + z * rc)
-    if ax < MEDIUM_BELOW:
-        # round half to even, as rint; on the real part (a complex step takes the real branch)
-        fn = float(round(x.real * _INVPIO2))
-        r = x - fn * _PIO2_1
-        w = fn * _PIO2_1T
-        y0 = r - w
-        if abs(y0) < ax * 2.0**-15:  # the first round cancelled: a second (118 bits)
-            t = r
-            w = fn * _PIO2_2
-            r = t - w
-            w = fn * _PIO2_2T - ((t - r) - w)
-            y0 = r - w
-            if abs(y0) < ax * 2.0**-48:  # and a third (151 bits)
-                t = r
-                w = fn * _PIO2_3
-                r = t - w
-                w = fn * _PIO2_3T - ((t - r) - w)
-                y0 = r - w
-        y1 = (r - y0) - w
-        n = int(fn) & 3
-        s = _kernel_sin(y0, y1)
-        c = _kernel_cos(y0, y1)
-        if n == 0:
-            return s, c
-        if n == 1:
-            return c, -s
-        if n == 2:
-            return -s, -c
-        return -c, s
     return math.sin(x), math.cos(x)

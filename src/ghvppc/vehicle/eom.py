@@ -178,7 +178,9 @@ def harmonics(t):
     Eq. (28)'s frequencies 0.5, 1, 1.5, 2 rad/s are the first four harmonics of
     0.5 rad/s, so one sine and one cosine give all of them (angle addition).
     """
-    s1, c1 = sin_cos(0.5 * t)
+    th = 0.5 * t
+    s1 = math.sin(th)
+    c1 = math.cos(th)
     c2 = c1 * c1 - s1 * s1
     s2 = 2.0 * s1 * c1
     c3 = c2 * c1 - s2 * s1
