@@ -158,8 +158,8 @@ def main() -> None:
           f"= {nppc_s / plant_s:4.2f} x plant-only (goal <= 2 x floor)")  # fmt: skip
     for c in others:
         c_s = min(t[col] for t in w_other[c])
-        print(f"{c.upper():4s} faithful-reentry: {c_s * 1e3:7.2f} ms = {c_s / floor_s:4.2f} x floor "
-              f"= {c_s / plant_s:4.2f} x plant-only")  # fmt: skip
+        print(f"{c.upper():4s} faithful-reentry: {c_s * 1e3:7.2f} ms = "
+              f"{c_s / floor_s:4.2f} x floor = {c_s / plant_s:4.2f} x plant-only")  # fmt: skip
     share = 4 * spec.n_steps * d_s / plant_wall
     print(f"plant derivative     : {d_s * 1e9:7.0f} ns = {d_s / fd_s:4.2f} x the floor's "
           f"{fd_s * 1e9:.0f} ns (wall); 4 x {spec.n_steps} calls = {share:.0%} of the plant "
