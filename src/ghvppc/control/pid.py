@@ -160,11 +160,11 @@ def _store_model(CS, g00, g01, g02, g10, g11, g12, g20, g21, g22, ff0, ff1, ff2,
     :func:`ghvppc.vehicle.eom.attitude_gs` of the same four values).
     """
     gf = (g00, g01, g02, g10, g11, g12, g20, g21, g22)
-    for k in range(9):
+    for k in range(len(gf)):
         CS[QS_GF + k] = gf[k]
     g_01, g_02, g_11, g_12, g_21, g_22 = attitude_gs(sa, ca, sb, 1.0 / cb)
     gs = (1.0, g_01, g_02, 0.0, g_11, g_12, 0.0, g_21, g_22)
-    for k in range(9):
+    for k in range(len(gs)):
         CS[QS_GS + k] = gs[k]
     CS[QS_FS] = fs0
     CS[QS_FS + 1] = fs1
