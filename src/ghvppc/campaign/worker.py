@@ -243,6 +243,7 @@ def _series_of(
     rows, ok = _grid_rows(t, spec.t0, spec.dt, spec.decimation, want)
     full = rows.size == n  # every grid step recorded (a completed run): no NaN to fill
     idx = _as_slice(rows)  # evenly spaced rows (the usual grid): views, no gather
+    rho_l, rho_u, _, _ = diag_offsets(result.diag.shape[1]) if spec.is_ppc else (0, 0, 0, 0)
     out: dict[str, NDArray[np.float32]] = {}
     for name in variables:
         if name.startswith("rho_") and not spec.is_ppc:
@@ -253,7 +254,6 @@ def _series_of(
             col = result.x[idx, S_ALPHA + ch] - result.cmd[idx, ch]
         elif name.startswith("rho_"):
             ch = ("alpha", "beta", "mu").index(name.rsplit("_", 1)[1])
-            rho_l, rho_u, _, _ = diag_offsets(result.diag.shape[1])
             off = rho_l if name.startswith("rho_lower") else rho_u
             col = result.diag[idx, off + ch]
         else:

@@ -34,11 +34,6 @@ from ghvppc._jit import njit
 from ghvppc._layout import Layout, entry
 from ghvppc.actuators.servo import clip
 from ghvppc.control.affine import (
-    AS_COS_ALPHA,
-    AS_COS_BETA,
-    AS_SIN_ALPHA,
-    AS_SIN_BETA,
-    N_AFFINE_SCRATCH,
     affine_terms,
     gs_solve_trig,
 )
@@ -46,7 +41,6 @@ from ghvppc.control.diagnostics import G_E, G_OMEGA_V, G_SIGMA_I, G_SIGMA_O
 from ghvppc.control.ismc import channel_errors
 from ghvppc.control.limits import limit_commands, limit_entries
 from ghvppc.control.linalg3 import solve3_regularised_s
-from ghvppc.vehicle.eom import attitude_gs
 from ghvppc.vehicle.layout import S_DE, S_P, S_Q, S_R
 
 _CH = ("alpha", "beta", "mu")
@@ -111,17 +105,6 @@ PID_STATE = Layout(
             labels=_CH,
         ),
         entry("QS_SAT", "saturated", "1", "1 if the last command saturated"),
-        entry("QS_GS", "g_s", "1", "scratch: g_s (3x3 row-major)", size=9),
-        entry("QS_GF", "g_f", "rad/s^2", "scratch: g_f (3x3 row-major, per rad)", size=9),
-        entry("QS_FS", "f_s", "rad/s", "scratch: f_s", size=3, labels=_CH),
-        entry("QS_FF", "f_f", "rad/s^2", "scratch: f_f", size=3, labels=_RATE),
-        entry(
-            "QS_SCRATCH",
-            "affine_scratch",
-            "1",
-            "affine-model work space (AFFINE_SCRATCH)",
-            size=N_AFFINE_SCRATCH,
-        ),
     ],
     size_const="N_PID_STATE",
 )
@@ -131,12 +114,7 @@ QS_INT_W = 3  # 3 x int_rate [rad]
 QS_U0 = 6  # 3 x u0 [rad]
 QS_EF = 9  # 3 x e_f [rad]
 QS_SAT = 12  # saturated [1]
-QS_GS = 13  # 9 x g_s [1]
-QS_GF = 22  # 9 x g_f [rad/s^2]
-QS_FS = 31  # 3 x f_s [rad/s]
-QS_FF = 34  # 3 x f_f [rad/s^2]
-QS_SCRATCH = 37  # 4 x affine_scratch [1]
-N_PID_STATE = 41  # floats in PID state
+N_PID_STATE = 13  # floats in PID state
 # </layout>
 PID_STATE.verify(globals())
 
@@ -152,40 +130,13 @@ def pid_reset(t, x, cmd, CP, CS, MP):
 
 
 @njit(cache=True, inline="always")
-def _store_model(CS, g00, g01, g02, g10, g11, g12, g20, g21, g22, ff0, ff1, ff2,
-                 fs0, fs1, fs2, sa, ca, sb, cb):  # fmt: skip
-    """The affine model into the state's scratch entries (``g_s, g_f, f_s, f_f``, trig).
-
-    What ``affine_model`` wrote there (the same floats: ``g_s`` from
-    :func:`ghvppc.vehicle.eom.attitude_gs` of the same four values).
-    """
-    gf = (g00, g01, g02, g10, g11, g12, g20, g21, g22)
-    for k in range(len(gf)):
-        CS[QS_GF + k] = gf[k]
-    g_01, g_02, g_11, g_12, g_21, g_22 = attitude_gs(sa, ca, sb, 1.0 / cb)
-    gs = (1.0, g_01, g_02, 0.0, g_11, g_12, 0.0, g_21, g_22)
-    for k in range(len(gs)):
-        CS[QS_GS + k] = gs[k]
-    CS[QS_FS] = fs0
-    CS[QS_FS + 1] = fs1
-    CS[QS_FS + 2] = fs2
-    CS[QS_FF] = ff0
-    CS[QS_FF + 1] = ff1
-    CS[QS_FF + 2] = ff2
-    CS[QS_SCRATCH + AS_SIN_ALPHA] = sa
-    CS[QS_SCRATCH + AS_COS_ALPHA] = ca
-    CS[QS_SCRATCH + AS_SIN_BETA] = sb
-    CS[QS_SCRATCH + AS_COS_BETA] = cb
-
-
-@njit(cache=True, inline="always")
 def pid_step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag, pt=None):
     """One sample of the cascaded PID (equations in the module docstring).
 
     The affine model as scalars (:func:`ghvppc.control.affine.affine_terms`, the
-    sliding-mode controllers' path; the same values as ``affine_model``), written to the
-    state's scratch entries as before; inlined into the controller's compiled step, so
-    no array is passed on per sample.
+    sliding-mode controllers' path; the same values as ``affine_model``), inlined into
+    the controller's compiled step: no array is passed on per sample and none of the
+    model is kept in the state.
 
     Parameters
     ----------
@@ -212,8 +163,6 @@ def pid_step(t, x, cmd, cmd_dot, dt, CP, CS, MP, u_out, diag, pt=None):
     """
     (g00, g01, g02, g10, g11, g12, g20, g21, g22, ff0, ff1, ff2, fs0, fs1, fs2,
      sa, ca, sb, cb, _mach, _qbar) = affine_terms(x, MP, pt)  # fmt: skip
-    _store_model(CS, g00, g01, g02, g10, g11, g12, g20, g21, g22, ff0, ff1, ff2,
-                 fs0, fs1, fs2, sa, ca, sb, cb)  # fmt: skip
     tau_d = CP[QP_TAU_D]
     decay = math.exp(-dt / tau_d)
     y0 = 0.0
