@@ -112,7 +112,7 @@ def test_ghvppc_simulate_is_callable_after_submodule_import() -> None:
 
 @pytest.mark.parametrize(("scenario", "controller", "sweep"), [
     ("faithful-reentry", "nppc", None), ("paper-pitch-shock", "ppc", 1.0e7),
-    ("faithful-pitch-step", "pid", None),
+    ("faithful-pitch-step", "pid", None), ("faithful-reentry", "lqr", None),
 ])  # fmt: skip
 def test_a_repeated_run_spec_equals_a_freshly_built_one(
     scenario: str, controller: str, sweep: float | None
@@ -128,6 +128,10 @@ def test_a_repeated_run_spec_equals_a_freshly_built_one(
     first.x0[:] = np.nan  # a caller changing its spec does not change the next one
     first.controller_params[:] = np.nan
     first.attrs["scenario"] = "changed"
+    first.controller.obj.pack()[:] = np.nan  # lqr's law hands out its own gain array
+    hit = build_run_spec(scenario, controller, sweep)
+    hit.controller.obj.pack()[:] = np.nan  # ... and a hit's law is not the cached one
+    hit.controller_params[:] = np.nan
     hit = build_run_spec(scenario, controller, sweep)
     assert len(api._SPECS) == 1
     api._SPECS.clear()

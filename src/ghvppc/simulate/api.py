@@ -311,20 +311,21 @@ def build_run_spec(
     hit = _SPECS.get(key)
     if hit is not None and hit[0] is sc:
         _SPECS.move_to_end(key)
-        return hit[1].owned_copy()
+        return _private_copy(hit[1])
     spec = _build_run_spec(sc, ref, sweep_value)
     if _cacheable(spec):
-        _SPECS[key] = (sc, spec.owned_copy())
+        _SPECS[key] = (sc, _private_copy(spec))
         while len(_SPECS) > _SPEC_CACHE_SIZE:
             _SPECS.popitem(last=False)
     return spec
 
 
-#: run specs of built-in controllers on a validated scenario, keyed on the scenario
-#: object (the entry keeps it alive, so its id is not reused), the controller name and
-#: the sweep value: every part is a function of those (frozen configs, seeded draws,
-#: trim, controller packing), and rebuilding it cost ~1.3-2.6 ms of CPU per call, 4-7 %
-#: of a compiled 100 s run.  A packaged name resolves to one cached Scenario object
+#: run specs of built-in controllers (and ``lqr``) on a validated scenario, keyed on the
+#: scenario object (the entry keeps it alive, so its id is not reused), the controller
+#: name and the sweep value: every part is a function of those (frozen configs, seeded
+#: draws, trim, controller packing, the LQR's linearisation and Riccati solution), and
+#: rebuilding it cost ~1.3-2.6 ms of CPU per call (4-7 % of a compiled 100 s run), ~8 ms
+#: for ``lqr``.  A packaged name resolves to one cached Scenario object
 #: (``scenarios.loader``), so repeated ``simulate("name", "nppc")`` calls hit; a
 #: scenario with overrides is a new object every time and misses.
 _SPECS: OrderedDict[tuple[Any, ...], tuple[Scenario, RunSpec]] = OrderedDict()
@@ -333,14 +334,33 @@ _SPEC_CACHE_SIZE = 32
 
 def _spec_key(sc: Scenario, ref: Any, sweep_value: float | None) -> tuple[Any, ...] | None:
     """Cache key of a run spec, None when not cacheable: a controller given as an object,
-    spec or entry point (its construction may depend on more than the name), and ``lqr``
-    (its object hands out its own gain array, which a caller could change)."""
+    spec or entry point (its construction may depend on more than the name)."""
     from ghvppc.control.registry import BUILTIN
 
-    if not isinstance(ref, str) or ref not in BUILTIN:
+    if not isinstance(ref, str) or (ref not in BUILTIN and ref != "lqr"):
         return None
     # the type and repr tell 0.0 from -0.0 and 5 from 5.0 (both reach the attrs)
     return (id(sc), ref, type(sweep_value).__name__, repr(sweep_value))
+
+
+def _private_copy(spec: RunSpec) -> RunSpec:
+    """:meth:`RunSpec.owned_copy`, with a fixed-gain law (``lqr``) copied too.
+
+    The built-in controllers' objects are frozen parameter holders, shared between the
+    cached spec and its copies; a :class:`~ghvppc.control.builtin.fixed.FixedGain`
+    hands out its own packed gain array (``pack()``), which a caller could change in
+    place, so each copy gets its own law (the same class, name and packed values).
+    """
+    from dataclasses import replace
+
+    from ghvppc.control.builtin.fixed import FixedGain
+    from ghvppc.control.registry import LoadedController
+
+    ctl = spec.controller
+    if isinstance(ctl, LoadedController) and isinstance(ctl.obj, FixedGain):
+        law = FixedGain.from_packed(ctl.obj.pack(), name=ctl.obj.name)
+        return spec.owned_copy(controller=replace(ctl, obj=law, options=dict(ctl.options)))
+    return spec.owned_copy()
 
 
 def _cacheable(spec: RunSpec) -> bool:
