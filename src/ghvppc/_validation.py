@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import difflib
 import types
+import weakref
 from collections.abc import Iterable, Mapping
 from typing import Any
 
@@ -74,17 +75,51 @@ def _bool_where_number(ann: Any, value: Any, depth: int = 0) -> bool:
     return False
 
 
+#: per model class, what :func:`reject_bools_for_numbers` checks of each field: ``(name,
+#: alias, whether a bool is rejected, the element annotation of a sequence or None)``,
+#: derived from the annotations once (a class's fields are fixed at its creation)
+_BOOL_CHECKS: weakref.WeakKeyDictionary[type, tuple[tuple[str, Any, bool, Any], ...]] = (
+    weakref.WeakKeyDictionary()
+)
+
+
+def _bool_checks(cls: type[BaseModel]) -> tuple[tuple[str, Any, bool, Any], ...]:
+    """The fields of ``cls`` :func:`reject_bools_for_numbers` checks (cached per class)."""
+    checks = _BOOL_CHECKS.get(cls)
+    if checks is None:
+        found = []
+        for name, field in cls.model_fields.items():
+            ann = field.annotation
+            rejects = _numeric(ann) and not _admits_bool(ann)
+            item = _item_annotation(ann)
+            if rejects or item is not None:  # the others never reject a value
+                found.append((name, field.alias, rejects, item))
+        checks = _BOOL_CHECKS[cls] = tuple(found)
+    return checks
+
+
 def reject_bools_for_numbers(cls: type[BaseModel], data: Any) -> Any:
     """``model_validator(mode="before")`` body: a boolean is not a number.
 
     ``true`` given for an ``int``/``float`` field (or inside a tuple of numbers)
-    is an error instead of 1; ``bool`` fields are untouched.
+    is an error instead of 1; ``bool`` fields are untouched.  The same test as
+    :func:`_bool_where_number` on every field, with what depends on the annotation
+    alone derived once per class (:func:`_bool_checks`).
     """
     if isinstance(data, dict):
-        for name, field in cls.model_fields.items():
-            key = name if name in data else field.alias
-            if key in data and _bool_where_number(field.annotation, data[key]):
-                raise ValueError(f"{name}: a boolean is not a number (got {data[key]!r})")
+        for name, alias, rejects, item in _bool_checks(cls):
+            key = name if name in data else alias
+            if key not in data:
+                continue
+            value = data[key]
+            if isinstance(value, bool):
+                bad = rejects
+            elif item is not None and isinstance(value, list | tuple):
+                bad = any(_bool_where_number(item, v, 1) for v in value)
+            else:
+                bad = False
+            if bad:
+                raise ValueError(f"{name}: a boolean is not a number (got {value!r})")
     return data
 
 

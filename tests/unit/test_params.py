@@ -277,3 +277,50 @@ def test_pack_again_gives_the_same_values_in_a_new_array():
     np.testing.assert_array_equal(again, p._pack())
     other = p.model_copy(update={"vehicle": VehicleParams(mass=2.0)})
     assert other.pack()[L.P_MASS] == 2.0 and p.pack()[L.P_MASS] == 63500.0
+
+
+def test_bool_checks_per_class_reject_what_the_annotation_test_rejects():
+    """``reject_bools_for_numbers`` (annotations read once per class) rejects exactly the
+    values ``_bool_where_number`` rejects, field by field, also on repeated validations."""
+    from typing import Annotated, Any, Literal
+
+    from pydantic import Field
+
+    from ghvppc._validation import (
+        StrictModel,
+        _bool_checks,
+        _bool_where_number,
+        reject_bools_for_numbers,
+    )
+
+    class M(StrictModel):
+        f: float = 0.0
+        i: int = 0
+        b: bool = False
+        fb: float | bool = 0.0
+        a: Annotated[float, Field(ge=0.0)] = 0.0
+        t: tuple[float, ...] = ()
+        nt: tuple[tuple[float, ...], ...] = ()
+        lb: list[bool] = []
+        lit: Literal[1, True] = 1
+        s: str = ""
+        anything: Any = None
+        aliased: float = Field(0.0, alias="al")
+
+    values = [True, False, 1.0, 2, "x", None, (1.0, True), [True], ((1.0,), (True,)), (), [[]]]
+    for _ in range(2):  # the second pass reads the cached checks
+        for name, field in M.model_fields.items():
+            key = field.alias or name
+            for v in values:
+                want = _bool_where_number(field.annotation, v)
+                try:
+                    reject_bools_for_numbers(M, {key: v})
+                    got = False
+                except ValueError as exc:
+                    got = True
+                    assert name in str(exc)
+                assert got == want, (name, v)
+    assert {c[0] for c in _bool_checks(M)} == {"f", "i", "a", "t", "nt", "lb", "aliased"}
+    with pytest.raises(ValueError, match="boolean"):
+        M.model_validate({"t": [1.0, True]})
+    assert M.model_validate({"b": True, "lb": [True]}).b is True
