@@ -415,18 +415,24 @@ def _xarray_series_file(output, controllers, rr, ident):
 
 @pytest.mark.parametrize("controllers, n_runs", [(("nppc",), 1), (("nppc", "pid"), 3),
                                                  (("a", "dsmc", "é"), 4)])  # fmt: skip
-def test_series_file_is_the_bytes_xarray_wrote(controllers, n_runs):
+@pytest.mark.parametrize("order", ["shuffled", "sorted"])
+def test_series_file_is_the_bytes_xarray_wrote(controllers, n_runs, order):
     """The series file, written with scipy directly, is byte for byte xarray's file.
 
-    Runs out of order (the file sorts them), controller names of several lengths and a
-    non-ASCII one, a NaN and a negative-NaN value, an all-NaN variable; so readers,
-    ``--resume`` validation and the checksum see the very file they saw before.
+    Runs out of order (the file sorts them) or in order (the usual batch: no reordering
+    copy), controller names of several lengths and a non-ASCII one, a NaN and a
+    negative-NaN value, an all-NaN variable; so readers, ``--resume`` validation and
+    the checksum see the very file they saw before.
     """
     from ghvppc.campaign.storage import encode_batch
     from ghvppc.campaign.worker import BatchOutput
 
     rng = np.random.default_rng(n_runs)
     runs = tuple(int(r) for r in rng.permutation(np.arange(20, 20 + n_runs)))
+    if order == "sorted":
+        runs = tuple(sorted(runs))
+    elif n_runs > 1 and list(runs) == sorted(runs):
+        runs = runs[::-1]
     shape = (n_runs, len(controllers), 11)
     series = {v: rng.standard_normal(shape).astype(np.float32)
               for v in ("e_alpha", "e_mu", "delta_e", "rho_upper_beta")}  # fmt: skip
@@ -439,6 +445,22 @@ def test_series_file_is_the_bytes_xarray_wrote(controllers, n_runs):
     rr = range(20, 20 + n_runs)
     got, _ = encode_batch(out, controllers, rr, "ident")
     assert got == _xarray_series_file(out, controllers, rr, "ident")
+
+
+def test_run_order_is_the_stable_argsort_or_none_when_sorted():
+    """``_run_order``: ``None`` exactly when the stable argsort is the identity."""
+    from ghvppc.campaign.storage import _reorder, _run_order
+
+    for runs in [(), (3,), (1, 2, 3), (1, 1, 2), (2, 1, 3), (5, 4, 4, 1), (0, 2, 1)]:
+        order = _run_order(runs)
+        expect = np.argsort(np.asarray(runs, dtype=np.int64), kind="stable")
+        if order is None:
+            assert np.array_equal(expect, np.arange(len(runs)))
+        else:
+            assert np.array_equal(order, expect)
+            assert not np.array_equal(expect, np.arange(len(runs)))
+        a = np.arange(len(runs) * 2.0).reshape(len(runs), 2)
+        assert np.array_equal(_reorder(a, order), a[expect])
 
 
 def test_envelope_figure_from_memory_is_the_figure_from_the_files(tmp_path):

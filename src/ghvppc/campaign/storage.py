@@ -169,7 +169,9 @@ def _series_checksum(runs: Any, controllers: Sequence[str], time: Any,
     h.update(np.ascontiguousarray(np.asarray(time, dtype=np.float64)).tobytes())
     for name in sorted(data):
         a = np.asarray(data[name], dtype=np.float32)
-        a = np.where(np.isnan(a), np.float32(np.nan), a)  # one NaN bit pattern
+        nan = np.isnan(a)
+        if nan.any():  # one NaN bit pattern (no copy when there is no NaN: the same bytes)
+            a = np.where(nan, np.float32(np.nan), a)
         h.update(name.encode() + str(a.shape).encode())
         h.update(np.ascontiguousarray(a).tobytes())
     return h.hexdigest()
@@ -622,13 +624,14 @@ class CampaignStore:
         self._tables[output.batch] = table
         if not self._keep or output.series is None:
             return
-        order = np.argsort(np.asarray(output.runs), kind="stable")  # as batch_dataset
-        kept = {v: output.series[v][order] for v in self._keep if v in output.series}
+        order = _run_order(output.runs)  # as batch_dataset
+        kept = {v: _reorder(output.series[v], order) for v in self._keep if v in output.series}
         self._keep_left -= sum(a.nbytes for a in kept.values())
         if self._keep_left < 0:  # too large: read the files at the end, as before
             self._keep, self._series = (), {}
             return
-        self._series[output.batch] = (np.asarray(output.runs, dtype=np.int64)[order], kept)
+        runs = _reorder(np.asarray(output.runs, dtype=np.int64), order)
+        self._series[output.batch] = (runs, kept)
 
     def memory_series(self, batches: Iterable[int], controllers: Sequence[str],
                       time: np.ndarray) -> SeriesArrays | None:  # fmt: skip
@@ -764,6 +767,19 @@ def _check_identity(info: Mapping[str, Any], identity: str | None, batch: int, r
     return None
 
 
+def _run_order(runs: Sequence[int]) -> np.ndarray | None:
+    """``np.argsort(runs, kind="stable")``, or ``None`` when that is the identity (sorted runs)."""
+    r = np.asarray(runs)
+    if r.size < 2 or bool(np.all(r[1:] >= r[:-1])):
+        return None
+    return np.argsort(r, kind="stable")
+
+
+def _reorder(a: np.ndarray, order: np.ndarray | None) -> np.ndarray:
+    """``a[order]`` along the first axis (``a`` itself, not a copy, when ``order`` is None)."""
+    return a if order is None else a[order]
+
+
 def _series_file(output: BatchOutput, controllers: Sequence[str], rr: range,
                  ident: str) -> bytes:  # fmt: skip
     """The series file of a batch: netCDF3 (64-bit offset) bytes, written with scipy directly.
@@ -782,10 +798,11 @@ def _series_file(output: BatchOutput, controllers: Sequence[str], rr: range,
     from ghvppc.campaign.worker import SERIES_VARIABLES
 
     assert output.series is not None and output.time is not None
-    order = np.argsort(np.asarray(output.runs), kind="stable")
-    runs = np.asarray(output.runs, dtype=np.int64)[order]
+    order = _run_order(output.runs)
+    runs = _reorder(np.asarray(output.runs, dtype=np.int64), order)
     time = np.asarray(output.time, dtype=np.float64)
-    data = {v: np.asarray(arr, dtype=np.float32)[order] for v, arr in output.series.items()}
+    data = {v: _reorder(np.asarray(arr, dtype=np.float32), order)
+            for v, arr in output.series.items()}  # fmt: skip
     checksum = _series_checksum(runs, controllers, time, data)
     names = [str(c).encode("utf-8") for c in controllers]
     width = max((len(b) for b in names), default=0)
