@@ -485,3 +485,24 @@ def test_envelope_figure_from_memory_is_the_figure_from_the_files(tmp_path):
         b = plot_envelopes(ds, tmp_path / "b.png")
     assert a is not None and b is not None
     assert a.read_bytes() == b.read_bytes()
+
+
+def test_metric_columns_are_the_float_columns_but_bookkeeping():
+    """``metric_columns`` (read from ``table.dtypes``) == the per-column dtype test."""
+    import pandas as pd
+
+    from ghvppc.campaign.summary import _NON_METRICS, FLAGS, metric_columns
+
+    table = pd.DataFrame({
+        "run": np.arange(3, dtype=np.int64), "controller": ["a", "b", "a"],
+        "termination_time": [1.0, 2.0, 3.0], "finished": [True, False, True],
+        "in_bounds": pd.array([True, None, False], dtype="boolean"),
+        "draw.mass": [0.1, 0.2, 0.3], "limits.rate": [1.0, 1.0, 1.0],
+        "alpha.iae": [0.1, np.nan, 0.3], "alpha.n_outside": np.array([1, 2, 3]),
+        "x.f32": np.array([1, 2, 3], dtype=np.float32),
+        "x.ext": pd.array([1.0, None, 2.0], dtype="Float64"), "tracked_reason": ["", "x", ""],
+    })  # fmt: skip
+    want = [c for c in table.columns
+            if not (c in _NON_METRICS or c in FLAGS or c.startswith(("draw.", "limits.")))
+            and table[c].dtype.kind == "f"]  # fmt: skip
+    assert metric_columns(table) == want == ["alpha.iae", "x.f32", "x.ext"]

@@ -114,10 +114,10 @@ def rate_table(table: pd.DataFrame, controllers: Sequence[str] | None = None) ->
 def metric_columns(table: pd.DataFrame) -> list[str]:
     """Numeric metric columns of a run table (not flags, draws or bookkeeping)."""
     out = []
-    for c in table.columns:
+    for c, dtype in table.dtypes.items():  # one Series of dtypes, no column looked up
         if c in _NON_METRICS or c in FLAGS or c.startswith("draw.") or c.startswith("limits."):
             continue
-        if table[c].dtype.kind == "f":
+        if dtype.kind == "f":
             out.append(c)
     return out
 
@@ -329,7 +329,8 @@ def plot_metric_distributions(
     """Box plots (top) and histograms (bottom) of headline metrics per controller."""
     from matplotlib.figure import Figure  # pyplot-free: no backend switched, nothing registered
 
-    cols = [m for m in (metrics or HEADLINE_METRICS) if m in metric_columns(table)][:6]
+    have = set(metric_columns(table))  # once, not once per candidate metric
+    cols = [m for m in (metrics or HEADLINE_METRICS) if m in have][:6]
     if not cols:
         return None
     fin = table[table["finished"].astype(bool)]
