@@ -324,3 +324,28 @@ def test_bool_checks_per_class_reject_what_the_annotation_test_rejects():
     with pytest.raises(ValueError, match="boolean"):
         M.model_validate({"t": [1.0, True]})
     assert M.model_validate({"b": True, "lb": [True]}).b is True
+
+
+def test_packed_uncertainty_rows_are_the_layouts_pack_of_each_term():
+    """``_pack`` fills the uncertainty rows directly: the values ``UNCERTAINTY_TERM.pack``
+    gives for each term (and the term layout is the three entries it fills)."""
+    assert L.UNCERTAINTY_TERM.names == ("constant", "a_cos_phi", "a_sin_phi")
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        terms = {name: {"constant": float(rng.uniform(-0.3, 0.3)),
+                        "amplitude": float(rng.uniform(0.0, 0.2)),
+                        "phase": float(rng.uniform(-4.0, 4.0))}
+                 for name in L.UNCERTAIN_NAMES if rng.random() < 0.7}  # fmt: skip
+        plant = PlantParams.model_validate({"uncertainty": terms})
+        want = np.concatenate([
+            L.UNCERTAINTY_TERM.pack({
+                "constant": getattr(plant.uncertainty, n).constant,
+                "a_cos_phi": getattr(plant.uncertainty, n).amplitude
+                * math.cos(getattr(plant.uncertainty, n).phase),
+                "a_sin_phi": getattr(plant.uncertainty, n).amplitude
+                * math.sin(getattr(plant.uncertainty, n).phase),
+            })
+            for n in L.UNCERTAIN_NAMES
+        ])  # fmt: skip
+        got = np.asarray(L.PLANT_PARAMS.unpack(plant._pack())["uncertainty"])
+        assert got.tobytes() == want.tobytes()

@@ -168,16 +168,14 @@ class PlantParams(StrictModel):
     def _pack(self) -> NDArray[np.float64]:
         v = self.vehicle
         a = self.actuators
+        # the rows of L.UNCERTAINTY_TERM (what its ``pack`` gives, without a dict and a
+        # checked layout walk per term: a campaign packs a new true plant every run)
         unc = np.empty((L.N_UNC, L.N_UT))
         for i, name in enumerate(L.UNCERTAIN_NAMES):
             pert: Perturbation = getattr(self.uncertainty, name)
-            unc[i] = L.UNCERTAINTY_TERM.pack(
-                {
-                    "constant": pert.constant,
-                    "a_cos_phi": pert.amplitude * math.cos(pert.phase),
-                    "a_sin_phi": pert.amplitude * math.sin(pert.phase),
-                }
-            )
+            unc[i, L.UT_C] = pert.constant
+            unc[i, L.UT_ACOS] = pert.amplitude * math.cos(pert.phase)
+            unc[i, L.UT_ASIN] = pert.amplitude * math.sin(pert.phase)
         return L.PLANT_PARAMS.pack(
             {
                 "mass": v.mass,
