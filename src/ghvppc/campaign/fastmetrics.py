@@ -904,9 +904,9 @@ def run_metrics(
     cmd = np.asarray(result.cmd, dtype=np.float64)
     win = np.isfinite(t_all)
     # the first and last finite times (t_all[win][0] and [-1], without the copies)
-    finite = np.arange(t_all.shape[0]) if win.all() else np.flatnonzero(win)
-    t_first = float(t_all[finite[0]]) if finite.size else None
-    t_last = float(t_all[finite[-1]]) if finite.size else None
+    finite = range(t_all.shape[0]) if win.all() else np.flatnonzero(win)  # no index array
+    t_first = float(t_all[finite[0]]) if len(finite) else None
+    t_last = float(t_all[finite[-1]]) if len(finite) else None
     t_run0 = t_first if t_first is not None else 0.0
     t_ref = spec.time if spec is not None else t_run0
     out: dict[str, Any] = {
