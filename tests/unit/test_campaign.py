@@ -156,9 +156,14 @@ def test_resume_refuses_a_different_manifest_and_fresh_run_refuses_a_used_folder
 
 
 _KILL_SCRIPT = """
+import signal
 import sys
 import time
 from pathlib import Path
+
+# Ctrl-C as at a terminal, also when this test runs as a background job (a shell starts
+# those with SIGINT ignored, and an ignored signal stays ignored across exec)
+signal.signal(signal.SIGINT, signal.default_int_handler)
 
 from ghvppc.campaign import storage
 from ghvppc.campaign.cases import FixedGainCase
