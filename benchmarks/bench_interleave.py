@@ -34,8 +34,23 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import floor_kernel as fk  # noqa: E402
 
-#: the floor's ``_run`` for two states in lockstep (same operations per run, in order)
+#: the floor's ``_run`` for two states in lockstep (same operations per run, in order; the
+#: feedback and actuator sample as one inlined helper, called for each state)
 _PAIR_SOURCE = """
+@njit(inline="always")
+def _feedback(x, de, da, dr, g, u0, alpha_cmd, step_max):
+    z0 = x[6] - alpha_cmd
+    z1, z2, z3, z4, z5 = x[7], x[8], x[9], x[10], x[11]
+    g00, g01, g02, g03, g04, g05, g10, g11, g12, g13, g14, g15, g20, g21, g22, g23, g24, g25 = g
+    ue = u0[0] + g00 * z0 + g01 * z1 + g02 * z2 + g03 * z3 + g04 * z4 + g05 * z5
+    ua = u0[1] + g10 * z0 + g11 * z1 + g12 * z2 + g13 * z3 + g14 * z4 + g15 * z5
+    ur = u0[2] + g20 * z0 + g21 * z1 + g22 * z2 + g23 * z3 + g24 * z4 + g25 * z5
+    de = _clip(de + _clip(_clip(ue, -LIMIT, LIMIT) - de, -step_max, step_max), -LIMIT, LIMIT)
+    da = _clip(da + _clip(_clip(ua, -LIMIT, LIMIT) - da, -step_max, step_max), -LIMIT, LIMIT)
+    dr = _clip(dr + _clip(_clip(ur, -LIMIT, LIMIT) - dr, -step_max, step_max), -LIMIT, LIMIT)
+    return de, da, dr
+
+
 def run_pair(x0, y0, u0, G, alpha_cmd, n_steps, outa, outb):
     WA = np.empty(N_MONO * N_COL)
     WB = np.empty(N_MONO * N_COL)
@@ -48,30 +63,16 @@ def run_pair(x0, y0, u0, G, alpha_cmd, n_steps, outa, outb):
     y = (y0[0], y0[1], y0[2], y0[3], y0[4], y0[5], y0[6], y0[7], y0[8], y0[9], y0[10], y0[11])
     de, da, dr = x0[12], x0[13], x0[14]
     ee, ea, er = y0[12], y0[13], y0[14]
-    g00, g01, g02, g03, g04, g05 = G[0, 0], G[0, 1], G[0, 2], G[0, 3], G[0, 4], G[0, 5]
-    g10, g11, g12, g13, g14, g15 = G[1, 0], G[1, 1], G[1, 2], G[1, 3], G[1, 4], G[1, 5]
-    g20, g21, g22, g23, g24, g25 = G[2, 0], G[2, 1], G[2, 2], G[2, 3], G[2, 4], G[2, 5]
-    u00, u01, u02 = u0[0], u0[1], u0[2]
+    g = (G[0, 0], G[0, 1], G[0, 2], G[0, 3], G[0, 4], G[0, 5],
+         G[1, 0], G[1, 1], G[1, 2], G[1, 3], G[1, 4], G[1, 5],
+         G[2, 0], G[2, 1], G[2, 2], G[2, 3], G[2, 4], G[2, 5])
+    u = (u0[0], u0[1], u0[2])
     half = 0.5 * DT
     h6 = DT / 6.0
     step_max = RATE * DT
     for k in range(n_steps + 1):
-        z0 = x[6] - alpha_cmd
-        z1, z2, z3, z4, z5 = x[7], x[8], x[9], x[10], x[11]
-        ue = u00 + g00 * z0 + g01 * z1 + g02 * z2 + g03 * z3 + g04 * z4 + g05 * z5
-        ua = u01 + g10 * z0 + g11 * z1 + g12 * z2 + g13 * z3 + g14 * z4 + g15 * z5
-        ur = u02 + g20 * z0 + g21 * z1 + g22 * z2 + g23 * z3 + g24 * z4 + g25 * z5
-        de = _clip(de + _clip(_clip(ue, -LIMIT, LIMIT) - de, -step_max, step_max), -LIMIT, LIMIT)
-        da = _clip(da + _clip(_clip(ua, -LIMIT, LIMIT) - da, -step_max, step_max), -LIMIT, LIMIT)
-        dr = _clip(dr + _clip(_clip(ur, -LIMIT, LIMIT) - dr, -step_max, step_max), -LIMIT, LIMIT)
-        z0 = y[6] - alpha_cmd
-        z1, z2, z3, z4, z5 = y[7], y[8], y[9], y[10], y[11]
-        ue = u00 + g00 * z0 + g01 * z1 + g02 * z2 + g03 * z3 + g04 * z4 + g05 * z5
-        ua = u01 + g10 * z0 + g11 * z1 + g12 * z2 + g13 * z3 + g14 * z4 + g15 * z5
-        ur = u02 + g20 * z0 + g21 * z1 + g22 * z2 + g23 * z3 + g24 * z4 + g25 * z5
-        ee = _clip(ee + _clip(_clip(ue, -LIMIT, LIMIT) - ee, -step_max, step_max), -LIMIT, LIMIT)
-        ea = _clip(ea + _clip(_clip(ua, -LIMIT, LIMIT) - ea, -step_max, step_max), -LIMIT, LIMIT)
-        er = _clip(er + _clip(_clip(ur, -LIMIT, LIMIT) - er, -step_max, step_max), -LIMIT, LIMIT)
+        de, da, dr = _feedback(x, de, da, dr, g, u, alpha_cmd, step_max)
+        ee, ea, er = _feedback(y, ee, ea, er, g, u, alpha_cmd, step_max)
         for j in range(12):
             outa[k, j] = x[j]
             outb[k, j] = y[j]
@@ -114,11 +115,10 @@ def build_pair(inline: bool = False) -> tuple[object, object]:
     kernel = fk.build(inline=inline)
     scope = dict(vars(fk))
     scope.update(_handle=fk._address, _fold=kernel.fold, _derivative=kernel.derivative)
-    ns: dict = {}
-    # the loop's source is the constant above, never user input
-    exec(compile(_PAIR_SOURCE, "<bench_interleave run_pair>", "exec"), scope, ns)  # noqa: S102
+    # the loop's source is the constant above, never user input; its helper is a global of it
+    exec(compile(_PAIR_SOURCE, "<bench_interleave run_pair>", "exec"), scope)  # noqa: S102
     with fk._slp_vectorize(True):
-        pair = fk.njit(ns["run_pair"])
+        pair = fk.njit(scope["run_pair"])
     return kernel, pair
 
 

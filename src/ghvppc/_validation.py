@@ -66,12 +66,19 @@ def _numeric(ann: Any) -> bool:
 
 def _bool_where_number(ann: Any, value: Any, depth: int = 0) -> bool:
     """A ``bool`` given where ``ann`` wants a number (also inside tuples/lists of numbers)."""
+    if not isinstance(value, bool | list | tuple):
+        return False
+    return _bool_in(value, _numeric(ann) and not _admits_bool(ann), _item_annotation(ann), depth)
+
+
+def _bool_in(value: Any, rejects: bool, item: Any, depth: int = 0) -> bool:
+    """:func:`_bool_where_number` with what depends on the annotation alone given:
+    ``rejects`` (a bool is not admitted where a number is) and ``item`` (the element
+    annotation of a sequence, or None)."""
     if isinstance(value, bool):
-        return _numeric(ann) and not _admits_bool(ann)
-    if depth < 4 and isinstance(value, list | tuple):
-        item = _item_annotation(ann)
-        if item is not None:
-            return any(_bool_where_number(item, v, depth + 1) for v in value)
+        return rejects
+    if depth < 4 and item is not None and isinstance(value, list | tuple):
+        return any(_bool_where_number(item, v, depth + 1) for v in value)
     return False
 
 
@@ -102,9 +109,9 @@ def reject_bools_for_numbers(cls: type[BaseModel], data: Any) -> Any:
     """``model_validator(mode="before")`` body: a boolean is not a number.
 
     ``true`` given for an ``int``/``float`` field (or inside a tuple of numbers)
-    is an error instead of 1; ``bool`` fields are untouched.  The same test as
-    :func:`_bool_where_number` on every field, with what depends on the annotation
-    alone derived once per class (:func:`_bool_checks`).
+    is an error instead of 1; ``bool`` fields are untouched.  The test of
+    :func:`_bool_where_number` on every field (:func:`_bool_in`), with what depends on
+    the annotation alone derived once per class (:func:`_bool_checks`).
     """
     if isinstance(data, dict):
         for name, alias, rejects, item in _bool_checks(cls):
@@ -112,13 +119,7 @@ def reject_bools_for_numbers(cls: type[BaseModel], data: Any) -> Any:
             if key not in data:
                 continue
             value = data[key]
-            if isinstance(value, bool):
-                bad = rejects
-            elif item is not None and isinstance(value, list | tuple):
-                bad = any(_bool_where_number(item, v, 1) for v in value)
-            else:
-                bad = False
-            if bad:
+            if _bool_in(value, rejects, item):
                 raise ValueError(f"{name}: a boolean is not a number (got {value!r})")
     return data
 
