@@ -250,3 +250,47 @@ def test_encode_png_round_trip(tmp_path: Path) -> None:
     assert not text_chunks_ok({"Title": "\u03b1 step"})
     with pytest.raises(ValueError, match="uint8"):
         encode_png(img.astype(np.float64), 150)
+
+
+def test_write_figure_is_savefig_atomic_and_reproducible(tmp_path: Path) -> None:
+    """:func:`ghvppc.plotting.style.write_figure`, the one writer of every figure file.
+
+    A campaign-like figure (box plots and step histograms, titles with ``y`` given):
+    the PNG decodes to ``savefig``'s pixels; a second write gives the same bytes; the
+    format is the suffix's (PNG without one) unless ``fmt`` says; a PDF carries no date
+    and no producer version; a failing write leaves the old file and no temporary.
+    """
+    pytest.importorskip("matplotlib")
+    from matplotlib.figure import Figure
+
+    from ghvppc.plotting.style import write_figure
+
+    rng = np.random.default_rng(3)
+    fig = Figure(figsize=(6.4, 4.0))
+    axes = fig.subplots(2, 2, squeeze=False)
+    for k in range(2):
+        data = [rng.normal(size=200), rng.normal(1.0, 2.0, size=200)]
+        axes[0, k].boxplot(data, whis=(5, 95), showfliers=False)
+        axes[0, k].set_title(f"metric {k} [deg]", fontsize=9, y=1.0)
+        for d in data:
+            axes[1, k].hist(d, bins=30, histtype="step")
+    fig.savefig(tmp_path / "ref.png", format="png", dpi=110, metadata={"Software": None})
+    assert write_figure(fig, tmp_path / "a.png", dpi=110) == tmp_path / "a.png"
+    a, dpi_a, mode_a = _pixels(tmp_path / "a.png")
+    b, dpi_b, mode_b = _pixels(tmp_path / "ref.png")
+    assert (mode_a, a.shape, dpi_a) == (mode_b, b.shape, dpi_b)
+    assert np.array_equal(a, b)
+    write_figure(fig, tmp_path / "again.png", dpi=110)
+    assert (tmp_path / "again.png").read_bytes() == (tmp_path / "a.png").read_bytes()
+    png = b"\x89PNG\r\n\x1a\n"
+    write_figure(fig, tmp_path / "bare", dpi=110)
+    write_figure(fig, tmp_path / "named.dat", dpi=110, fmt="png")
+    assert (tmp_path / "bare").read_bytes()[:8] == (tmp_path / "named.dat").read_bytes()[:8] == png
+    write_figure(fig, tmp_path / "a.pdf", dpi=110)
+    pdf = (tmp_path / "a.pdf").read_bytes()
+    # no date to differ by (a date has one-second steps: comparing two writes could pass)
+    assert pdf.startswith(b"%PDF") and b"/CreationDate" not in pdf and b"/Producer" not in pdf
+    with pytest.raises(ValueError):
+        write_figure(fig, tmp_path / "a.png", dpi=110, fmt="no-such-format")
+    assert (tmp_path / "a.png").read_bytes() == (tmp_path / "again.png").read_bytes()
+    assert not list(tmp_path.glob(".*.tmp"))

@@ -515,7 +515,7 @@ def plot_map(fmap: FeasibilityMap, path: str | Path) -> Path:
     """Feasible region per controller (amplitude % vs limit), static-trim limit, paper's point."""
     from matplotlib.figure import Figure  # pyplot-free: no backend switched, nothing registered
 
-    from ghvppc.results.io import write_atomic
+    from ghvppc.plotting.style import write_figure
 
     n = len(fmap.controllers)
     cols = 2 if n > 1 else 1
@@ -563,5 +563,5 @@ def plot_map(fmap: FeasibilityMap, path: str | Path) -> Path:
     fig.suptitle(f"{fmap.scenario}: feasible region (dots: runs within bounds; hollow: not)"
                  f"{below}", fontsize=10)  # fmt: skip
     fig.tight_layout()
-    out = write_atomic(path, lambda p: fig.savefig(p, dpi=110, format="png"))
+    out = write_figure(fig, path, dpi=110, fmt="png")
     return out

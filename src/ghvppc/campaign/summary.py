@@ -351,7 +351,9 @@ def plot_metric_distributions(
         ax.boxplot([d if d.size else np.array([np.nan]) for d in data], whis=(5, 95),
                    showfliers=False)  # fmt: skip
         ax.set_xticks(range(1, len(controllers) + 1), controllers, fontsize=8)
-        ax.set_title(label, fontsize=9)
+        # y given: matplotlib then skips placing the title clear of top-side ticks (none
+        # here; the same pixels), a tight bounding box of the axis per title and draw
+        ax.set_title(label, fontsize=9, y=1.0)
         ax.grid(True, alpha=0.3)
         ax = axes[1, k]
         for c, d in zip(controllers, data, strict=True):
@@ -397,9 +399,9 @@ def warm_plotting() -> None:
 
 
 def _save(fig: Any, out: Path) -> None:
-    from ghvppc.results.io import write_atomic
+    from ghvppc.plotting.style import write_figure
 
-    write_atomic(out, lambda p: fig.savefig(p, dpi=110, format=out.suffix.lstrip(".")))
+    write_figure(fig, out, dpi=110)
 
 
 def render_concurrently(

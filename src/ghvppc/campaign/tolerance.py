@@ -426,7 +426,7 @@ def plot_tolerance(results: Sequence[SearchResult], metric: str, path: Any, unit
     from matplotlib.figure import Figure  # pyplot-free: no backend switched, nothing registered
 
     from ghvppc.metrics import display_unit
-    from ghvppc.results.io import write_atomic
+    from ghvppc.plotting.style import write_figure
 
     scale, shown = display_unit(metric)  # angles in degrees on the plot
     fig = Figure(figsize=(7, 4.2))
@@ -457,7 +457,7 @@ def plot_tolerance(results: Sequence[SearchResult], metric: str, path: Any, unit
     ax.legend(fontsize=8)
     ax.set_title("Disturbance tolerance (filled: survived, hollow: failed)")
     fig.tight_layout()
-    out = write_atomic(path, lambda p: fig.savefig(p, dpi=110, format="png"))
+    out = write_figure(fig, path, dpi=110, fmt="png")
     return out
 
 

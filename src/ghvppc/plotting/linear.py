@@ -28,7 +28,7 @@ def loop_figure(analyses: Sequence[Any], path: str | Path, w_min: float = 1e-2,
     import matplotlib as mpl
     from matplotlib.figure import Figure  # pyplot-free: no backend switched, nothing registered
 
-    from ghvppc.results.io import write_atomic
+    from ghvppc.plotting.style import write_figure
 
     w = np.logspace(math.log10(w_min), math.log10(w_max), 800)
     fig = Figure(figsize=(11, 6.5))
@@ -74,6 +74,5 @@ def loop_figure(analyses: Sequence[Any], path: str | Path, w_min: float = 1e-2,
     fig.suptitle(f"Loops broken at the actuator input (others closed), trim point of {names}",
                  fontsize=10)  # fmt: skip
     fig.tight_layout()
-    fmt = Path(path).suffix.lstrip(".").lower() or "png"
-    out = write_atomic(path, lambda p: fig.savefig(p, dpi=110, format=fmt))
+    out = write_figure(fig, path, dpi=110)
     return out

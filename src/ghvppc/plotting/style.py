@@ -41,6 +41,7 @@ __all__ = [
     "save_figure",
     "save_png",
     "stem",
+    "write_figure",
 ]
 
 RAD2DEG = 180.0 / math.pi
@@ -200,21 +201,49 @@ def save_figure(
     try:
         for fmt in formats:
             fmt = fmt.lower().lstrip(".")
-            target = out / f"{name}.{fmt}"
-            meta: dict[str, Any] = {"Software": None}
-            if fmt == "pdf":
-                meta = {"CreationDate": None, "Creator": "ghvppc", "Producer": None}
-            elif fmt == "svg":
-                meta = {"Date": None, "Creator": "ghvppc"}
-            with atomic_path(target) as tmp:
-                if fmt == "png":
-                    save_png(fig, tmp, dpi=dpi, metadata=meta)
-                else:
-                    fig.savefig(tmp, format=fmt, dpi=dpi, metadata=meta)
-            paths.append(target)
+            paths.append(write_figure(fig, out / f"{name}.{fmt}", dpi=dpi))
     finally:
         release(fig)
     return paths
+
+
+def _metadata(fmt: str) -> dict[str, Any] | None:
+    """Metadata with no date or version stamp (PNG, PDF, SVG): identical figures, identical files.
+
+    ``None`` (the backend's own) for the other formats, whose metadata keys differ.
+    """
+    if fmt == "pdf":
+        return {"CreationDate": None, "Creator": "ghvppc", "Producer": None}
+    if fmt == "svg":
+        return {"Date": None, "Creator": "ghvppc"}
+    if fmt == "png":
+        return {"Software": None}
+    return None
+
+
+def write_figure(fig: Figure, path: str | Path, *, dpi: int, fmt: str | None = None) -> Path:
+    """Write ``fig`` as the file ``path`` in format ``fmt``, atomically.
+
+    ``fmt`` defaults to the suffix of ``path`` (PNG without one).
+    Every figure file of the package is written here: rendered to a temporary file next
+    to ``path`` and moved onto it (:func:`ghvppc.results.io.atomic_path`), with no date
+    or version in its metadata; a PNG by :func:`save_png` (the same pixels as
+    ``savefig``'s, in less time).  The figure is left as it is (:func:`save_figure`
+    releases it).
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    target = Path(path)
+    fmt = (fmt or target.suffix.lstrip(".") or "png").lower()
+    with atomic_path(target) as tmp:
+        if fmt == "png":
+            save_png(fig, tmp, dpi=dpi, metadata={"Software": None})
+        else:
+            fig.savefig(tmp, format=fmt, dpi=dpi, metadata=_metadata(fmt))
+    return target
 
 
 def release(fig: Figure) -> None:

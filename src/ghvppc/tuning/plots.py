@@ -18,10 +18,9 @@ _MARKERS = {"nppc": "o", "ppc": "s", "dsmc": "^", "pid": "D", "lqr": "v"}
 
 
 def _save(fig: Any, path: Path) -> Path:
-    from ghvppc.results.io import write_atomic
+    from ghvppc.plotting.style import write_figure
 
-    fmt = path.suffix.lstrip(".") or "png"
-    return write_atomic(path, lambda p: fig.savefig(p, format=fmt, dpi=120))
+    return write_figure(fig, path, dpi=120)
 
 
 def history_figure(frame: Any, path: str | Path, title: str = "") -> Path:
