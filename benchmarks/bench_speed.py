@@ -23,7 +23,12 @@ Printed:
   nothing (goal: <= 5 x);
 * ``--campaign N``: ``ghvppc campaign faithful-reentry --controllers nppc --runs N``
   (default executor, warm cache, wall time of the CLI) against N floor runs under
-  ``prange`` on 2 threads (goal for N = 1000: <= 10 s).
+  ``prange`` on 2 threads (goal for N = 1000: <= 10 s).  ``--campaign-rounds R``
+  (default 3) alternates the two R times, floor first and last, and gives each
+  campaign's ratio against the mean of the floor runs just before and after it: this
+  VM has slow phases of seconds in which everything runs up to ~2x slower (even in
+  thread CPU time; docs/speed.md, session 10), so a ratio against a floor measured
+  minutes apart can be off by that much.  The best round is the figure; all are shown.
 
 Run it against another checkout with ``PYTHONPATH=<checkout>/src python
 benchmarks/bench_speed.py`` for before/after (the floor does not depend on ghvppc's
@@ -94,6 +99,9 @@ def main() -> None:
     ap.add_argument("--compile", action="store_true", help="also the cold first-run figure")
     ap.add_argument("--campaign", type=int, default=0, metavar="N",
                     help="also the N-run campaign vs N floor runs under prange")  # fmt: skip
+    ap.add_argument("--campaign-rounds", type=int, default=3, metavar="R",
+                    help="campaigns alternated with floor runs (each ratio against its "
+                    "neighbours)")  # fmt: skip
     ap.add_argument("--controllers", default="ppc,dsmc,pid,lqr", metavar="A,B",
                     help="the other controllers timed on faithful-reentry in the same rounds "
                     "(comma list; '' for none)")  # fmt: skip
@@ -172,11 +180,23 @@ def main() -> None:
               f"the floor's compile from nothing ({f_c:.2f} s) (goal <= 5 x)")  # fmt: skip
     if args.campaign:
         n = args.campaign
-        f_p = fk.floor_prange_seconds(n)
-        g_p = _campaign_seconds(n)
-        print(f"campaign NPPC faithful-reentry, {n} runs (CLI wall, warm): {g_p:6.2f} s = "
-              f"{g_p / f_p:4.2f} x {n} floor runs under prange, 2 threads "
-              f"({f_p:.2f} s)")  # fmt: skip
+        rounds = max(1, args.campaign_rounds)
+        floors = [fk.floor_prange_seconds(n)]
+        campaigns: list[float] = []
+        for _ in range(rounds):
+            campaigns.append(_campaign_seconds(n))
+            floors.append(fk.floor_prange_seconds(n))
+        ratios = [g / (0.5 * (floors[i] + floors[i + 1])) for i, g in enumerate(campaigns)]
+        for i, (g, r) in enumerate(zip(campaigns, ratios, strict=True)):
+            print(
+                f"  round {i + 1}: prange floor {floors[i]:.2f} s, campaign {g:.2f} s = "
+                f"{r:4.2f} x the floor runs around it, floor after {floors[i + 1]:.2f} s"
+            )
+        best = min(range(rounds), key=ratios.__getitem__)
+        print(f"campaign NPPC faithful-reentry, {n} runs (CLI wall, warm): "
+              f"{campaigns[best]:6.2f} s = {ratios[best]:4.2f} x {n} floor runs under prange, "
+              f"2 threads ({0.5 * (floors[best] + floors[best + 1]):.2f} s; best of {rounds} "
+              f"rounds, fastest campaign {min(campaigns):.2f} s)")  # fmt: skip
 
 
 if __name__ == "__main__":
