@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib
 from collections.abc import Iterable
+from pathlib import Path
 from typing import Any
 
 
@@ -41,3 +42,19 @@ def click_context() -> Any:
             continue
         return mod.get_current_context(silent=True)
     return None  # pragma: no cover
+
+
+def folder_path(value: str | Path) -> Path:
+    """Parser of the ``--out`` options: an empty or blank string is refused.
+
+    ``Path("")`` is the current folder, so ``--out ""`` (an unset shell variable)
+    would write into it silently; ``--out .`` says so.  A ``Path`` (the default) is
+    returned as it is.
+    """
+    if isinstance(value, Path):
+        return value
+    if not value.strip():
+        raise click_exceptions().BadParameter(
+            "must be a folder name, got an empty string (give . for the current folder)"
+        )
+    return Path(value)

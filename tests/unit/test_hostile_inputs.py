@@ -235,6 +235,31 @@ def test_unusable_out_fails_before_any_work(work, capsys, command, kind):
     _check([*COMMANDS[command], "--out", target], work, capsys)
 
 
+#: the commands that take --out besides COMMANDS (tiny runs if a check were missing)
+OTHER_OUT_COMMANDS: dict[str, list[str]] = {
+    "tune": ["tune", STEP, "-c", "pid", "--trials", "1", *TINY],
+    "benchmark": ["benchmark", STEP, "-c", "pid", "--trials", "1", "--top", "1", *TINY],
+    "feasibility": ["feasibility", "-c", "pid", "--limits-deg", "20"],
+}  # fmt: skip
+ALL_OUT_COMMANDS = {**COMMANDS, **OTHER_OUT_COMMANDS}
+
+
+@pytest.mark.parametrize("value", ["", " "])
+@pytest.mark.parametrize("command", list(ALL_OUT_COMMANDS))
+def test_empty_out_is_not_the_current_folder(work, capsys, command, value):
+    # Path("") is ".": an unset shell variable in --out "$DIR" wrote into the cwd
+    _check([*ALL_OUT_COMMANDS[command], "--out", value], work, capsys, fragment="--out")
+
+
+@pytest.mark.parametrize("kind", ["newline", "under-file", "file", "proc-deep"])
+@pytest.mark.parametrize("command", list(OTHER_OUT_COMMANDS))
+def test_tune_benchmark_feasibility_check_out_like_the_others(work, capsys, command, kind):
+    # these checked --out with their own code (a line break went through, feasibility
+    # made the folder before any work); now with check_output_dir like every command
+    target = _out_target(kind, work)
+    _check([*OTHER_OUT_COMMANDS[command], "--out", target], work, capsys, fragment="--out")
+
+
 def _deny_writes_under(monkeypatch: pytest.MonkeyPatch, folder: Path, code: int) -> None:
     """Make every mkdir/open-for-write under ``folder`` fail (a read-only or full disk)."""
     real_mkdir, real_open = os.mkdir, os.open

@@ -18,7 +18,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from ghvppc._clicompat import click_exceptions, split_names
+from ghvppc._clicompat import click_exceptions, folder_path, split_names
 from ghvppc._progress import Reporter, configure_logging, plural, stderr_console, stdout_console
 
 __all__ = ["PlainProgress", "RichProgress", "campaign_command", "register", "tolerance_command"]
@@ -270,7 +270,11 @@ def campaign_command(
     out: Annotated[
         Path | None,
         typer.Option(
-            "--out", "-o", file_okay=False, help="Campaign folder (default ./campaign-<scenario>)."
+            "--out",
+            "-o",
+            parser=folder_path,
+            metavar="<dir>",
+            help="Campaign folder (default ./campaign-<scenario>).",
         ),
     ] = None,  # fmt: skip
     executor_kind: Annotated[
@@ -448,7 +452,11 @@ def tolerance_command(
     out: Annotated[
         Path | None,
         typer.Option(
-            "--out", "-o", file_okay=False, help="Output folder (default ./tolerance-<scenario>)."
+            "--out",
+            "-o",
+            parser=folder_path,
+            metavar="<dir>",
+            help="Output folder (default ./tolerance-<scenario>).",
         ),
     ] = None,  # fmt: skip
     verbose: VerboseOption = False,

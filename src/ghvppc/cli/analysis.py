@@ -18,7 +18,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from ghvppc._clicompat import click_exceptions, split_names
+from ghvppc._clicompat import click_exceptions, folder_path, split_names
 
 __all__ = ["feasibility_command", "loops_command", "modes_command", "register"]
 
@@ -155,7 +155,13 @@ def _limits(text: str) -> list[float]:
 
 def feasibility_command(
     out: Annotated[
-        Path, typer.Option("--out", help="folder for feasibility.{json,csv,md,png}")
+        Path,
+        typer.Option(
+            "--out",
+            help="folder for feasibility.{json,csv,md,png}",
+            parser=folder_path,
+            metavar="<path>",
+        ),
     ] = Path("feasibility-paper-reentry"),
     controllers: Annotated[
         list[str] | None,
@@ -198,15 +204,12 @@ def feasibility_command(
         validate_request(names, lims, tol_percent / 100.0, scenario)
     except FeasibilityError as exc:
         _fail(str(exc))
-    if out.exists() and not out.is_dir():
-        _fail(f"--out {str(out)!r} exists and is not a folder")
+    from ghvppc.results.staging import OutputError, check_output_dir
+
     try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".ghvppc-write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        _fail(f"--out {str(out)!r} is not writable: {exc.strerror or exc}")
+        check_output_dir(out)  # before any work; nothing is made until the map is written
+    except OutputError as exc:
+        _fail(str(exc))
     con = _console()
 
     def progress(done: int, total: int, label: str) -> None:

@@ -28,7 +28,7 @@ from typing import Annotated, Any, NoReturn
 import typer
 from rich.table import Table
 
-from ghvppc._clicompat import click_context, click_exceptions, split_names
+from ghvppc._clicompat import click_context, click_exceptions, folder_path, split_names
 from ghvppc._progress import (
     Reporter,
     configure_logging,
@@ -134,7 +134,8 @@ SetOption = Annotated[
     ),
 ]
 OutOption = Annotated[
-    Path, typer.Option("--out", "-o", help="Output folder.", file_okay=False, dir_okay=True)
+    Path,
+    typer.Option("--out", "-o", help="Output folder.", parser=folder_path, metavar="<dir>"),
 ]
 JobsOption = Annotated[
     int,

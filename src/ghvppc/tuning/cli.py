@@ -17,7 +17,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from ghvppc._clicompat import click_exceptions
+from ghvppc._clicompat import click_exceptions, folder_path
 
 __all__ = ["benchmark_command", "register", "tune_command"]
 
@@ -118,7 +118,10 @@ def tune_command(
         str, typer.Argument(help="Scenario name or TOML file (comma list: summed objective).")
     ],
     controller: Annotated[str, typer.Option("--controller", "-c", help="Controller to tune.")],
-    out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.", file_okay=False)],
+    out: Annotated[
+        Path,
+        typer.Option("--out", "-o", help="Output folder.", parser=folder_path, metavar="<dir>"),
+    ],
     trials: Annotated[int, typer.Option("--trials", "-n", help="Total finished trials.")] = 50,
     seed: Annotated[int, typer.Option("--seed", help="Sampler seed.")] = 0,
     workers: Annotated[
@@ -196,7 +199,8 @@ def benchmark_command(
     ] = 300,
     seed: Annotated[int, typer.Option("--seed", help="Sampler seed (the same for all).")] = 0,
     out: Annotated[
-        Path, typer.Option("--out", "-o", help="Output folder.", file_okay=False)
+        Path,
+        typer.Option("--out", "-o", help="Output folder.", parser=folder_path, metavar="<dir>"),
     ] = Path("ghvppc-benchmark"),
     objective: Annotated[str, typer.Option("--objective", help="Tuning objective.")] = "step-error",
     top: Annotated[int, typer.Option("--top", help="Best trials re-run to show the spread.")] = 5,

@@ -387,6 +387,12 @@ def _parallel(spec: TuneSpec, url: str, remaining: int, workers: int, study: Any
 
 # --------------------------------------------------------------------------- outputs
 def _check_writable(out: Path) -> None:
+    from ghvppc.results.staging import OutputError, check_output_dir
+
+    try:
+        check_output_dir(out)  # the rules of every --out (no line break, not under a file...)
+    except OutputError as exc:
+        raise TuneError(str(exc)) from None
     try:
         out.mkdir(parents=True, exist_ok=True)
         probe = out / f".ghvppc-write-test-{os.getpid()}"
