@@ -136,12 +136,18 @@ def _list_item(node: list[Any], part: str, where: str) -> Any:
 
 
 def apply_overrides(
-    data: Mapping[str, Any], overrides: Mapping[str, Any], *, share: bool = False
+    data: Mapping[str, Any],
+    overrides: Mapping[str, Any],
+    *,
+    share: bool = False,
+    parse: bool = True,
 ) -> dict[str, Any]:
     """Return a deep copy of ``data`` with the dotted-key ``overrides`` applied.
 
     ``overrides`` keys are dotted paths (``plant.uncertainty.mass.constant``);
-    string values are parsed as TOML values.  Intermediate tables are created.
+    string values are parsed as TOML values unless ``parse`` is false (values that
+    :func:`parse_assignments` parsed already: ``description='2024'`` is the string
+    ``"2024"``, a second parse made it a number).  Intermediate tables are created.
     With ``share`` only the tables and lists on the overridden paths are copied,
     the rest is shared with ``data`` (the same values, for a caller that only
     reads the result, e.g. validates it: a campaign's per-run plant).
@@ -153,7 +159,7 @@ def apply_overrides(
             raise ScenarioError(f"invalid override key {key!r}")
         if share:
             _copy_path(out, key, copied)
-        _set_path(out, key, parse_value(value) if isinstance(value, str) else value)
+        _set_path(out, key, parse_value(value) if parse and isinstance(value, str) else value)
     return out
 
 
@@ -310,12 +316,13 @@ def load_scenario(
         Unknown scenario name (with the closest one), unreadable file, invalid
         TOML, unknown key (with a close match) or out-of-range value.
     """
+    parsed = False  # key=value strings are parsed here, once
     if overrides is None:
         ov: dict[str, Any] = {}
     elif isinstance(overrides, Mapping):
         ov = dict(overrides)
     else:
-        ov = parse_assignments(overrides)
+        ov, parsed = parse_assignments(overrides), True
     if isinstance(ref, Scenario):
         if not ov:
             return ref
@@ -342,5 +349,5 @@ def load_scenario(
             data = read_toml(ppath)
             source = repr(str(ref))
     if ov:
-        data = apply_overrides(data, ov)
+        data = apply_overrides(data, ov, parse=not parsed)
     return scenario_from_dict(data, source)
