@@ -124,11 +124,110 @@ def reject_bools_for_numbers(cls: type[BaseModel], data: Any) -> Any:
     return data
 
 
+def _admits_str(ann: Any) -> bool:
+    """Whether an annotation accepts a ``str`` as such (``str``, ``Any``, a union with it)."""
+    import typing
+
+    if ann is str or ann is Any or ann is object:
+        return True
+    origin = typing.get_origin(ann)
+    if origin is typing.Annotated:
+        return _admits_str(typing.get_args(ann)[0])
+    if origin is typing.Literal:
+        return any(isinstance(a, str) for a in typing.get_args(ann))
+    if origin in (typing.Union, types.UnionType):
+        return any(_admits_str(a) for a in typing.get_args(ann))
+    return isinstance(ann, type) and issubclass(ann, str)
+
+
+def _int_literal(ann: Any) -> bool:
+    """``Literal[0, 1, 2]``: integers only (lax validation takes ``"1"`` and ``1.0`` for 1)."""
+    import typing
+
+    if typing.get_origin(ann) is not typing.Literal:
+        return False
+    args = typing.get_args(ann)
+    return bool(args) and all(type(a) is int for a in args)
+
+
+def _int_only(ann: Any) -> bool:
+    """An ``int`` field that takes no float (``int``, ``Annotated[int, ...]``, ``int | None``,
+    ``Literal[0, 1]``)."""
+    import typing
+
+    if ann is int or _int_literal(ann):
+        return True
+    origin = typing.get_origin(ann)
+    if origin is typing.Annotated:
+        return _int_only(typing.get_args(ann)[0])
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(ann) if a is not type(None)]
+        return bool(args) and all(_int_only(a) for a in args)
+    return False
+
+
+def _text_where_number(ann: Any, value: Any, depth: int = 0) -> str | None:
+    """What is wrong with ``value`` where ``ann`` wants a number: ``"a string"`` (``"10"``
+    for a float: lax validation would parse it), ``"a float"`` (``3.0`` for an int), or
+    None; inside tuples/lists of numbers too."""
+    if isinstance(value, str):
+        return "a string" if _int_only(ann) or (_numeric(ann) and not _admits_str(ann)) else None
+    if isinstance(value, float):
+        return "a float" if _int_only(ann) else None
+    if depth < 4 and isinstance(value, list | tuple):
+        item = _item_annotation(ann)
+        if item is not None:
+            for v in value:
+                found = _text_where_number(item, v, depth + 1)
+                if found is not None:
+                    return found
+    return None
+
+
+#: per model class, the fields :func:`reject_text_for_numbers` checks: ``(name, alias,
+#: annotation)`` of the fields that hold numbers (directly or in a sequence)
+_TEXT_CHECKS: weakref.WeakKeyDictionary[type, tuple[tuple[str, Any, Any], ...]] = (
+    weakref.WeakKeyDictionary()
+)
+
+
+def reject_text_for_numbers(cls: type[BaseModel], data: Any) -> Any:
+    """``model_validator(mode="before")`` body: a string is not a number.
+
+    ``"10"`` given for a float or int field (or inside a tuple of numbers) is an error
+    instead of 10 (config files are data: lax validation would parse the text), and so
+    is a float for an ``int`` field (``seed = 1e3``, ``output_decimation = 2.0``).
+    """
+    if not isinstance(data, dict):
+        return data
+    checks = _TEXT_CHECKS.get(cls)
+    if checks is None:
+        checks = _TEXT_CHECKS[cls] = tuple(
+            (name, f.alias, f.annotation)
+            for name, f in cls.model_fields.items()
+            if (_numeric(f.annotation) and not _admits_str(f.annotation))
+            or _int_only(f.annotation)
+            or _item_annotation(f.annotation) is not None
+        )
+    for name, alias, ann in checks:
+        key = name if name in data else alias
+        if key not in data:
+            continue
+        value = data[key]
+        wrong = _text_where_number(ann, value)
+        if wrong == "a float":
+            raise ValueError(f"{name}: must be an integer, got a float (got {value!r})")
+        if wrong is not None:
+            raise ValueError(f"{name}: {wrong} is not a number (got {value!r})")
+    return data
+
+
 class StrictModel(BaseModel):
     """Base for frozen parameter objects.
 
-    Unknown keys are errors, non-finite floats (NaN, +-inf) are errors, and a
-    boolean is not a number (``true`` for a float or int field is an error, not 1).
+    Unknown keys are errors, non-finite floats (NaN, +-inf) are errors, a boolean is
+    not a number (``true`` for a float or int field is an error, not 1), nor is a
+    string (``"10"``), and an int field takes no float (``3.0``).
     """
 
     model_config = ConfigDict(
@@ -139,6 +238,11 @@ class StrictModel(BaseModel):
     @classmethod
     def _no_bools_for_numbers(cls, data: Any) -> Any:
         return reject_bools_for_numbers(cls, data)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_text_for_numbers(cls, data: Any) -> Any:
+        return reject_text_for_numbers(cls, data)
 
     @classmethod
     def field_names(cls) -> list[str]:

@@ -65,7 +65,7 @@ def work(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
 
 
 # ----------------------------------------------------------------------------- --set values
-BAD_VALUES = ["nan", "inf", "-inf", "true", "'abc'", "[1, 2]", "{a = 1}"]
+BAD_VALUES = ["nan", "inf", "-inf", "true", "'abc'", "'10'", "[1, 2]", "{a = 1}"]
 NUMERIC_KEYS = [
     "plant.vehicle.mass", "plant.vehicle.Jy", "plant.actuators.limit_deg",
     "plant.actuators.rate_limit", "plant.uncertainty.mass.constant",
@@ -104,6 +104,26 @@ def test_run_rejects_hostile_overrides(work, capsys, override, fragment):
     argv = ["run", STEP, "-c", "lqr", "--set", override, "--out", "o"]
     if override.startswith("shock"):
         argv = ["run", SHOCK, "--set", override, "--out", "o"]
+    _check(argv, work, capsys, fragment=fragment)
+
+
+@pytest.mark.parametrize(
+    ("override", "fragment"),
+    [
+        ("seed=1e3", "must be an integer"),
+        ("seed=3.0", "must be an integer"),
+        ("output_decimation=2.0", "must be an integer"),
+        ("plant.actuators.order=1.0", "must be an integer"),
+        ("plant.actuators.order='1'", "not a number"),
+        ("commands.alpha_deg=[[0.0, '5']]", "not a number"),
+        ("controller_params.lqr.q_angle='1'", "q_angle"),
+        ("controller_params.pid.kp_angle=['1', 1, 1]", "kp_angle"),
+    ],
+)
+def test_run_rejects_text_and_floats_where_integers_go(work, capsys, override, fragment):
+    # lax validation took "10" for 10 and 3.0 for the integer 3 (1e20 for a seed)
+    controller = "lqr" if ".lqr." in override else "pid"
+    argv = ["run", STEP, "-c", controller, "--set", override, *TINY, "--out", "o"]
     _check(argv, work, capsys, fragment=fragment)
 
 
@@ -165,6 +185,10 @@ def _config(kind: str, root: Path) -> Path:
         p.write_text(good.replace("1.0", "nan"))
     elif kind == "bool-duration":
         p.write_text(good.replace("1.0", "true"))
+    elif kind == "string-duration":
+        p.write_text(good.replace("1.0", '"1.0"'))
+    elif kind == "float-seed":
+        p.write_text(good + "seed = 3.0\n")
     elif kind == "unknown-key":
         p.write_text(good + "durration = 3\n")
     elif kind == "directory":
@@ -178,7 +202,8 @@ def _config(kind: str, root: Path) -> Path:
 
 CONFIG_KINDS = [
     "binary", "utf16", "latin1", "deep-arrays", "deep-tables", "deep-headers", "deep-40",
-    "empty", "invalid", "huge", "nul", "nan-duration", "bool-duration", "unknown-key",
+    "empty", "invalid", "huge", "nul", "nan-duration", "bool-duration", "string-duration",
+    "float-seed", "unknown-key",
     "directory", "fifo", "missing",
 ]  # fmt: skip
 

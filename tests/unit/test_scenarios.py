@@ -94,13 +94,20 @@ def test_overrides_set_nested_values_and_coerce() -> None:
     assert base == {"a": {"b": 1}}
 
 
+def test_a_quoted_override_stays_a_string() -> None:
+    # a key=value string is parsed once: '2024' is text (a second parse made it 2024)
+    sc = load_scenario("paper-pitch-step", ["description='2024'", 'notes="[1, 2]"'])
+    assert sc.description == "2024" and sc.notes == "[1, 2]"
+    assert load_scenario("paper-pitch-step", {"duration": "3"}).duration == 3.0  # API: parsed
+
+
 @pytest.mark.parametrize(
     ("assignment", "fragments"),
     [
         ("durration=3", ["unknown key 'durration'", "did you mean 'duration'"]),
         ("plant.uncertanty.mass.constant=0.1", ["did you mean 'uncertainty'"]),
         ("plant.uncertainty.mass.constnt=0.1", ["did you mean 'constant'"]),
-        ("duration=abc", ["duration", "valid number"]),
+        ("duration=abc", ["duration", "not a number"]),
         ("dt=-1", ["dt", "greater than 0"]),
         ("duration=-5", ["duration"]),
         ("plant.actuators.limit_deg=200", ["limit_deg"]),
