@@ -154,6 +154,24 @@ def test_names_match_the_whole_string(work, capsys, argv):
     _check(argv + extra, work, capsys)
 
 
+@pytest.mark.parametrize(
+    ("argv", "hint"),
+    [
+        (["campaign", STEP, "--runs", "1", "-c", "lqrr"], "did you mean 'lqr'"),
+        (["tolerance", SHOCK, "-d", "shock", "-c", "lqrr"], "did you mean 'lqr'"),
+        (["tune", STEP, "-c", "lqrr"], "did you mean 'lqr'"),
+        (["campaign", STEP, "--runs", "1", "--executor", "thread"], "did you mean 'threads'"),
+        (["tune", STEP, "-c", "pid", "--objective", "itea"], "did you mean 'itae'"),
+        (["tolerance", SHOCK, "-d", "shokc"], "did you mean 'shock'"),
+        (["tolerance", SHOCK, "-d", "M_x"], "did you mean 'M_y'"),
+    ],
+)  # fmt: skip
+def test_unknown_names_get_the_closest_one(work, capsys, argv, hint):
+    # the registry does not list lqr (a name built apart): "lqrr" had no hint in campaign,
+    # tolerance and tune; --executor, --objective and --disturbance had none at all
+    _check([*argv, "--out", "o"], work, capsys, fragment=hint)
+
+
 # ----------------------------------------------------------------------------- --config
 def _config(kind: str, root: Path) -> Path:
     p = root / "cfg" / f"{kind}.toml"
@@ -348,6 +366,7 @@ def test_immutable_out_fails_before_any_work(work, capsys, command):
         ["--dispersions", "no/such.toml"], ["-c", ""], ["-c", "nppcc"], ["-c", "pid,x"],
         ["--executor", "gpu"], ["--sweep-value", "1e300"], ["--sweep-value", "nan"],
         ["--sweep-value", "inf"], ["--dask", "tcp://127.0.0.1:1", "--workers", "2"],
+        ["--dask", "local", "--executor", "prange"], ["--dask", "local", "--executor", "gpu"],
         ["--set", "plant.vehicle.mass=nan"], ["--set", "seed=true"],
     ],
 )  # fmt: skip

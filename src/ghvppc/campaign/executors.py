@@ -304,10 +304,20 @@ def make_executor(
     and series between processes, no barrier between runs, no parallel kernel to
     load or compile).  One worker runs in-process.
     """
-    if dask:
-        return DaskExecutor(dask, n_workers=workers)
     if kind not in LOCAL_KINDS:
-        raise ValueError(f"unknown executor {kind!r} (allowed: {', '.join(LOCAL_KINDS)})")
+        from ghvppc._validation import closest
+
+        raise ValueError(
+            f"unknown executor {kind!r}{closest(kind, LOCAL_KINDS)} "
+            f"(allowed: {', '.join(LOCAL_KINDS)})"
+        )
+    if dask:
+        if kind != "auto":  # it was silently ignored
+            raise ValueError(
+                f"--executor {kind} chooses a local executor; with --dask the scheduler "
+                "runs the batches (drop --executor or --dask)"
+            )
+        return DaskExecutor(dask, n_workers=workers)
     n = int(workers) if workers else cpu_count()
     if n == 1:
         return SerialExecutor()

@@ -291,8 +291,11 @@ def resolve_target(scenario: Any, name: str) -> Target:
     avail = (["shock", *({shock.channel} if shock else set())] if shock else []) + [
         f"{i} ({ev.channel} {ev.kind})" for i, ev in enumerate(dist)
     ]
+    from ghvppc._validation import closest
+
+    names = (["shock", shock.channel] if shock else []) + channels
     raise ValueError(
-        f"scenario {scenario.name!r} has no disturbance {name!r} "
+        f"scenario {scenario.name!r} has no disturbance {name!r}{closest(name, names)} "
         f"(available: {', '.join(avail) or 'none'}; or give a dotted key)"
     )
 

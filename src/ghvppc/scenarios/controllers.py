@@ -92,6 +92,18 @@ def known_controller_names() -> list[str]:
     return [*BUILTIN, "lqr", *entry_point_names()]
 
 
+def _with_lqr(name: str, exc: ControllerError) -> str:
+    """The registry's one line, where an unknown name gets its hint and list with ``lqr``
+    (the registry knows no lqr: ``lqrr`` got no "did you mean 'lqr'?")."""
+    msg = str(exc).splitlines()[0]
+    if msg.startswith("unknown controller") and msg.endswith(")"):
+        from ghvppc._validation import closest
+
+        known = known_controller_names()
+        msg = f"unknown controller {name!r}{closest(name, known)} (available: {', '.join(known)})"
+    return msg
+
+
 def _load(ref: str, model: PlantParams | None, overrides: Mapping[str, Any] | None) -> Any:
     """Load ``ref`` with its plant defaults (``plant_defaults(model)``) under ``overrides``."""
     obj = load_object(ref)
@@ -170,10 +182,7 @@ def build_controller(
     try:
         loaded = _load(name, model_plant, overrides)
     except ControllerError as exc:
-        msg = str(exc).splitlines()[0]
-        if msg.startswith("unknown controller") and msg.endswith(")"):
-            msg = msg[:-1] + ", lqr)"
-        raise ControllerError(msg) from None
+        raise ControllerError(_with_lqr(name, exc)) from None
     return built(loaded)
 
 
@@ -204,8 +213,7 @@ def search_space(name: str) -> tuple[Any, ...]:
         try:
             load_object(name)
         except ControllerError as exc:
-            msg = str(exc).splitlines()[0]
-            raise ControllerError(msg[:-1] + ", lqr)" if msg.endswith(")") else msg) from None
+            raise ControllerError(_with_lqr(name, exc)) from None
     space = getattr(load_object(name), "search_space", None)
     if not callable(space):
         raise ControllerError(f"controller {name!r} declares no search_space()")

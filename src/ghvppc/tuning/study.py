@@ -87,8 +87,11 @@ class TuneSpec:
         if not self.scenarios:
             raise TuneError("at least one scenario is needed")
         if self.objective not in OBJECTIVES:
+            from ghvppc._validation import closest
+
             raise TuneError(
-                f"--objective: unknown {self.objective!r} (available: {', '.join(OBJECTIVES)})"
+                f"--objective: unknown {self.objective!r}{closest(self.objective, OBJECTIVES)} "
+                f"(available: {', '.join(OBJECTIVES)})"
             )
         if not 0 <= self.seed <= 2**32 - 1:
             raise TuneError(f"--seed must be in [0, 2**32 - 1], got {self.seed}")
