@@ -303,6 +303,18 @@ def test_tune_benchmark_feasibility_check_out_like_the_others(work, capsys, comm
     _check([*OTHER_OUT_COMMANDS[command], "--out", target], work, capsys, fragment="--out")
 
 
+@pytest.mark.parametrize("kind", ["under-file", "dev-null", "proc", "directory", "newline"])
+def test_loops_checks_its_figure_before_the_analysis(work, capsys, kind):
+    # a figure under a file or in /proc failed with exit code 1 after the analysis
+    target = {
+        "under-file": "file/x.png", "dev-null": "/dev/null/x.png", "proc": "/proc/x.png",
+        "directory": "d.png", "newline": "a\nb.png",
+    }[kind]  # fmt: skip
+    (work / "file").write_text("mine\n")
+    (work / "d.png").mkdir()
+    _check(["loops", "-c", "pid", "--figure", target], work, capsys, fragment="--figure")
+
+
 def _deny_writes_under(monkeypatch: pytest.MonkeyPatch, folder: Path, code: int) -> None:
     """Make every mkdir/open-for-write under ``folder`` fail (a read-only or full disk)."""
     real_mkdir, real_open = os.mkdir, os.open

@@ -250,8 +250,12 @@ def loops_command(
     if figure is not None:
         if figure.suffix.lower() not in (".png", ".pdf", ".svg"):
             _fail(f"--figure must end in .png, .pdf or .svg, got {figure.name!r}")
-        if not figure.parent.exists():
-            _fail(f"--figure: folder {str(figure.parent)!r} does not exist")
+        from ghvppc.results.staging import OutputError, check_output_file
+
+        try:
+            check_output_file(figure, "--figure")  # before the analysis, not after it
+        except OutputError as exc:
+            _fail(str(exc))
     from ghvppc.scenarios.controllers import ControllerError
     from ghvppc.scenarios.linear import loop_analysis
     from ghvppc.scenarios.loader import ScenarioError

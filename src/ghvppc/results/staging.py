@@ -34,6 +34,7 @@ __all__ = [
     "MARKER",
     "OutputError",
     "check_output_dir",
+    "check_output_file",
     "remove_stale_stages",
     "staged_output",
     "written_files",
@@ -178,6 +179,26 @@ def check_output_dir(out: str | os.PathLike[str], what: str = "--out") -> Path:
     if not anc.is_dir():
         raise OutputError(f"{what} {str(out)!r}: {str(anc)!r} is not a folder")
     _probe(anc, what, Path(out))
+    return target
+
+
+def check_output_file(path: str | os.PathLike[str], what: str) -> Path:
+    """Check, before any work, that the file ``path`` can be written (atomically).
+
+    Its folder must exist and take new entries (the file is written to a temporary
+    name there and renamed); ``path`` itself must not be a folder or a special file.
+    Returns ``path`` made absolute; raises :class:`OutputError` (one line naming
+    ``what``) otherwise.
+    """
+    target = Path(os.path.abspath(os.fspath(path)))
+    if "\n" in str(target) or "\r" in str(target):
+        raise OutputError(f"{what} {str(path)!r} contains a line break")
+    if (target.exists() or target.is_symlink()) and not target.is_file():
+        raise OutputError(f"{what} {str(path)!r} exists and is not a regular file")
+    if not target.parent.is_dir():
+        what_is = "is not a folder" if target.parent.exists() else "does not exist"
+        raise OutputError(f"{what}: folder {str(target.parent)!r} {what_is}")
+    _probe(target.parent, what, Path(path))
     return target
 
 
