@@ -426,6 +426,50 @@ def test_tolerance_rejects_bad_options(work, capsys, extra):
     _check(argv + extra, work, capsys)
 
 
+def _tuned(kind: str, root: Path) -> Path:
+    """A ``ghvppc benchmark`` folder whose ``benchmark.json`` is hostile."""
+    import json
+
+    folder = root / "bench" / kind
+    folder.mkdir(parents=True)
+    p = folder / "benchmark.json"
+    good = {"format": "ghvppc-benchmark/1", "scenario": STEP,
+            "params": {"pid": {"kp_angle": [1.0, 1.0, 1.0]}}}  # fmt: skip
+    text = json.dumps(good)
+    if kind == "deep-arrays":
+        p.write_text("[" * 100_000 + "]" * 100_000)
+    elif kind == "deep-objects":
+        p.write_text('{"a": ' * 100_000 + "1" + "}" * 100_000)
+    elif kind == "nan":
+        p.write_text(text.replace("[1.0,", "[NaN,"))
+    elif kind == "infinity":
+        p.write_text(text.replace("[1.0,", "[-Infinity,"))
+    elif kind == "duplicate-key":
+        p.write_text(text.replace('"params"', f'"scenario": "{STEP}", "params"'))
+    elif kind == "long-integer":
+        p.write_text(text.replace("[1.0,", "[1" + "0" * 5000 + ","))
+    elif kind == "huge":
+        p.write_text(text[:-1] + ', "pad": "' + "x" * (5 * 1024 * 1024) + '"}')
+    elif kind == "utf16":
+        p.write_text(text, encoding="utf-16")
+    elif kind == "fifo":
+        os.mkfifo(p)
+    return folder
+
+
+TUNED_KINDS = ["deep-arrays", "deep-objects", "nan", "infinity", "duplicate-key",
+               "long-integer", "huge", "utf16", "fifo"]  # fmt: skip
+
+
+@pytest.mark.parametrize("kind", TUNED_KINDS)
+def test_hostile_tuned_file_is_one_line(work, capsys, kind):
+    # read with json.loads: deep nesting was a RecursionError (exit 1), NaN and duplicate
+    # keys were taken, a FIFO blocked; now the data-file reader of --config (read_json)
+    folder = _tuned(kind, work)
+    _check(["reproduce", "--scenario", STEP, "--tuned", str(folder), *TINY, "--out", "o"],
+           work, capsys, fragment="--tuned")  # fmt: skip
+
+
 @pytest.mark.parametrize(
     "argv",
     [

@@ -52,17 +52,19 @@ def write_tuned_file(path: str | Path, doc: Mapping[str, Any]) -> Path:
 
 def read_tuned_file(path: str | Path) -> dict[str, Any]:
     """Read and check a benchmark's ``benchmark.json`` (a folder or the file itself)."""
+    from ghvppc.scenarios.loader import ScenarioError, read_json
+
     p = Path(path)
     if p.is_dir():
         p = p / TUNED_FILE
-    try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
+    if not (p.exists() or p.is_symlink()):
         raise TunedFileError(
             f"--tuned: {str(p)!r} does not exist (give a 'ghvppc benchmark' output folder)"
-        ) from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise TunedFileError(f"--tuned: cannot read {str(p)!r}: {exc}") from None
+        )
+    try:  # the data-file reader: size, encoding, nesting, duplicate keys, NaN; one line
+        doc = read_json(p, "benchmark file")
+    except ScenarioError as exc:
+        raise TunedFileError(f"--tuned: {exc}") from None
     ok = (
         isinstance(doc, dict)
         and doc.get("format") == _FORMAT

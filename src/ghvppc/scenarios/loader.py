@@ -11,6 +11,8 @@ not parse as TOML is kept as a bare string and left to the model's coercion.
 from __future__ import annotations
 
 import copy
+import json
+import os
 import tomllib
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -235,30 +237,45 @@ def _format(exc: ValidationError) -> str:
     return format_validation_error(exc, Scenario).replace("Value error, ", "")
 
 
-def read_toml(path: Path) -> dict[str, Any]:
-    """Read a TOML file; a syntax error becomes a one-line :class:`ScenarioError`."""
+def read_text(path: Path, what: str = "scenario file") -> str:
+    """The UTF-8 text of a data file, within the size and nesting limits.
+
+    A file larger than :data:`MAX_FILE_BYTES`, not a regular file (a FIFO would
+    block), UTF-16, with NUL bytes, not UTF-8 or with brackets nested deeper than
+    :data:`MAX_RAW_DEPTH` is a one-line :class:`ScenarioError` naming ``what``.
+    """
+    import stat
+
     try:
+        if not stat.S_ISREG(os.stat(path).st_mode):
+            raise ScenarioError(f"{what} {str(path)!r} is not a regular file")
         with open(path, "rb") as fh:
             raw = fh.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
         reason = exc.strerror or type(exc).__name__
-        raise ScenarioError(f"cannot read scenario file {str(path)!r}: {reason}") from None
+        raise ScenarioError(f"cannot read {what} {str(path)!r}: {reason}") from None
     if len(raw) > MAX_FILE_BYTES:
         raise ScenarioError(
-            f"scenario file {str(path)!r} is larger than {MAX_FILE_BYTES // 1024 // 1024} MiB"
+            f"{what} {str(path)!r} is larger than {MAX_FILE_BYTES // 1024 // 1024} MiB"
         )
     if raw[:2] in (b"\xff\xfe", b"\xfe\xff"):
-        raise ScenarioError(f"scenario file {str(path)!r} is UTF-16 text; save it as UTF-8")
+        raise ScenarioError(f"{what} {str(path)!r} is UTF-16 text; save it as UTF-8")
     if b"\x00" in raw:
-        raise ScenarioError(f"scenario file {str(path)!r} is not text (it contains NUL bytes)")
+        raise ScenarioError(f"{what} {str(path)!r} is not text (it contains NUL bytes)")
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ScenarioError(
-            f"scenario file {str(path)!r} is not UTF-8 text (byte {exc.start}); save it as UTF-8"
+            f"{what} {str(path)!r} is not UTF-8 text (byte {exc.start}); save it as UTF-8"
         ) from None
     if _raw_depth(text) > MAX_RAW_DEPTH:
-        raise ScenarioError(f"scenario file {str(path)!r} nests deeper than {MAX_DEPTH} levels")
+        raise ScenarioError(f"{what} {str(path)!r} nests deeper than {MAX_DEPTH} levels")
+    return text
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    """Read a TOML file; a syntax error becomes a one-line :class:`ScenarioError`."""
+    text = read_text(path)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -270,6 +287,38 @@ def read_toml(path: Path) -> dict[str, Any]:
     if _depth(data) > MAX_DEPTH:
         raise ScenarioError(f"scenario file {str(path)!r} nests deeper than {MAX_DEPTH} levels")
     return data
+
+
+def read_json(path: Path, what: str) -> Any:
+    """Read a JSON data file with :func:`read_text`'s limits; duplicate keys, NaN and
+    Infinity (not JSON, Python's reader takes them) and integers too long to convert are
+    one-line :class:`ScenarioError` naming ``what``."""
+    text = read_text(path, what)
+
+    def pairs(items: list[tuple[str, Any]]) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for k, v in items:
+            if k in out:
+                raise ValueError(f"duplicate key {k!r}")
+            out[k] = v
+        return out
+
+    def constant(name: str) -> Any:
+        raise ValueError(f"{name} is not a JSON number")
+
+    try:
+        data = json.loads(text, object_pairs_hook=pairs, parse_constant=constant)
+    except RecursionError:
+        raise ScenarioError(f"{what} {str(path)!r} nests too deeply") from None
+    except ValueError as exc:  # JSONDecodeError, the hooks', an integer of 5000 digits
+        raise ScenarioError(f"invalid JSON in {what} {str(path)!r}: {_one_line(exc)}") from None
+    if _depth(data) > MAX_DEPTH:
+        raise ScenarioError(f"{what} {str(path)!r} nests deeper than {MAX_DEPTH} levels")
+    return data
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())[:200]
 
 
 def _looks_like_path(ref: str) -> bool:
