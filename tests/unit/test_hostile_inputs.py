@@ -474,6 +474,7 @@ def test_hostile_tuned_file_is_one_line(work, capsys, kind):
     "argv",
     [
         ["reproduce", "--scenario", "nope"], ["reproduce", "--jobs", "0"],
+        ["reproduce", "--scenario", ""], ["reproduce", "--scenario", ","],
         ["reproduce", "--jobs", "65"], ["run", STEP, "--jobs", "65"],
         ["reproduce", "--scenario", STEP, "--set", "dt=1e-12"],
     ],

@@ -290,7 +290,10 @@ def reproduce_cmd(
 
     _setup_logging(verbose)
     fmts = _figure_formats(figure_formats)
-    scs = resolve_scenarios(split_names(scenario) or None, set_ or None)
+    names = split_names(scenario)
+    if scenario is not None and not names:  # --scenario "" is not "every scenario"
+        _fail("--scenario needs at least one name (comma-separated, e.g. paper-pitch-step)")
+    scs = resolve_scenarios(names or None, set_ or None)
     doc = _read_tuned(tuned, scs) if tuned is not None else None
     prov = {"command": "ghvppc reproduce", "command_line": _command_line(),
             "overrides": list(set_ or [])}  # fmt: skip
