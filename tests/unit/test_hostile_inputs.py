@@ -65,7 +65,7 @@ def work(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
 
 
 # ----------------------------------------------------------------------------- --set values
-BAD_VALUES = ["nan", "inf", "-inf", "true", "'abc'", "[1, 2]", "{a = 1}"]
+BAD_VALUES = ["nan", "inf", "-inf", "true", "'abc'", "'10'", "[1, 2]", "{a = 1}"]
 NUMERIC_KEYS = [
     "plant.vehicle.mass", "plant.vehicle.Jy", "plant.actuators.limit_deg",
     "plant.actuators.rate_limit", "plant.uncertainty.mass.constant",
@@ -107,6 +107,26 @@ def test_run_rejects_hostile_overrides(work, capsys, override, fragment):
     _check(argv, work, capsys, fragment=fragment)
 
 
+@pytest.mark.parametrize(
+    ("override", "fragment"),
+    [
+        ("seed=1e3", "must be an integer"),
+        ("seed=3.0", "must be an integer"),
+        ("output_decimation=2.0", "must be an integer"),
+        ("plant.actuators.order=1.0", "must be an integer"),
+        ("plant.actuators.order='1'", "not a number"),
+        ("commands.alpha_deg=[[0.0, '5']]", "not a number"),
+        ("controller_params.lqr.q_angle='1'", "q_angle"),
+        ("controller_params.pid.kp_angle=['1', 1, 1]", "kp_angle"),
+    ],
+)
+def test_run_rejects_text_and_floats_where_integers_go(work, capsys, override, fragment):
+    # lax validation took "10" for 10 and 3.0 for the integer 3 (1e20 for a seed)
+    controller = "lqr" if ".lqr." in override else "pid"
+    argv = ["run", STEP, "-c", controller, "--set", override, *TINY, "--out", "o"]
+    _check(argv, work, capsys, fragment=fragment)
+
+
 def test_memory_is_estimated_before_allocating(work, capsys, monkeypatch):
     # about 100 GiB asked for: refused on this machine only if it has less available, so
     # the available memory is pinned (16 GiB) and the test means the same everywhere
@@ -132,6 +152,24 @@ def test_memory_is_estimated_before_allocating(work, capsys, monkeypatch):
 def test_names_match_the_whole_string(work, capsys, argv):
     extra = ["--out", "o"] if argv[0] != "show" else []
     _check(argv + extra, work, capsys)
+
+
+@pytest.mark.parametrize(
+    ("argv", "hint"),
+    [
+        (["campaign", STEP, "--runs", "1", "-c", "lqrr"], "did you mean 'lqr'"),
+        (["tolerance", SHOCK, "-d", "shock", "-c", "lqrr"], "did you mean 'lqr'"),
+        (["tune", STEP, "-c", "lqrr"], "did you mean 'lqr'"),
+        (["campaign", STEP, "--runs", "1", "--executor", "thread"], "did you mean 'threads'"),
+        (["tune", STEP, "-c", "pid", "--objective", "itea"], "did you mean 'itae'"),
+        (["tolerance", SHOCK, "-d", "shokc"], "did you mean 'shock'"),
+        (["tolerance", SHOCK, "-d", "M_x"], "did you mean 'M_y'"),
+    ],
+)  # fmt: skip
+def test_unknown_names_get_the_closest_one(work, capsys, argv, hint):
+    # the registry does not list lqr (a name built apart): "lqrr" had no hint in campaign,
+    # tolerance and tune; --executor, --objective and --disturbance had none at all
+    _check([*argv, "--out", "o"], work, capsys, fragment=hint)
 
 
 # ----------------------------------------------------------------------------- --config
@@ -165,6 +203,10 @@ def _config(kind: str, root: Path) -> Path:
         p.write_text(good.replace("1.0", "nan"))
     elif kind == "bool-duration":
         p.write_text(good.replace("1.0", "true"))
+    elif kind == "string-duration":
+        p.write_text(good.replace("1.0", '"1.0"'))
+    elif kind == "float-seed":
+        p.write_text(good + "seed = 3.0\n")
     elif kind == "unknown-key":
         p.write_text(good + "durration = 3\n")
     elif kind == "directory":
@@ -178,7 +220,8 @@ def _config(kind: str, root: Path) -> Path:
 
 CONFIG_KINDS = [
     "binary", "utf16", "latin1", "deep-arrays", "deep-tables", "deep-headers", "deep-40",
-    "empty", "invalid", "huge", "nul", "nan-duration", "bool-duration", "unknown-key",
+    "empty", "invalid", "huge", "nul", "nan-duration", "bool-duration", "string-duration",
+    "float-seed", "unknown-key",
     "directory", "fifo", "missing",
 ]  # fmt: skip
 
@@ -233,6 +276,43 @@ COMMANDS: dict[str, list[str]] = {
 def test_unusable_out_fails_before_any_work(work, capsys, command, kind):
     target = _out_target(kind, work)
     _check([*COMMANDS[command], "--out", target], work, capsys)
+
+
+#: the commands that take --out besides COMMANDS (tiny runs if a check were missing)
+OTHER_OUT_COMMANDS: dict[str, list[str]] = {
+    "tune": ["tune", STEP, "-c", "pid", "--trials", "1", *TINY],
+    "benchmark": ["benchmark", STEP, "-c", "pid", "--trials", "1", "--top", "1", *TINY],
+    "feasibility": ["feasibility", "-c", "pid", "--limits-deg", "20"],
+}  # fmt: skip
+ALL_OUT_COMMANDS = {**COMMANDS, **OTHER_OUT_COMMANDS}
+
+
+@pytest.mark.parametrize("value", ["", " "])
+@pytest.mark.parametrize("command", list(ALL_OUT_COMMANDS))
+def test_empty_out_is_not_the_current_folder(work, capsys, command, value):
+    # Path("") is ".": an unset shell variable in --out "$DIR" wrote into the cwd
+    _check([*ALL_OUT_COMMANDS[command], "--out", value], work, capsys, fragment="--out")
+
+
+@pytest.mark.parametrize("kind", ["newline", "under-file", "file", "proc-deep"])
+@pytest.mark.parametrize("command", list(OTHER_OUT_COMMANDS))
+def test_tune_benchmark_feasibility_check_out_like_the_others(work, capsys, command, kind):
+    # these checked --out with their own code (a line break went through, feasibility
+    # made the folder before any work); now with check_output_dir like every command
+    target = _out_target(kind, work)
+    _check([*OTHER_OUT_COMMANDS[command], "--out", target], work, capsys, fragment="--out")
+
+
+@pytest.mark.parametrize("kind", ["under-file", "dev-null", "proc", "directory", "newline"])
+def test_loops_checks_its_figure_before_the_analysis(work, capsys, kind):
+    # a figure under a file or in /proc failed with exit code 1 after the analysis
+    target = {
+        "under-file": "file/x.png", "dev-null": "/dev/null/x.png", "proc": "/proc/x.png",
+        "directory": "d.png", "newline": "a\nb.png",
+    }[kind]  # fmt: skip
+    (work / "file").write_text("mine\n")
+    (work / "d.png").mkdir()
+    _check(["loops", "-c", "pid", "--figure", target], work, capsys, fragment="--figure")
 
 
 def _deny_writes_under(monkeypatch: pytest.MonkeyPatch, folder: Path, code: int) -> None:
@@ -298,6 +378,7 @@ def test_immutable_out_fails_before_any_work(work, capsys, command):
         ["--dispersions", "no/such.toml"], ["-c", ""], ["-c", "nppcc"], ["-c", "pid,x"],
         ["--executor", "gpu"], ["--sweep-value", "1e300"], ["--sweep-value", "nan"],
         ["--sweep-value", "inf"], ["--dask", "tcp://127.0.0.1:1", "--workers", "2"],
+        ["--dask", "local", "--executor", "prange"], ["--dask", "local", "--executor", "gpu"],
         ["--set", "plant.vehicle.mass=nan"], ["--set", "seed=true"],
     ],
 )  # fmt: skip
@@ -345,10 +426,55 @@ def test_tolerance_rejects_bad_options(work, capsys, extra):
     _check(argv + extra, work, capsys)
 
 
+def _tuned(kind: str, root: Path) -> Path:
+    """A ``ghvppc benchmark`` folder whose ``benchmark.json`` is hostile."""
+    import json
+
+    folder = root / "bench" / kind
+    folder.mkdir(parents=True)
+    p = folder / "benchmark.json"
+    good = {"format": "ghvppc-benchmark/1", "scenario": STEP,
+            "params": {"pid": {"kp_angle": [1.0, 1.0, 1.0]}}}  # fmt: skip
+    text = json.dumps(good)
+    if kind == "deep-arrays":
+        p.write_text("[" * 100_000 + "]" * 100_000)
+    elif kind == "deep-objects":
+        p.write_text('{"a": ' * 100_000 + "1" + "}" * 100_000)
+    elif kind == "nan":
+        p.write_text(text.replace("[1.0,", "[NaN,"))
+    elif kind == "infinity":
+        p.write_text(text.replace("[1.0,", "[-Infinity,"))
+    elif kind == "duplicate-key":
+        p.write_text(text.replace('"params"', f'"scenario": "{STEP}", "params"'))
+    elif kind == "long-integer":
+        p.write_text(text.replace("[1.0,", "[1" + "0" * 5000 + ","))
+    elif kind == "huge":
+        p.write_text(text[:-1] + ', "pad": "' + "x" * (5 * 1024 * 1024) + '"}')
+    elif kind == "utf16":
+        p.write_text(text, encoding="utf-16")
+    elif kind == "fifo":
+        os.mkfifo(p)
+    return folder
+
+
+TUNED_KINDS = ["deep-arrays", "deep-objects", "nan", "infinity", "duplicate-key",
+               "long-integer", "huge", "utf16", "fifo"]  # fmt: skip
+
+
+@pytest.mark.parametrize("kind", TUNED_KINDS)
+def test_hostile_tuned_file_is_one_line(work, capsys, kind):
+    # read with json.loads: deep nesting was a RecursionError (exit 1), NaN and duplicate
+    # keys were taken, a FIFO blocked; now the data-file reader of --config (read_json)
+    folder = _tuned(kind, work)
+    _check(["reproduce", "--scenario", STEP, "--tuned", str(folder), *TINY, "--out", "o"],
+           work, capsys, fragment="--tuned")  # fmt: skip
+
+
 @pytest.mark.parametrize(
     "argv",
     [
         ["reproduce", "--scenario", "nope"], ["reproduce", "--jobs", "0"],
+        ["reproduce", "--scenario", ""], ["reproduce", "--scenario", ","],
         ["reproduce", "--jobs", "65"], ["run", STEP, "--jobs", "65"],
         ["reproduce", "--scenario", STEP, "--set", "dt=1e-12"],
     ],

@@ -28,7 +28,7 @@ from typing import Annotated, Any, NoReturn
 import typer
 from rich.table import Table
 
-from ghvppc._clicompat import click_context, click_exceptions, split_names
+from ghvppc._clicompat import click_context, click_exceptions, folder_path, split_names
 from ghvppc._progress import (
     Reporter,
     configure_logging,
@@ -134,7 +134,8 @@ SetOption = Annotated[
     ),
 ]
 OutOption = Annotated[
-    Path, typer.Option("--out", "-o", help="Output folder.", file_okay=False, dir_okay=True)
+    Path,
+    typer.Option("--out", "-o", help="Output folder.", parser=folder_path, metavar="<dir>"),
 ]
 JobsOption = Annotated[
     int,
@@ -289,7 +290,10 @@ def reproduce_cmd(
 
     _setup_logging(verbose)
     fmts = _figure_formats(figure_formats)
-    scs = resolve_scenarios(split_names(scenario) or None, set_ or None)
+    names = split_names(scenario)
+    if scenario is not None and not names:  # --scenario "" is not "every scenario"
+        _fail("--scenario needs at least one name (comma-separated, e.g. paper-pitch-step)")
+    scs = resolve_scenarios(names or None, set_ or None)
     doc = _read_tuned(tuned, scs) if tuned is not None else None
     prov = {"command": "ghvppc reproduce", "command_line": _command_line(),
             "overrides": list(set_ or [])}  # fmt: skip

@@ -87,8 +87,11 @@ class TuneSpec:
         if not self.scenarios:
             raise TuneError("at least one scenario is needed")
         if self.objective not in OBJECTIVES:
+            from ghvppc._validation import closest
+
             raise TuneError(
-                f"--objective: unknown {self.objective!r} (available: {', '.join(OBJECTIVES)})"
+                f"--objective: unknown {self.objective!r}{closest(self.objective, OBJECTIVES)} "
+                f"(available: {', '.join(OBJECTIVES)})"
             )
         if not 0 <= self.seed <= 2**32 - 1:
             raise TuneError(f"--seed must be in [0, 2**32 - 1], got {self.seed}")
@@ -387,6 +390,12 @@ def _parallel(spec: TuneSpec, url: str, remaining: int, workers: int, study: Any
 
 # --------------------------------------------------------------------------- outputs
 def _check_writable(out: Path) -> None:
+    from ghvppc.results.staging import OutputError, check_output_dir
+
+    try:
+        check_output_dir(out)  # the rules of every --out (no line break, not under a file...)
+    except OutputError as exc:
+        raise TuneError(str(exc)) from None
     try:
         out.mkdir(parents=True, exist_ok=True)
         probe = out / f".ghvppc-write-test-{os.getpid()}"
