@@ -65,63 +65,18 @@ def _numeric(ann: Any) -> bool:
 
 
 def _bool_where_number(ann: Any, value: Any, depth: int = 0) -> bool:
-    """A ``bool`` given where ``ann`` wants a number (also inside tuples/lists of numbers)."""
-    if not isinstance(value, bool | list | tuple):
-        return False
-    return _bool_in(value, _numeric(ann) and not _admits_bool(ann), _item_annotation(ann), depth)
+    """A ``bool`` given where ``ann`` wants a number (also inside tuples/lists of numbers).
 
-
-def _bool_in(value: Any, rejects: bool, item: Any, depth: int = 0) -> bool:
-    """:func:`_bool_where_number` with what depends on the annotation alone given:
-    ``rejects`` (a bool is not admitted where a number is) and ``item`` (the element
-    annotation of a sequence, or None)."""
-    if isinstance(value, bool):
-        return rejects
-    if depth < 4 and item is not None and isinstance(value, list | tuple):
-        return any(_bool_where_number(item, v, depth + 1) for v in value)
-    return False
-
-
-#: per model class, what :func:`reject_bools_for_numbers` checks of each field: ``(name,
-#: alias, whether a bool is rejected, the element annotation of a sequence or None)``,
-#: derived from the annotations once (a class's fields are fixed at its creation)
-_BOOL_CHECKS: weakref.WeakKeyDictionary[type, tuple[tuple[str, Any, bool, Any], ...]] = (
-    weakref.WeakKeyDictionary()
-)
-
-
-def _bool_checks(cls: type[BaseModel]) -> tuple[tuple[str, Any, bool, Any], ...]:
-    """The fields of ``cls`` :func:`reject_bools_for_numbers` checks (cached per class)."""
-    checks = _BOOL_CHECKS.get(cls)
-    if checks is None:
-        found = []
-        for name, field in cls.model_fields.items():
-            ann = field.annotation
-            rejects = _numeric(ann) and not _admits_bool(ann)
-            item = _item_annotation(ann)
-            if rejects or item is not None:  # the others never reject a value
-                found.append((name, field.alias, rejects, item))
-        checks = _BOOL_CHECKS[cls] = tuple(found)
-    return checks
-
-
-def reject_bools_for_numbers(cls: type[BaseModel], data: Any) -> Any:
-    """``model_validator(mode="before")`` body: a boolean is not a number.
-
-    ``true`` given for an ``int``/``float`` field (or inside a tuple of numbers)
-    is an error instead of 1; ``bool`` fields are untouched.  The test of
-    :func:`_bool_where_number` on every field (:func:`_bool_in`), with what depends on
-    the annotation alone derived once per class (:func:`_bool_checks`).
+    The test read from the annotation at every call; :func:`reject_non_numbers` applies
+    it (with :func:`_text_where_number`'s) from kinds derived once per class.
     """
-    if isinstance(data, dict):
-        for name, alias, rejects, item in _bool_checks(cls):
-            key = name if name in data else alias
-            if key not in data:
-                continue
-            value = data[key]
-            if _bool_in(value, rejects, item):
-                raise ValueError(f"{name}: a boolean is not a number (got {value!r})")
-    return data
+    if isinstance(value, bool):
+        return _numeric(ann) and not _admits_bool(ann)
+    if depth < 4 and isinstance(value, list | tuple):
+        item = _item_annotation(ann)
+        if item is not None:
+            return any(_bool_where_number(item, v, depth + 1) for v in value)
+    return False
 
 
 def _admits_str(ann: Any) -> bool:
@@ -184,41 +139,82 @@ def _text_where_number(ann: Any, value: Any, depth: int = 0) -> str | None:
     return None
 
 
-#: per model class, the fields :func:`reject_text_for_numbers` checks: ``(name, alias,
-#: annotation)`` of the fields that hold numbers (directly or in a sequence)
-_TEXT_CHECKS: weakref.WeakKeyDictionary[type, tuple[tuple[str, Any, Any], ...]] = (
+#: what a field's annotation rejects: ``(a bool, a string, a float, the kind of a
+#: sequence's elements or None)``; None for a field that rejects nothing
+_Kind = tuple[bool, bool, bool, "_Kind | None"]
+
+#: per model class, ``(name, alias, kind)`` of each field :func:`reject_non_numbers`
+#: checks, derived from the annotations once (a class's fields are fixed at its creation)
+_NUMBER_CHECKS: weakref.WeakKeyDictionary[type, tuple[tuple[str, Any, _Kind], ...]] = (
     weakref.WeakKeyDictionary()
 )
 
 
-def reject_text_for_numbers(cls: type[BaseModel], data: Any) -> Any:
-    """``model_validator(mode="before")`` body: a string is not a number.
+def _kind(ann: Any, depth: int = 0) -> _Kind | None:
+    """What :func:`_bool_where_number` and :func:`_text_where_number` reject for ``ann``."""
+    item = _item_annotation(ann) if depth < 4 else None
+    item_kind = _kind(item, depth + 1) if item is not None else None
+    int_only = _int_only(ann)
+    numeric = _numeric(ann)
+    kind = (
+        numeric and not _admits_bool(ann),
+        int_only or (numeric and not _admits_str(ann)),
+        int_only,
+        item_kind,
+    )
+    return kind if any(kind) else None
 
-    ``"10"`` given for a float or int field (or inside a tuple of numbers) is an error
-    instead of 10 (config files are data: lax validation would parse the text), and so
-    is a float for an ``int`` field (``seed = 1e3``, ``output_decimation = 2.0``).
-    """
-    if not isinstance(data, dict):
-        return data
-    checks = _TEXT_CHECKS.get(cls)
+
+def _rejected(value: Any, kind: _Kind) -> str | None:
+    """Why ``value`` is not admitted by a field of ``kind`` (None: it is)."""
+    rejects_bool, rejects_str, rejects_float, item = kind
+    if isinstance(value, bool):  # before the numbers: a bool is an int
+        return "a boolean is not a number" if rejects_bool else None
+    if isinstance(value, float):
+        return "must be an integer, got a float" if rejects_float else None
+    if isinstance(value, str):
+        return "a string is not a number" if rejects_str else None
+    if item is not None and isinstance(value, list | tuple):
+        for v in value:
+            why = _rejected(v, item)
+            if why is not None:
+                return why
+    return None
+
+
+def _number_checks(cls: type[BaseModel]) -> tuple[tuple[str, Any, _Kind], ...]:
+    """The fields of ``cls`` :func:`reject_non_numbers` checks (cached per class)."""
+    checks = _NUMBER_CHECKS.get(cls)
     if checks is None:
-        checks = _TEXT_CHECKS[cls] = tuple(
-            (name, f.alias, f.annotation)
-            for name, f in cls.model_fields.items()
-            if (_numeric(f.annotation) and not _admits_str(f.annotation))
-            or _int_only(f.annotation)
-            or _item_annotation(f.annotation) is not None
-        )
-    for name, alias, ann in checks:
-        key = name if name in data else alias
-        if key not in data:
-            continue
-        value = data[key]
-        wrong = _text_where_number(ann, value)
-        if wrong == "a float":
-            raise ValueError(f"{name}: must be an integer, got a float (got {value!r})")
-        if wrong is not None:
-            raise ValueError(f"{name}: {wrong} is not a number (got {value!r})")
+        found = []
+        for name, field in cls.model_fields.items():
+            kind = _kind(field.annotation)
+            if kind is not None:  # the others never reject a value
+                found.append((name, field.alias, kind))
+        checks = _NUMBER_CHECKS[cls] = tuple(found)
+    return checks
+
+
+def reject_non_numbers(cls: type[BaseModel], data: Any) -> Any:
+    """``model_validator(mode="before")`` body: only numbers where numbers go.
+
+    A boolean is not a number (``true`` for an ``int``/``float`` field is an error
+    instead of 1; ``bool`` fields are untouched), nor is a string (``"10"``: config
+    files are data, lax validation would parse the text), and an ``int`` field takes no
+    float (``seed = 1e3``, ``output_decimation = 2.0``); inside tuples and lists of
+    numbers too.  One pass over the fields with what depends on the annotations derived
+    once per class (:func:`_number_checks`); the same verdicts as
+    :func:`_bool_where_number` and :func:`_text_where_number` read from the annotation.
+    """
+    if isinstance(data, dict):
+        for name, alias, kind in _number_checks(cls):
+            key = name if name in data else alias
+            if key not in data:
+                continue
+            value = data[key]
+            why = _rejected(value, kind)
+            if why is not None:
+                raise ValueError(f"{name}: {why} (got {value!r})")
     return data
 
 
@@ -236,13 +232,8 @@ class StrictModel(BaseModel):
 
     @model_validator(mode="before")
     @classmethod
-    def _no_bools_for_numbers(cls, data: Any) -> Any:
-        return reject_bools_for_numbers(cls, data)
-
-    @model_validator(mode="before")
-    @classmethod
-    def _no_text_for_numbers(cls, data: Any) -> Any:
-        return reject_text_for_numbers(cls, data)
+    def _only_numbers_for_numbers(cls, data: Any) -> Any:
+        return reject_non_numbers(cls, data)
 
     @classmethod
     def field_names(cls) -> list[str]:

@@ -279,51 +279,69 @@ def test_pack_again_gives_the_same_values_in_a_new_array():
     assert other.pack()[L.P_MASS] == 2.0 and p.pack()[L.P_MASS] == 63500.0
 
 
-def test_bool_checks_per_class_reject_what_the_annotation_test_rejects():
-    """``reject_bools_for_numbers`` (annotations read once per class) rejects exactly the
-    values ``_bool_where_number`` rejects, field by field, also on repeated validations."""
+def test_number_checks_per_class_reject_what_the_annotation_tests_reject():
+    """``reject_non_numbers`` (annotations read once per class) rejects exactly the values
+    ``_bool_where_number`` or ``_text_where_number`` reject, field by field, also on
+    repeated validations, with the message of the first."""
     from typing import Annotated, Any, Literal
 
     from pydantic import Field
 
     from ghvppc._validation import (
         StrictModel,
-        _bool_checks,
         _bool_where_number,
-        reject_bools_for_numbers,
+        _number_checks,
+        _text_where_number,
+        reject_non_numbers,
     )
 
     class M(StrictModel):
         f: float = 0.0
         i: int = 0
+        oi: int | None = None
         b: bool = False
         fb: float | bool = 0.0
+        fs: float | str = 0.0
         a: Annotated[float, Field(ge=0.0)] = 0.0
         t: tuple[float, ...] = ()
+        ti: tuple[int, ...] = ()
         nt: tuple[tuple[float, ...], ...] = ()
         lb: list[bool] = []
         lit: Literal[1, True] = 1
+        ilit: Literal[0, 1, 2] = 0
         s: str = ""
         anything: Any = None
         aliased: float = Field(0.0, alias="al")
 
-    values = [True, False, 1.0, 2, "x", None, (1.0, True), [True], ((1.0,), (True,)), (), [[]]]
+    values = [True, False, 1.0, 2, "x", "10", None, (1.0, True), [True], ((1.0,), (True,)),
+              (), [[]], (1, 2.0), ("1",), (("2",),)]  # fmt: skip
     for _ in range(2):  # the second pass reads the cached checks
         for name, field in M.model_fields.items():
             key = field.alias or name
             for v in values:
-                want = _bool_where_number(field.annotation, v)
+                is_bool = _bool_where_number(field.annotation, v)
+                text = _text_where_number(field.annotation, v)
                 try:
-                    reject_bools_for_numbers(M, {key: v})
-                    got = False
+                    reject_non_numbers(M, {key: v})
+                    got = None
                 except ValueError as exc:
-                    got = True
-                    assert name in str(exc)
-                assert got == want, (name, v)
-    assert {c[0] for c in _bool_checks(M)} == {"f", "i", "a", "t", "nt", "lb", "aliased"}
+                    got = str(exc)
+                    assert got.startswith(f"{name}: ")
+                assert (got is not None) == (is_bool or text is not None), (name, v)
+                if got is not None and not isinstance(v, list | tuple):
+                    want = ("a boolean is not a number" if is_bool else
+                            "must be an integer, got a float" if text == "a float" else
+                            "a string is not a number")  # fmt: skip
+                    assert want in got, (name, v, got)
+    assert {c[0] for c in _number_checks(M)} == {"f", "i", "oi", "fb", "fs", "a", "t", "ti",
+                                                 "nt", "ilit", "aliased"}  # fmt: skip
     with pytest.raises(ValueError, match="boolean"):
         M.model_validate({"t": [1.0, True]})
-    assert M.model_validate({"b": True, "lb": [True]}).b is True
+    with pytest.raises(ValueError, match="string"):
+        M.model_validate({"f": "10"})
+    with pytest.raises(ValueError, match="integer"):
+        M.model_validate({"i": 3.0})
+    assert M.model_validate({"b": True, "lb": [True], "fs": "x", "fb": True}).b is True
 
 
 def test_packed_uncertainty_rows_are_the_layouts_pack_of_each_term():

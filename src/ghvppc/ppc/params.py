@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from ghvppc._layout import Layout, entry
-from ghvppc._validation import reject_bools_for_numbers, reject_text_for_numbers
+from ghvppc._validation import reject_non_numbers
 
 __all__ = [
     "NOVEL_PARAMS",
@@ -366,8 +366,8 @@ class NovelPPCParams(BaseModel):
 
     @model_validator(mode="before")
     @classmethod
-    def _no_bools_for_numbers(cls, data: Any) -> Any:
-        return reject_text_for_numbers(cls, reject_bools_for_numbers(cls, data))
+    def _only_numbers_for_numbers(cls, data: Any) -> Any:
+        return reject_non_numbers(cls, data)
 
     lam: float = Field(gt=0.0, description="lambda: decay rate of g1 [1/s]")
     eta: float = Field(gt=0.0, description="eta: decay rate of g2 [1/s]")
@@ -447,8 +447,8 @@ class ConventionalPPCParams(BaseModel):
 
     @model_validator(mode="before")
     @classmethod
-    def _no_bools_for_numbers(cls, data: Any) -> Any:
-        return reject_text_for_numbers(cls, reject_bools_for_numbers(cls, data))
+    def _only_numbers_for_numbers(cls, data: Any) -> Any:
+        return reject_non_numbers(cls, data)
 
     rho0: float = Field(gt=0.0, description="rho(0)")
     rho_inf: float = Field(gt=0.0, description="rho(inf)")
