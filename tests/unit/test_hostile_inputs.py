@@ -503,3 +503,17 @@ def test_the_suite_has_at_least_100_hostile_cases() -> None:
 )
 def test_controller_parameters_reject_non_numbers(work, capsys, controller, override):
     _check(["run", STEP, "-c", controller, "--set", override, "--out", "o"], work, capsys)
+
+
+def test_a_utf8_byte_order_mark_is_not_part_of_a_data_file(tmp_path):
+    # Windows editors save UTF-8 with a BOM; tomllib and json then reported "Invalid
+    # statement (line 1, column 1)" for a file that reads as valid everywhere else
+    from ghvppc.scenarios.loader import read_json, read_toml
+
+    toml = 'name = "x"\nduration = 1.0\n'
+    (tmp_path / "plain.toml").write_text(toml, encoding="utf-8")
+    (tmp_path / "bom.toml").write_text(toml, encoding="utf-8-sig")
+    assert (tmp_path / "bom.toml").read_bytes()[:3] == b"\xef\xbb\xbf"
+    assert read_toml(tmp_path / "bom.toml") == read_toml(tmp_path / "plain.toml")
+    (tmp_path / "bom.json").write_text('{"a": [1.0, 2]}', encoding="utf-8-sig")
+    assert read_json(tmp_path / "bom.json", "benchmark file") == {"a": [1.0, 2]}

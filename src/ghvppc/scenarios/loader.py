@@ -242,7 +242,8 @@ def read_text(path: Path, what: str = "scenario file") -> str:
 
     A file larger than :data:`MAX_FILE_BYTES`, not a regular file (a FIFO would
     block), UTF-16, with NUL bytes, not UTF-8 or with brackets nested deeper than
-    :data:`MAX_RAW_DEPTH` is a one-line :class:`ScenarioError` naming ``what``.
+    :data:`MAX_RAW_DEPTH` is a one-line :class:`ScenarioError` naming ``what``.  A UTF-8
+    byte-order mark at the start is dropped.
     """
     import stat
 
@@ -263,7 +264,9 @@ def read_text(path: Path, what: str = "scenario file") -> str:
     if b"\x00" in raw:
         raise ScenarioError(f"{what} {str(path)!r} is not text (it contains NUL bytes)")
     try:
-        text = raw.decode("utf-8")
+        # a leading byte-order mark (Windows editors write one) is not part of the text:
+        # TOML and JSON parsers would report it as an invalid first statement
+        text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise ScenarioError(
             f"{what} {str(path)!r} is not UTF-8 text (byte {exc.start}); save it as UTF-8"
