@@ -219,3 +219,44 @@ def test_envelope_percentiles_equal_nanpercentile(runs):
     assert got.shape == want.shape == (len(PERCENTILES), 40)
     np.testing.assert_array_equal(got, want)  # equal, NaN where NaN
     np.testing.assert_array_equal(got_clean, want_clean)
+
+
+@pytest.mark.parametrize(
+    ("param", "refused"),
+    [
+        # plant.uncertainty.mass.constant lies in (-0.9, 10): the ends of each support
+        (dict(distribution="uniform", low=-0.95, high=0.2), "a draw of -0.95"),
+        (dict(distribution="uniform", low=-0.2, high=10.0), None),  # [low, high): below 10
+        (dict(distribution="uniform", low=-0.2, high=10.5), "a draw of 10.5"),
+        (dict(distribution="truncnormal", std=0.1, low=-0.2, high=10.0), "a draw of 10"),
+        (dict(distribution="constant", value=-0.9), "a draw of -0.9"),
+        (dict(distribution="uniform", low=-0.5, high=2.0, mode="scale"), None),  # base 0
+        (dict(distribution="uniform", low=-0.95, high=0.0, mode="add"), "a draw of -0.95"),
+        (dict(distribution="normal", std=5.0), None),  # unbounded: the runs report
+    ],
+)
+def test_a_support_outside_the_field_bounds_is_refused_before_any_run(param, refused):
+    # a range reaching outside a field's bounds failed run after run (each recorded as a
+    # failed simulation); now the campaign case is refused, naming parameter and value
+    from ghvppc.campaign.cases import ScenarioCase
+    from ghvppc.campaign.dispersions import dispersions_from_dict
+    from ghvppc.scenarios.loader import load_scenario
+
+    disp = dispersions_from_dict(_one(**param))
+    sc = load_scenario("faithful-reentry")
+    if refused is None:
+        ScenarioCase(sc, disp)
+        return
+    with pytest.raises(DispersionError, match="parameter 'p'") as info:
+        ScenarioCase(sc, disp)
+    msg = str(info.value)
+    assert refused in msg and "plant.uncertainty.mass.constant" in msg and "\n" not in msg
+
+
+def test_the_packaged_dispersions_pass_the_support_check():
+    from ghvppc.campaign.cases import ScenarioCase
+    from ghvppc.scenarios.loader import load_scenario
+
+    for disp, scenario in (("paper-reentry", "faithful-reentry"), ("harsh", "faithful-reentry"),
+                           ("shock", "paper-pitch-shock")):  # fmt: skip
+        ScenarioCase(load_scenario(scenario), load_dispersions(disp))

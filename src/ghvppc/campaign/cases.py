@@ -28,6 +28,7 @@ from ghvppc.campaign.dispersions import (
     SHOCK_AMPLITUDE_KEY,
     DispersionSet,
     check_keys,
+    check_support,
 )
 from ghvppc.control.builtin.fixed import FixedGain
 from ghvppc.control.fixed import FIXED_PARAMS
@@ -127,6 +128,7 @@ class ScenarioCase:
         if sc.shock is not None:
             base["shock"]["amplitudes"] = [self.sweep_value]
         check_keys(self.dispersions, base)
+        check_support(self.dispersions, base, lambda ov: load_scenario(sc, ov))
         self._base = base
         self.label = self.label or sc.name
         self.controllers_default = tuple(sc.controllers)

@@ -24,7 +24,7 @@ parameter.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -44,6 +44,7 @@ __all__ = [
     "TruncatedNormal",
     "Uniform",
     "check_keys",
+    "check_support",
     "dispersion_names",
     "get_path",
     "load_dispersions",
@@ -85,6 +86,21 @@ class _Dist(StrictModel):
         """One variate from ``rng``."""
         raise NotImplementedError
 
+    def support_ends(self) -> tuple[float, ...]:
+        """The extreme values a draw can take (none for an unbounded distribution)."""
+        return ()
+
+    def override(self, v: float, base: Mapping[str, Any]) -> dict[str, float]:
+        """``{key: value}`` of the scenario keys for the drawn value ``v`` (its ``mode``)."""
+        out: dict[str, float] = {}
+        for key in self.targets:
+            if self.mode == "set":
+                out[key] = v
+            else:
+                b = float(get_path(base, key))
+                out[key] = b + v if self.mode == "add" else b * v
+        return out
+
 
 def _finite(v: float, what: str) -> float:
     if not math.isfinite(v):
@@ -110,6 +126,10 @@ class Uniform(_Dist):
     def draw(self, rng: np.random.Generator) -> float:
         """One variate: ``rng.uniform(low, high)``."""
         return float(rng.uniform(self.low, self.high))
+
+    def support_ends(self) -> tuple[float, ...]:
+        """``low`` and the largest float below ``high`` (the interval is half-open)."""
+        return (self.low, float(np.nextafter(self.high, self.low)))
 
 
 class Normal(_Dist):
@@ -164,6 +184,10 @@ class TruncatedNormal(_Dist):
         x = self.mean + self.std * float(ndtri(pa + u * (pb - pa)))
         return min(max(x, self.low), self.high)
 
+    def support_ends(self) -> tuple[float, ...]:
+        """``low`` and ``high`` (a draw is clipped to them)."""
+        return (self.low, self.high)
+
 
 class Constant(_Dist):
     """Not random: always ``value`` (still consumes one variate, so later draws do not move)."""
@@ -180,6 +204,10 @@ class Constant(_Dist):
         """``value`` (one ``rng.uniform()`` is consumed and discarded)."""
         rng.uniform()
         return float(self.value)
+
+    def support_ends(self) -> tuple[float, ...]:
+        """``value``."""
+        return (self.value,)
 
 
 Parameter = Annotated[
@@ -242,13 +270,7 @@ class DispersionSet(StrictModel):
         """
         out: dict[str, float] = {}
         for p in self.parameter:
-            v = float(values[p.name])
-            for key in p.targets:
-                if p.mode == "set":
-                    out[key] = v
-                else:
-                    b = float(get_path(base, key))
-                    out[key] = b + v if p.mode == "add" else b * v
+            out.update(p.override(float(values[p.name]), base))
         return out
 
 
@@ -309,6 +331,43 @@ def check_keys(dispersions: DispersionSet, base: Mapping[str, Any]) -> None:
                     f"dispersion {dispersions.name!r}, parameter {p.name!r}: key {key!r} "
                     f"is not a number in the scenario (it is {type(v).__name__})"
                 )
+
+
+def check_support(
+    dispersions: DispersionSet,
+    base: Mapping[str, Any],
+    validate: Callable[[dict[str, float]], object],
+) -> None:
+    """Check, before any run, that each parameter's extreme draws give a valid scenario.
+
+    For every parameter with a bounded distribution (uniform, truncated normal,
+    constant), each end of its support (:meth:`support_ends`) is applied alone to the
+    scenario ``base`` (plain data, for the ``add`` and ``scale`` modes) and passed to
+    ``validate`` (which raises ``ValueError`` for an invalid scenario).  A range that
+    reaches outside a field's bounds (``mass`` factor below its limit, say) would
+    otherwise fail run after run; a normal distribution's tails are unbounded and stay
+    the runs' to report, as do limits that only a combination of parameters crosses.
+    The swept shock amplitude (``shock.amplitude``) is the runs' to check too.
+
+    Raises
+    ------
+    DispersionError
+        One line naming the parameter, the end and the scenario's reason.
+    """
+    for p in dispersions.parameter:
+        for v in p.support_ends():
+            ov = p.override(v, base)
+            ov.pop(SHOCK_AMPLITUDE_KEY, None)
+            if not ov:
+                continue
+            try:
+                validate(ov)
+            except ValueError as exc:
+                reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+                raise DispersionError(
+                    f"dispersion {dispersions.name!r}, parameter {p.name!r}: a draw of {v:.6g} "
+                    f"gives an invalid scenario ({reason})"
+                ) from None
 
 
 # ----------------------------------------------------------------------------- loading
