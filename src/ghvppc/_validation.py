@@ -16,20 +16,21 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
 
 
-def _admits_bool(ann: Any) -> bool:
-    """Whether an annotation accepts a ``bool`` as such (``bool``, ``Any``, a union with it)."""
+def _admits(ann: Any, kind: type) -> bool:
+    """Whether an annotation accepts a value of type ``kind`` (``bool``, ``str``) as such:
+    ``kind`` or a subclass, ``Any``, a union with it, a ``Literal`` of such a value."""
     import typing
 
-    if ann is bool or ann is Any or ann is object:
+    if ann is kind or ann is Any or ann is object:
         return True
     origin = typing.get_origin(ann)
     if origin is typing.Annotated:
-        return _admits_bool(typing.get_args(ann)[0])
+        return _admits(typing.get_args(ann)[0], kind)
     if origin is typing.Literal:
-        return any(isinstance(a, bool) for a in typing.get_args(ann))
+        return any(isinstance(a, kind) for a in typing.get_args(ann))
     if origin in (typing.Union, types.UnionType):
-        return any(_admits_bool(a) for a in typing.get_args(ann))
-    return False
+        return any(_admits(a, kind) for a in typing.get_args(ann))
+    return isinstance(ann, type) and issubclass(ann, kind)
 
 
 def _item_annotation(ann: Any) -> Any | None:
@@ -71,28 +72,12 @@ def _bool_where_number(ann: Any, value: Any, depth: int = 0) -> bool:
     it (with :func:`_text_where_number`'s) from kinds derived once per class.
     """
     if isinstance(value, bool):
-        return _numeric(ann) and not _admits_bool(ann)
+        return _numeric(ann) and not _admits(ann, bool)
     if depth < 4 and isinstance(value, list | tuple):
         item = _item_annotation(ann)
         if item is not None:
             return any(_bool_where_number(item, v, depth + 1) for v in value)
     return False
-
-
-def _admits_str(ann: Any) -> bool:
-    """Whether an annotation accepts a ``str`` as such (``str``, ``Any``, a union with it)."""
-    import typing
-
-    if ann is str or ann is Any or ann is object:
-        return True
-    origin = typing.get_origin(ann)
-    if origin is typing.Annotated:
-        return _admits_str(typing.get_args(ann)[0])
-    if origin is typing.Literal:
-        return any(isinstance(a, str) for a in typing.get_args(ann))
-    if origin in (typing.Union, types.UnionType):
-        return any(_admits_str(a) for a in typing.get_args(ann))
-    return isinstance(ann, type) and issubclass(ann, str)
 
 
 def _int_literal(ann: Any) -> bool:
@@ -126,7 +111,7 @@ def _text_where_number(ann: Any, value: Any, depth: int = 0) -> str | None:
     for a float: lax validation would parse it), ``"a float"`` (``3.0`` for an int), or
     None; inside tuples/lists of numbers too."""
     if isinstance(value, str):
-        return "a string" if _int_only(ann) or (_numeric(ann) and not _admits_str(ann)) else None
+        return "a string" if _int_only(ann) or (_numeric(ann) and not _admits(ann, str)) else None
     if isinstance(value, float):
         return "a float" if _int_only(ann) else None
     if depth < 4 and isinstance(value, list | tuple):
@@ -157,8 +142,8 @@ def _kind(ann: Any, depth: int = 0) -> _Kind | None:
     int_only = _int_only(ann)
     numeric = _numeric(ann)
     kind = (
-        numeric and not _admits_bool(ann),
-        int_only or (numeric and not _admits_str(ann)),
+        numeric and not _admits(ann, bool),
+        int_only or (numeric and not _admits(ann, str)),
         int_only,
         item_kind,
     )
