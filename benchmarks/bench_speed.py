@@ -28,7 +28,8 @@ Printed:
   campaign's ratio against the mean of the floor runs just before and after it: this
   VM has slow phases of seconds in which everything runs up to ~2x slower (even in
   thread CPU time; docs/speed.md, session 10), so a ratio against a floor measured
-  minutes apart can be off by that much.  The best round is the figure; all are shown.
+  minutes apart can be off by that much.  The median round is the figure (the best one is
+  biased low when a phase slows a floor run); all are shown.
 
 Run it against another checkout with ``PYTHONPATH=<checkout>/src python
 benchmarks/bench_speed.py`` for before/after (the floor does not depend on ghvppc's
@@ -192,11 +193,14 @@ def main() -> None:
                 f"  round {i + 1}: prange floor {floors[i]:.2f} s, campaign {g:.2f} s = "
                 f"{r:4.2f} x the floor runs around it, floor after {floors[i + 1]:.2f} s"
             )
-        best = min(range(rounds), key=ratios.__getitem__)
+        # the median round: the VM's phases move the floor and the campaign apart, so the
+        # lowest ratio is biased low (a floor measured in a slow phase), the highest high
+        mid = sorted(range(rounds), key=ratios.__getitem__)[rounds // 2]
         print(f"campaign NPPC faithful-reentry, {n} runs (CLI wall, warm): "
-              f"{campaigns[best]:6.2f} s = {ratios[best]:4.2f} x {n} floor runs under prange, "
-              f"2 threads ({0.5 * (floors[best] + floors[best + 1]):.2f} s; best of {rounds} "
-              f"rounds, fastest campaign {min(campaigns):.2f} s)")  # fmt: skip
+              f"{campaigns[mid]:6.2f} s = {ratios[mid]:4.2f} x {n} floor runs under prange, "
+              f"2 threads ({0.5 * (floors[mid] + floors[mid + 1]):.2f} s; the median of "
+              f"{rounds} rounds, {min(ratios):.2f}-{max(ratios):.2f}x; fastest campaign "
+              f"{min(campaigns):.2f} s)")  # fmt: skip
 
 
 if __name__ == "__main__":

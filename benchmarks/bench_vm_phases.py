@@ -16,7 +16,7 @@ takes up to ~2x its usual CPU time, with this process the only load
 (``docs/speed.md``, "Session 10"): the host shares the cores with other guests, and the
 guest's CPU clock does not see it.  A ratio is trustworthy when its two sides were
 measured in the same phase: alternate them, or check here first (a spread above ~1.1
-means wait, or take the best of alternated rounds, as ``bench_speed.py --campaign``
+means wait, or take the median of alternated rounds, as ``bench_speed.py --campaign``
 does).
 """
 
