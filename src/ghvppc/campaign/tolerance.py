@@ -288,12 +288,11 @@ def resolve_target(scenario: Any, name: str) -> Target:
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"--disturbance {name!r}: {exc}") from None
         return Target(name, name, value, 0.0, "")
-    avail = (["shock", *({shock.channel} if shock else set())] if shock else []) + [
-        f"{i} ({ev.channel} {ev.kind})" for i, ev in enumerate(dist)
-    ]
     from ghvppc._validation import closest
 
-    names = (["shock", shock.channel] if shock else []) + channels
+    of_sweep = ["shock", shock.channel] if shock else []
+    avail = of_sweep + [f"{i} ({ev.channel} {ev.kind})" for i, ev in enumerate(dist)]
+    names = of_sweep + channels
     raise ValueError(
         f"scenario {scenario.name!r} has no disturbance {name!r}{closest(name, names)} "
         f"(available: {', '.join(avail) or 'none'}; or give a dotted key)"

@@ -238,11 +238,12 @@ def write_figure(fig: Figure, path: str | Path, *, dpi: int, fmt: str | None = N
     """
     target = Path(path)
     fmt = (fmt or target.suffix.lstrip(".") or "png").lower()
+    meta = _metadata(fmt)
     with atomic_path(target) as tmp:
         if fmt == "png":
-            save_png(fig, tmp, dpi=dpi, metadata={"Software": None})
+            save_png(fig, tmp, dpi=dpi, metadata=meta or {})
         else:
-            fig.savefig(tmp, format=fmt, dpi=dpi, metadata=_metadata(fmt))
+            fig.savefig(tmp, format=fmt, dpi=dpi, metadata=meta)
     return target
 
 

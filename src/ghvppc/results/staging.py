@@ -146,6 +146,14 @@ def _probe(folder: Path, what: str, out: Path) -> None:
         os.rmdir(probe)
 
 
+def _absolute(path: str | os.PathLike[str], what: str) -> Path:
+    """``path`` made absolute; a line break in it is an :class:`OutputError`."""
+    target = Path(os.path.abspath(os.fspath(path)))
+    if "\n" in str(target) or "\r" in str(target):
+        raise OutputError(f"{what} {str(path)!r} contains a line break")
+    return target
+
+
 def check_output_dir(out: str | os.PathLike[str], what: str = "--out") -> Path:
     """Check that ``out`` can become (or be merged into) an output folder.
 
@@ -168,9 +176,7 @@ def check_output_dir(out: str | os.PathLike[str], what: str = "--out") -> Path:
         non-folder, or entries cannot be created in it or next to it (read-only,
         immutable, ``/proc``, permissions).
     """
-    target = Path(os.path.abspath(os.fspath(out)))
-    if "\n" in str(target) or "\r" in str(target):
-        raise OutputError(f"{what} {str(out)!r} contains a line break")
+    target = _absolute(out, what)
     if target.exists() or target.is_symlink():
         if not target.is_dir():
             raise OutputError(f"{what} {str(out)!r} exists and is not a folder")
@@ -190,9 +196,7 @@ def check_output_file(path: str | os.PathLike[str], what: str) -> Path:
     Returns ``path`` made absolute; raises :class:`OutputError` (one line naming
     ``what``) otherwise.
     """
-    target = Path(os.path.abspath(os.fspath(path)))
-    if "\n" in str(target) or "\r" in str(target):
-        raise OutputError(f"{what} {str(path)!r} contains a line break")
+    target = _absolute(path, what)
     if (target.exists() or target.is_symlink()) and not target.is_file():
         raise OutputError(f"{what} {str(path)!r} exists and is not a regular file")
     if not target.parent.is_dir():
